@@ -5,6 +5,7 @@
 //! hierarchy of simpler members around it, on unstructured triangle meshes.
 #![warn(missing_docs)]
 
+pub mod data;
 pub mod mesh;
 pub mod output;
 pub mod raster;
