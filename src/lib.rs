@@ -5,7 +5,11 @@
 //! hierarchy of simpler members around it, on unstructured triangle meshes.
 #![warn(missing_docs)]
 
+pub mod boundary;
 pub mod data;
+pub mod flux;
 pub mod mesh;
 pub mod output;
 pub mod raster;
+pub mod scene;
+pub mod solver;

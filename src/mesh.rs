@@ -72,6 +72,70 @@ impl MeshSource {
     }
 }
 
+impl MeshSource {
+    /// A triangulated rectangle `[x0, x0+lx] × [y0, y0+ly]` with `nx × ny` quads, each split
+    /// into two triangles along alternating diagonals; interior nodes are displaced by up to
+    /// `jitter` times the spacing (deterministic pseudo-random), which makes the mesh
+    /// irregular. Boundary tags: `south`, `east`, `north`, `west`. For tests and benchmarks;
+    /// real scenes bring a gmsh mesh.
+    pub fn rectangle(
+        x0: f64,
+        y0: f64,
+        lx: f64,
+        ly: f64,
+        nx: usize,
+        ny: usize,
+        jitter: f64,
+    ) -> Self {
+        let (dx, dy) = (lx / nx as f64, ly / ny as f64);
+        let id = |i: usize, j: usize| j * (nx + 1) + i;
+        let mut nodes = Vec::with_capacity((nx + 1) * (ny + 1));
+        for j in 0..=ny {
+            for i in 0..=nx {
+                let (mut x, mut y) = (x0 + i as f64 * dx, y0 + j as f64 * dy);
+                if i > 0 && i < nx && j > 0 && j < ny && jitter > 0.0 {
+                    // splitmix-style hash of the node index -> two numbers in [-1, 1]
+                    let mut z = (id(i, j) as u64).wrapping_add(0x9E37_79B9_7F4A_7C15);
+                    z = (z ^ (z >> 30)).wrapping_mul(0xBF58_476D_1CE4_E5B9);
+                    z = (z ^ (z >> 27)).wrapping_mul(0x94D0_49BB_1331_11EB);
+                    z ^= z >> 31;
+                    let r1 = (z & 0xFFFF_FFFF) as f64 / u32::MAX as f64 * 2.0 - 1.0;
+                    let r2 = (z >> 32) as f64 / u32::MAX as f64 * 2.0 - 1.0;
+                    x += jitter * dx * r1;
+                    y += jitter * dy * r2;
+                }
+                nodes.push([x, y, 0.0]);
+            }
+        }
+        let mut triangles = Vec::with_capacity(2 * nx * ny);
+        for j in 0..ny {
+            for i in 0..nx {
+                let (a, b, c, d) = (id(i, j), id(i + 1, j), id(i + 1, j + 1), id(i, j + 1));
+                if (i + j) % 2 == 0 {
+                    triangles.push(([a, b, c], 0));
+                    triangles.push(([a, c, d], 0));
+                } else {
+                    triangles.push(([a, b, d], 0));
+                    triangles.push(([b, c, d], 0));
+                }
+            }
+        }
+        for (k, t) in triangles.iter_mut().enumerate() {
+            t.1 = k as u64 + 1;
+        }
+        let mut segments = Vec::new();
+        for i in 0..nx {
+            segments.push(([id(i, 0), id(i + 1, 0)], "south".to_string()));
+            segments.push(([id(i, ny), id(i + 1, ny)], "north".to_string()));
+        }
+        for j in 0..ny {
+            segments.push(([id(0, j), id(0, j + 1)], "west".to_string()));
+            segments.push(([id(nx, j), id(nx, j + 1)], "east".to_string()));
+        }
+        Self::new("rectangle", nodes, triangles, segments)
+    }
+}
+
 /// Why a mesh could not be built. Every variant names the file and the offending element.
 #[derive(Debug, Error)]
 pub enum MeshError {
