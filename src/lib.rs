@@ -13,3 +13,4 @@ pub mod output;
 pub mod raster;
 pub mod scene;
 pub mod solver;
+pub mod bench;
