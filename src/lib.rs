@@ -6,6 +6,7 @@
 #![warn(missing_docs)]
 
 pub mod data;
+pub mod gmsh;
 pub mod mesh;
 pub mod output;
 pub mod raster;
