@@ -363,12 +363,12 @@ fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
     let ctx = OutputContext { mesh: &mesh, crs: &crs, bed: &bed, name: &name, dir: &out_dir, fields: &SW_FIELDS };
     let mut observers: Vec<Box<dyn Observer>> = Vec::new();
     if scene.output.vtk {
-        observers.push(Box::new(VtkSeries::create(&ctx)?));
+        observers.push(Box::new(VtkSeries::new(&ctx)?));
     }
     if scene.output.netcdf {
-        observers.push(Box::new(UgridNetcdf::create(&ctx)?));
+        observers.push(Box::new(UgridNetcdf::new(&ctx)?));
     }
-    let mut gauge_rec = if gauges.is_empty() { None } else { Some(GaugeRecorder::new(&ctx, &gauges, &locator)?) };
+    let mut gauge_rec = if gauges.is_empty() { None } else { Some(GaugeRecorder::new(&ctx, gauges.clone(), &locator)?) };
     let mut maps = MaxMaps::new(mesh.n_cells(), scene.output.arrival_threshold);
 
     let mut solver = ShallowWaterSolver::new(
@@ -490,7 +490,7 @@ fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
         o.finish(&maps)?;
     }
     if let Some(g) = gauge_rec.as_mut() {
-        g.finish()?;
+        g.finish(&maps)?;
     }
     let res = scene.output.map_resolution.or(dem_cell);
     if let Some(r) = res {
