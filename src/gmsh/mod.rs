@@ -195,11 +195,69 @@ pub fn read_msh(path: &Path) -> Result<MeshSource, GmshError> {
 /// [`MeshSource::origin_name`].
 pub fn parse_msh(bytes: &[u8], name: &str) -> Result<MeshSource, GmshError> {
     let mut cur = Cursor::new(bytes, name);
-    let header = parse_header(&mut cur)?;
-    match header.version {
+    let result = parse_header(&mut cur).and_then(|header| match header.version {
         (4, 1) => v4::parse(bytes, name, &header, cur),
         (2, 0..=2) => v2::parse(name, &header, cur),
         _ => unsupported_version(name, &header),
+    });
+    result.map_err(|e| truncation_if_cut(bytes, e))
+}
+
+/// Start offset and 1-based number of the last non-blank line.
+fn last_line(bytes: &[u8]) -> (usize, usize) {
+    let body = bytes.trim_ascii_end();
+    let start = body.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+    let number = 1 + body[..start].iter().filter(|&&b| b == b'\n').count();
+    (start, number)
+}
+
+/// Does the file end with a complete `$End<Name>` line closing a `$<Name>` section, as a
+/// complete mesh file does? (Checked on the text only; a cut file almost never passes.)
+fn ends_complete(bytes: &[u8]) -> bool {
+    let (start, _) = last_line(bytes);
+    let last = bytes.trim_ascii_end()[start..].trim_ascii();
+    let Some(name) = last.strip_prefix(b"$End").filter(|n| !n.is_empty()) else {
+        return false;
+    };
+    let mut opening = Vec::with_capacity(name.len() + 2);
+    opening.push(b'$');
+    opening.extend_from_slice(name);
+    bytes[..start]
+        .split(|&b| b == b'\n')
+        .any(|l| l.trim_ascii() == opening.as_slice())
+}
+
+/// A "malformed" last line of a file that is cut short is reported as a truncation.
+fn truncation_if_cut(bytes: &[u8], e: GmshError) -> GmshError {
+    match e {
+        GmshError::Malformed {
+            file,
+            at,
+            expected,
+            found,
+        } if !ends_complete(bytes) => {
+            let (start, number) = last_line(bytes);
+            let on_last_line = match at {
+                Location::Line(n) => n >= number,
+                Location::Byte(b) => b >= start,
+                Location::NotTracked => false,
+            };
+            if on_last_line {
+                GmshError::Truncated {
+                    file,
+                    at,
+                    expected: format!("{expected} (found only {found})"),
+                }
+            } else {
+                GmshError::Malformed {
+                    file,
+                    at,
+                    expected,
+                    found,
+                }
+            }
+        }
+        e => e,
     }
 }
 

@@ -6,9 +6,11 @@
 //! curve its block is attached to, and the curve lists its physical tags.
 //!
 //! Node numbering: when the node tags are dense (max − min + 1 = number of nodes) `mshio`
-//! drops them (`node_tags` is `None`) and node `tag` is at index `tag − min_tag` of the
-//! nodes concatenated in file order — which holds for files written by gmsh, which stores
-//! nodes in tag order. With sparse tags the per-block tag maps are used.
+//! drops them (`node_tags` is `None`) and assumes that node `tag` is at index `tag − min`
+//! of the nodes in file order. That holds for files written by gmsh, but not for a file
+//! whose dense tags are permuted across blocks, so the tags are re-read from the raw
+//! `$Nodes` section (`node_tags_in_file_order`) and mapped explicitly unless they are in
+//! order.
 
 use std::collections::HashMap;
 use std::panic::{catch_unwind, AssertUnwindSafe};
@@ -16,8 +18,8 @@ use std::panic::{catch_unwind, AssertUnwindSafe};
 use mshio::ElementType;
 
 use super::{
-    element_type_name, for_each_section, line_group_name, parse_physical_names, Cursor, GmshError,
-    Header, Location, PhysicalNames,
+    element_type_name, ends_complete, for_each_section, line_group_name, parse_physical_names,
+    Cursor, GmshError, Header, Location, PhysicalNames,
 };
 use crate::mesh::MeshSource;
 
@@ -39,6 +41,83 @@ impl NodeIndex {
             NodeIndex::Sparse(map) => map.get(&tag).copied(),
         }
     }
+}
+
+/// The node tags of the `$Nodes` section whose body starts at byte `body`, in file order.
+///
+/// `mshio` drops the tags when they are dense (max − min + 1 = count), assuming that the
+/// nodes are stored in tag order. That holds for gmsh's own files but not after e.g. a
+/// renumbering that permutes the tags, so the tags are read here again (layout of MSH 4.1:
+/// `numEntityBlocks numNodes minTag maxTag`, then per block `entityDim entityTag parametric
+/// numNodesInBlock`, the block's tags, then its coordinates; binary ints are 4 bytes and
+/// size_t's 8 bytes). `None` if the section does not have that layout.
+fn node_tags_in_file_order(bytes: &[u8], body: usize, header: &Header) -> Option<Vec<u64>> {
+    let data = bytes.get(body..)?;
+    let mut tags = Vec::new();
+    if header.binary {
+        let le = header.little_endian;
+        let mut pos = 0usize;
+        let mut take = |n: usize| -> Option<&[u8]> {
+            let s = data.get(pos..pos.checked_add(n)?)?;
+            pos += n;
+            Some(s)
+        };
+        let size_t = |b: &[u8]| -> u64 {
+            let a: [u8; 8] = [b[0], b[1], b[2], b[3], b[4], b[5], b[6], b[7]];
+            if le {
+                u64::from_le_bytes(a)
+            } else {
+                u64::from_be_bytes(a)
+            }
+        };
+        let int = |b: &[u8]| -> i32 {
+            let a: [u8; 4] = [b[0], b[1], b[2], b[3]];
+            if le {
+                i32::from_le_bytes(a)
+            } else {
+                i32::from_be_bytes(a)
+            }
+        };
+        let head = take(32)?;
+        let blocks = size_t(&head[0..8]);
+        let total = size_t(&head[8..16]);
+        tags.reserve(usize::try_from(total).ok()?.min(data.len() / 32));
+        for _ in 0..blocks {
+            let b = take(20)?;
+            if int(&b[8..12]) != 0 {
+                return None; // parametric nodes
+            }
+            let n = usize::try_from(size_t(&b[12..20])).ok()?;
+            let t = take(n.checked_mul(8)?)?;
+            tags.extend(t.chunks_exact(8).map(size_t));
+            take(n.checked_mul(24)?)?;
+        }
+    } else {
+        let mut toks = data
+            .split(|b| b.is_ascii_whitespace())
+            .filter(|t| !t.is_empty());
+        let int = |toks: &mut dyn Iterator<Item = &[u8]>| -> Option<i64> {
+            std::str::from_utf8(toks.next()?).ok()?.parse().ok()
+        };
+        let blocks = int(&mut toks)?;
+        let total = int(&mut toks)?;
+        let (_min, _max) = (int(&mut toks)?, int(&mut toks)?);
+        tags.reserve(usize::try_from(total).ok()?.min(data.len() / 8));
+        for _ in 0..blocks {
+            let (_dim, _entity) = (int(&mut toks)?, int(&mut toks)?);
+            let (parametric, n) = (int(&mut toks)?, int(&mut toks)?);
+            if parametric != 0 || n < 0 {
+                return None;
+            }
+            for _ in 0..n {
+                tags.push(u64::try_from(int(&mut toks)?).ok()?);
+            }
+            for _ in 0..n.checked_mul(3)? {
+                toks.next()?;
+            }
+        }
+    }
+    Some(tags)
 }
 
 /// Where `mshio` stopped and why.
@@ -87,16 +166,6 @@ fn describe(bytes: &[u8], err: &mshio::MshParserError<&[u8]>) -> ParseFailure {
     }
 }
 
-/// Does the file end with a `$End...` line (i.e. is it plausibly complete)?
-fn ends_with_end_tag(bytes: &[u8]) -> bool {
-    let body = bytes.trim_ascii_end();
-    let last_line = match body.iter().rposition(|&b| b == b'\n') {
-        Some(i) => &body[i + 1..],
-        None => body,
-    };
-    last_line.trim_ascii_start().starts_with(b"$End")
-}
-
 /// Parse an MSH 4.1 file; `cur` is after `$EndMeshFormat`.
 pub(super) fn parse(
     bytes: &[u8],
@@ -108,8 +177,12 @@ pub(super) fn parse(
     // mshio to report precisely.
     let mut names = PhysicalNames::new();
     let mut names_failed = false;
+    let mut nodes_body = None;
     let scan = for_each_section(&mut cur, |section, cur| {
-        if section == "PhysicalNames" {
+        if section == "Nodes" && nodes_body.is_none() {
+            nodes_body = Some(cur.pos);
+            Ok(false)
+        } else if section == "PhysicalNames" {
             let parsed = parse_physical_names(cur).inspect_err(|_| names_failed = true)?;
             names.extend(parsed);
             Ok(true)
@@ -138,7 +211,7 @@ pub(super) fn parse(
                 Some(o) if header.binary => Location::Byte(o),
                 Some(o) => Location::Line(1 + bytes[..o].iter().filter(|&&b| b == b'\n').count()),
             };
-            return Err(if ends_with_end_tag(bytes) {
+            return Err(if ends_complete(bytes) {
                 GmshError::Msh41 {
                     file: name.to_string(),
                     at,
@@ -162,50 +235,56 @@ pub(super) fn parse(
         found,
     };
 
-    // Nodes.
+    // Nodes: coordinates from mshio, tags re-read from the file (see `node_tags_in_file_order`).
     let mut coords: Vec<[f64; 3]> = Vec::new();
-    let index = match &msh.data.nodes {
-        None => NodeIndex::Sparse(HashMap::new()),
-        Some(nodes) => {
-            let total: usize = nodes.node_blocks.iter().map(|b| b.nodes.len()).sum();
-            coords.reserve(total);
-            let sparse = nodes.node_blocks.iter().any(|b| b.node_tags.is_some());
-            let mut map = HashMap::new();
+    let index = match (&msh.data.nodes, nodes_body) {
+        (None, _) => NodeIndex::Sparse(HashMap::new()),
+        (Some(_), None) => {
+            return Err(malformed(
+                "a `$Nodes` line".into(),
+                "none while scanning the sections".into(),
+            ))
+        }
+        (Some(nodes), Some(body)) => {
             for block in &nodes.node_blocks {
-                let offset = coords.len();
                 coords.extend(block.nodes.iter().map(|p| [p.x, p.y, p.z]));
-                if sparse {
-                    let Some(tags) = &block.node_tags else {
-                        return Err(malformed(
-                            format!(
-                                "node tags for the nodes of entity ({}, {})",
-                                block.entity_dim, block.entity_tag
-                            ),
-                            "a block without tags among sparse ones".into(),
-                        ));
-                    };
-                    for (&tag, &local) in tags {
-                        map.insert(tag, offset + local);
+            }
+            let at = if header.binary {
+                Location::Byte(body)
+            } else {
+                Location::Line(1 + bytes[..body].iter().filter(|&&b| b == b'\n').count())
+            };
+            let tags = node_tags_in_file_order(bytes, body, header)
+                .filter(|t| t.len() == coords.len())
+                .ok_or_else(|| GmshError::Malformed {
+                    file: name.to_string(),
+                    at,
+                    expected: format!("{} node tags in the $Nodes section", coords.len()),
+                    found: "a section that could not be re-read".into(),
+                })?;
+            let min_tag = tags.first().copied().unwrap_or(1);
+            let in_order = tags
+                .iter()
+                .enumerate()
+                .all(|(i, &t)| t.checked_sub(min_tag) == Some(i as u64));
+            if in_order {
+                NodeIndex::Dense {
+                    min_tag,
+                    n: tags.len(),
+                }
+            } else {
+                let mut map = HashMap::with_capacity(tags.len());
+                for (i, &t) in tags.iter().enumerate() {
+                    if map.insert(t, i).is_some() {
+                        return Err(GmshError::Malformed {
+                            file: name.to_string(),
+                            at,
+                            expected: "unique node tags in the $Nodes section".into(),
+                            found: format!("node {t} twice"),
+                        });
                     }
                 }
-            }
-            if sparse {
                 NodeIndex::Sparse(map)
-            } else {
-                let span = (nodes.max_node_tag - nodes.min_node_tag).saturating_add(1);
-                if span != total as u64 {
-                    return Err(malformed(
-                        format!("{total} distinct node tags"),
-                        format!(
-                            "tags {}..={} ({span} values) in the $Nodes header",
-                            nodes.min_node_tag, nodes.max_node_tag
-                        ),
-                    ));
-                }
-                NodeIndex::Dense {
-                    min_tag: nodes.min_node_tag,
-                    n: total,
-                }
             }
         }
     };
