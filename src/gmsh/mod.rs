@@ -1,11 +1,11 @@
 //! Readers for gmsh `.msh` meshes, producing a [`MeshSource`].
 //!
 //! [`read_msh`] detects the format version from the `$MeshFormat` header:
-//! * MSH 4.1, ASCII or binary, is parsed by the `mshio` crate (see [`v4`]); `mshio` skips
+//! * MSH 4.1, ASCII or binary, is parsed by the `mshio` crate (module `v4`); `mshio` skips
 //!   `$PhysicalNames`, which this module parses itself (that section is text even in binary
 //!   files);
 //! * MSH 2.2 (and the identical 2.0/2.1 layouts), ASCII or binary, is parsed by a small
-//!   reader of our own (see [`v2`]).
+//!   reader of our own (module `v2`).
 //!
 //! What is taken from the file:
 //! * cells: the 3-node triangles (gmsh element type 2), whatever physical group they are in;
@@ -32,8 +32,8 @@ use thiserror::Error;
 use crate::mesh::{BuildReport, Mesh, MeshError, MeshSource};
 
 mod info;
-pub mod v2;
-pub mod v4;
+mod v2;
+mod v4;
 
 pub use info::mesh_info;
 
@@ -277,17 +277,17 @@ pub fn load_mesh(path: &Path) -> Result<(Mesh, BuildReport), LoadMeshError> {
 
 /// The `$MeshFormat` header.
 #[derive(Debug, Clone)]
-pub struct Header {
+struct Header {
     /// (major, minor) version.
-    pub version: (u32, u32),
+    version: (u32, u32),
     /// The version as written.
-    pub version_text: String,
+    version_text: String,
     /// Where the version line is.
-    pub version_at: Location,
+    version_at: Location,
     /// Binary (file-type 1) or ASCII (0).
-    pub binary: bool,
+    binary: bool,
     /// Byte order of binary data.
-    pub little_endian: bool,
+    little_endian: bool,
 }
 
 /// Parse `$MeshFormat ... $EndMeshFormat`, leaving the cursor after it.
@@ -385,7 +385,7 @@ fn parse_version(s: &str) -> Option<(u32, u32)> {
 }
 
 /// Physical-group names by (dimension, tag).
-pub type PhysicalNames = HashMap<(i32, i64), String>;
+type PhysicalNames = HashMap<(i32, i64), String>;
 
 /// Parse the body of `$PhysicalNames` (the cursor is after the section header) up to and
 /// including `$EndPhysicalNames`. Lines are `dim tag "name"`.
@@ -469,7 +469,7 @@ pub fn element_type_name(element_type: i64) -> String {
 
 /// Number of nodes of the element types that have a fixed count (needed to walk binary
 /// MSH 2.2 element blocks).
-pub(crate) fn element_node_count(element_type: i64) -> Option<usize> {
+fn element_node_count(element_type: i64) -> Option<usize> {
     Some(match element_type {
         1 => 2,
         2 => 3,
