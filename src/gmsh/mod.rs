@@ -1,11 +1,11 @@
 //! Readers for gmsh `.msh` meshes, producing a [`MeshSource`].
 //!
 //! [`read_msh`] detects the format version from the `$MeshFormat` header:
-//! * MSH 4.1, ASCII or binary, is parsed by the `mshio` crate (see [`v4`]); `mshio` skips
+//! * MSH 4.1, ASCII or binary, is parsed by the `mshio` crate (module `v4`); `mshio` skips
 //!   `$PhysicalNames`, which this module parses itself (that section is text even in binary
 //!   files);
 //! * MSH 2.2 (and the identical 2.0/2.1 layouts), ASCII or binary, is parsed by a small
-//!   reader of our own (see [`v2`]).
+//!   reader of our own (module `v2`).
 //!
 //! What is taken from the file:
 //! * cells: the 3-node triangles (gmsh element type 2), whatever physical group they are in;
@@ -32,8 +32,8 @@ use thiserror::Error;
 use crate::mesh::{BuildReport, Mesh, MeshError, MeshSource};
 
 mod info;
-pub mod v2;
-pub mod v4;
+mod v2;
+mod v4;
 
 pub use info::mesh_info;
 
@@ -195,11 +195,69 @@ pub fn read_msh(path: &Path) -> Result<MeshSource, GmshError> {
 /// [`MeshSource::origin_name`].
 pub fn parse_msh(bytes: &[u8], name: &str) -> Result<MeshSource, GmshError> {
     let mut cur = Cursor::new(bytes, name);
-    let header = parse_header(&mut cur)?;
-    match header.version {
+    let result = parse_header(&mut cur).and_then(|header| match header.version {
         (4, 1) => v4::parse(bytes, name, &header, cur),
         (2, 0..=2) => v2::parse(name, &header, cur),
         _ => unsupported_version(name, &header),
+    });
+    result.map_err(|e| truncation_if_cut(bytes, e))
+}
+
+/// Start offset and 1-based number of the last non-blank line.
+fn last_line(bytes: &[u8]) -> (usize, usize) {
+    let body = bytes.trim_ascii_end();
+    let start = body.iter().rposition(|&b| b == b'\n').map_or(0, |i| i + 1);
+    let number = 1 + body[..start].iter().filter(|&&b| b == b'\n').count();
+    (start, number)
+}
+
+/// Does the file end with a complete `$End<Name>` line closing a `$<Name>` section, as a
+/// complete mesh file does? (Checked on the text only; a cut file almost never passes.)
+fn ends_complete(bytes: &[u8]) -> bool {
+    let (start, _) = last_line(bytes);
+    let last = bytes.trim_ascii_end()[start..].trim_ascii();
+    let Some(name) = last.strip_prefix(b"$End").filter(|n| !n.is_empty()) else {
+        return false;
+    };
+    let mut opening = Vec::with_capacity(name.len() + 2);
+    opening.push(b'$');
+    opening.extend_from_slice(name);
+    bytes[..start]
+        .split(|&b| b == b'\n')
+        .any(|l| l.trim_ascii() == opening.as_slice())
+}
+
+/// A "malformed" last line of a file that is cut short is reported as a truncation.
+fn truncation_if_cut(bytes: &[u8], e: GmshError) -> GmshError {
+    match e {
+        GmshError::Malformed {
+            file,
+            at,
+            expected,
+            found,
+        } if !ends_complete(bytes) => {
+            let (start, number) = last_line(bytes);
+            let on_last_line = match at {
+                Location::Line(n) => n >= number,
+                Location::Byte(b) => b >= start,
+                Location::NotTracked => false,
+            };
+            if on_last_line {
+                GmshError::Truncated {
+                    file,
+                    at,
+                    expected: format!("{expected} (found only {found})"),
+                }
+            } else {
+                GmshError::Malformed {
+                    file,
+                    at,
+                    expected,
+                    found,
+                }
+            }
+        }
+        e => e,
     }
 }
 
@@ -219,17 +277,17 @@ pub fn load_mesh(path: &Path) -> Result<(Mesh, BuildReport), LoadMeshError> {
 
 /// The `$MeshFormat` header.
 #[derive(Debug, Clone)]
-pub struct Header {
+struct Header {
     /// (major, minor) version.
-    pub version: (u32, u32),
+    version: (u32, u32),
     /// The version as written.
-    pub version_text: String,
+    version_text: String,
     /// Where the version line is.
-    pub version_at: Location,
+    version_at: Location,
     /// Binary (file-type 1) or ASCII (0).
-    pub binary: bool,
+    binary: bool,
     /// Byte order of binary data.
-    pub little_endian: bool,
+    little_endian: bool,
 }
 
 /// Parse `$MeshFormat ... $EndMeshFormat`, leaving the cursor after it.
@@ -327,7 +385,7 @@ fn parse_version(s: &str) -> Option<(u32, u32)> {
 }
 
 /// Physical-group names by (dimension, tag).
-pub type PhysicalNames = HashMap<(i32, i64), String>;
+type PhysicalNames = HashMap<(i32, i64), String>;
 
 /// Parse the body of `$PhysicalNames` (the cursor is after the section header) up to and
 /// including `$EndPhysicalNames`. Lines are `dim tag "name"`.
@@ -411,7 +469,7 @@ pub fn element_type_name(element_type: i64) -> String {
 
 /// Number of nodes of the element types that have a fixed count (needed to walk binary
 /// MSH 2.2 element blocks).
-pub(crate) fn element_node_count(element_type: i64) -> Option<usize> {
+fn element_node_count(element_type: i64) -> Option<usize> {
     Some(match element_type {
         1 => 2,
         2 => 3,
