@@ -80,7 +80,9 @@ pub fn parse_asc(name: &str, text: &str) -> Result<Raster, RasterError> {
         let Some(val) = tok.next() else {
             return Err(err(
                 name,
-                format!("line {lineno}: header key '{key}' has no value; expected '{key} <number>'"),
+                format!(
+                    "line {lineno}: header key '{key}' has no value; expected '{key} <number>'"
+                ),
             ));
         };
         let num = |what: &str| -> Result<f64, RasterError> {
@@ -97,7 +99,9 @@ pub fn parse_asc(name: &str, text: &str) -> Result<Raster, RasterError> {
                 Ok(n) if n > 0 => Ok(n),
                 _ => Err(err(
                     name,
-                    format!("line {lineno}: expected a positive whole number for {what}, found '{val}'"),
+                    format!(
+                        "line {lineno}: expected a positive whole number for {what}, found '{val}'"
+                    ),
                 )),
             }
         };
@@ -218,7 +222,9 @@ pub fn parse_asc(name: &str, text: &str) -> Result<Raster, RasterError> {
     if data.len() != n {
         // One row per line? Then name the first line with the wrong count.
         if let Some(&(l, c)) = line_counts.iter().find(|&&(_, c)| c != ncols) {
-            if line_counts.len() == nrows || line_counts.iter().filter(|(_, c)| *c == ncols).count() * 2 > line_counts.len() {
+            if line_counts.len() == nrows
+                || line_counts.iter().filter(|(_, c)| *c == ncols).count() * 2 > line_counts.len()
+            {
                 return Err(err(
                     name,
                     format!("line {l}: expected {ncols} values per row, found {c}"),
@@ -286,7 +292,10 @@ mod tests {
         assert_eq!(e, "f.asc: line 7: expected 3 values per row, found 2");
         let bad_key = "ncols 3\nnrowz 2\n";
         let e = parse_asc("f.asc", bad_key).unwrap_err().to_string();
-        assert!(e.starts_with("f.asc: line 2: unknown header key 'nrowz'"), "{e}");
+        assert!(
+            e.starts_with("f.asc: line 2: unknown header key 'nrowz'"),
+            "{e}"
+        );
         let no_cellsize = "ncols 1\nnrows 1\nxllcorner 0\nyllcorner 0\n1\n";
         let e = parse_asc("f.asc", no_cellsize).unwrap_err().to_string();
         assert!(e.contains("no cellsize"), "{e}");

@@ -67,7 +67,11 @@ pub fn read_geotiff(path: &Path) -> Result<Raster, RasterError> {
             })
             .transpose()
     };
-    let scale = tag_f64s(&mut dec, Tag::ModelPixelScaleTag, "ModelPixelScaleTag (33550)")?;
+    let scale = tag_f64s(
+        &mut dec,
+        Tag::ModelPixelScaleTag,
+        "ModelPixelScaleTag (33550)",
+    )?;
     let tie = tag_f64s(&mut dec, Tag::ModelTiepointTag, "ModelTiepointTag (33922)")?;
     let transform = tag_f64s(
         &mut dec,
@@ -184,12 +188,7 @@ pub fn read_geotiff(path: &Path) -> Result<Raster, RasterError> {
     } else {
         // rows stored south to north: flip so that row 0 is north
         let dy = -sy;
-        let flipped: Vec<f64> = data
-            .chunks_exact(ncols)
-            .rev()
-            .flatten()
-            .copied()
-            .collect();
+        let flipped: Vec<f64> = data.chunks_exact(ncols).rev().flatten().copied().collect();
         data = flipped;
         (y_first + nrows as f64 * dy, dy)
     };

@@ -354,7 +354,10 @@ fn root_authority(t: &str) -> Option<u32> {
     let inner_start = start + key_len;
     let close = upper[inner_start..].find(']')? + inner_start;
     // Only the root's tag: after it nothing but closing brackets.
-    if !upper[close + 1..].chars().all(|c| c == ']' || c.is_whitespace()) {
+    if !upper[close + 1..]
+        .chars()
+        .all(|c| c == ']' || c.is_whitespace())
+    {
         return None;
     }
     let mut parts = upper[inner_start..close].split(',');
@@ -391,8 +394,7 @@ fn utm_epsg_from_name(name: &str, whole: &str) -> Option<u32> {
     if !(1..=60).contains(&zone) {
         return None;
     }
-    let datum = if name.contains("wgs_1984") || name.contains("wgs 84") || name.contains("wgs84")
-    {
+    let datum = if name.contains("wgs_1984") || name.contains("wgs 84") || name.contains("wgs84") {
         "wgs84"
     } else if name.contains("nad83") || name.contains("nad_1983") || name.contains("nad 83") {
         "nad83"

@@ -206,9 +206,13 @@ fn axis_of(file: &netcdf::File, dim: &str) -> Option<Axis> {
         _ => {}
     }
     let cv = file.variable(dim)?;
-    let axis = attr_string(&cv, "axis").unwrap_or_default().to_ascii_uppercase();
+    let axis = attr_string(&cv, "axis")
+        .unwrap_or_default()
+        .to_ascii_uppercase();
     let sn = attr_string(&cv, "standard_name").unwrap_or_default();
-    let units = attr_string(&cv, "units").unwrap_or_default().to_ascii_lowercase();
+    let units = attr_string(&cv, "units")
+        .unwrap_or_default()
+        .to_ascii_lowercase();
     if axis == "Y"
         || matches!(
             sn.as_str(),
@@ -345,15 +349,16 @@ fn grid_mapping_crs(file: &netcdf::File, var: &Variable) -> Crs {
     };
     let wkt = attr_string(&gv, "crs_wkt").or_else(|| attr_string(&gv, "spatial_ref"));
     let mut crs = wkt.as_deref().map(Crs::from_wkt).unwrap_or_default();
-    let explicit = ["epsg_code", "epsg"].iter().find_map(|a| {
-        match gv.attribute_value(a)?.ok()? {
-            AttributeValue::Str(s) => epsg_in_text(&s),
-            other => attr_to_f64s(other)
-                .first()
-                .filter(|v| v.fract() == 0.0 && **v > 0.0)
-                .map(|&v| v as u32),
-        }
-    });
+    let explicit =
+        ["epsg_code", "epsg"]
+            .iter()
+            .find_map(|a| match gv.attribute_value(a)?.ok()? {
+                AttributeValue::Str(s) => epsg_in_text(&s),
+                other => attr_to_f64s(other)
+                    .first()
+                    .filter(|v| v.fract() == 0.0 && **v > 0.0)
+                    .map(|&v| v as u32),
+            });
     if explicit.is_some() {
         crs.epsg = explicit;
     }
