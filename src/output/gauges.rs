@@ -11,7 +11,8 @@
 //! * `<dir>/<name>_gauges.nc` — CF-1.8 `featureType = "timeSeries"` (orthogonal
 //!   multidimensional representation): dimensions `station`, `time`, `name_strlen`;
 //!   `station_name(station, name_strlen)` (char, `cf_role = "timeseries_id"`), `x`, `y`,
-//!   `bed`, `cell` per station, `time(time)`, and one `(station, time)` variable per field.
+//!   `bed`, `cell` per station, `time(time)` (unlimited: the classic format wants it first),
+//!   and one `(time, station)` variable per field.
 //!
 //! Flush policy: both files are written atomically (`.tmp` + rename) by `flush`, which runs
 //! at creation (empty files: an unwritable folder is reported before the run starts), at
@@ -368,7 +369,7 @@ impl GaugeRecorder {
         define_time(&mut file, p)?;
         for f in &self.fields {
             let mut v = nc(
-                file.add_variable::<f64>(f.name, &["station", "time"]),
+                file.add_variable::<f64>(f.name, &["time", "station"]),
                 p,
                 &format!("defining {}", f.name),
             )?;
@@ -405,14 +406,12 @@ impl GaugeRecorder {
         if nt > 0 {
             put!("time", &self.times, ..);
             if ng > 0 {
-                let mut series = vec![0.0; ng * nt];
+                let mut series = vec![0.0; nt * ng];
                 for (k, f) in self.fields.iter().enumerate() {
-                    for g in 0..ng {
-                        for r in 0..nt {
-                            series[g * nt + r] = self.values[(r * ng + g) * nf + k];
-                        }
+                    for (i, s) in series.iter_mut().enumerate() {
+                        *s = self.values[i * nf + k];
                     }
-                    put!(f.name, &series, (0..ng, 0..nt));
+                    put!(f.name, &series, (0..nt, 0..ng));
                 }
             }
         }
