@@ -266,7 +266,10 @@ fn check_ugrid(run: &Run) {
         attr_str(&topo, "node_coordinates"),
         "mesh2d_node_x mesh2d_node_y"
     );
-    assert_eq!(attr_str(&topo, "face_node_connectivity"), "mesh2d_face_nodes");
+    assert_eq!(
+        attr_str(&topo, "face_node_connectivity"),
+        "mesh2d_face_nodes"
+    );
     assert_eq!(
         attr_str(&topo, "face_coordinates"),
         "mesh2d_face_x mesh2d_face_y"
@@ -356,7 +359,9 @@ fn check_ncdump(run: &Run) {
             assert!(s.contains("mesh2d:cf_role = \"mesh_topology\""), "{s}");
             assert!(s.contains("time = UNLIMITED ; // (3 currently)"), "{s}");
         }
-        Err(e) => eprintln!("\n*** SKIPPED: ncdump not runnable ({e}); the ncdump check did not run ***\n"),
+        Err(e) => eprintln!(
+            "\n*** SKIPPED: ncdump not runnable ({e}); the ncdump check did not run ***\n"
+        ),
     }
 }
 
@@ -393,7 +398,10 @@ fn check_vtk(run: &Run) {
     };
     for (k, p) in run.mesh.nodes.iter().enumerate() {
         let w = run.mesh.to_world(*p);
-        assert_eq!([pts[3 * k], pts[3 * k + 1], pts[3 * k + 2]], [w[0], w[1], 0.0]);
+        assert_eq!(
+            [pts[3 * k], pts[3 * k + 1], pts[3 * k + 2]],
+            [w[0], w[1], 0.0]
+        );
     }
     let find = |name: &str| -> Vec<f64> {
         for a in &piece.data.cell {
@@ -609,7 +617,10 @@ fn gauge_outside_the_mesh_is_an_error_naming_it() {
     let msg = err.to_string();
     println!("{msg}");
     assert!(msg.contains("in_the_notch"), "{msg}");
-    assert!(msg.contains(&format!("{x:.3}")) && msg.contains(&format!("{y:.3}")), "{msg}");
+    assert!(
+        msg.contains(&format!("{x:.3}")) && msg.contains(&format!("{y:.3}")),
+        "{msg}"
+    );
 }
 
 #[test]
@@ -637,7 +648,10 @@ fn unwritable_output_dir_is_a_clear_error() {
     ];
     for e in &errors {
         println!("{e}");
-        assert!(e.contains(&dir_s) && e.contains("create output directory"), "{e}");
+        assert!(
+            e.contains(&dir_s) && e.contains("create output directory"),
+            "{e}"
+        );
     }
 }
 
@@ -660,7 +674,14 @@ fn bad_snapshots_are_errors() {
     for o in [&mut ugrid as &mut dyn Observer, &mut vtk] {
         let e = o.snapshot(&snap).unwrap_err();
         assert!(
-            matches!(e, OutputError::Shape { expected: 3, got: 2, .. }),
+            matches!(
+                e,
+                OutputError::Shape {
+                    expected: 3,
+                    got: 2,
+                    ..
+                }
+            ),
             "{e}"
         );
     }
@@ -694,4 +715,50 @@ fn bad_snapshots_are_errors() {
         ..c
     };
     assert!(UgridNetcdf::new(&c2).is_err());
+}
+
+#[test]
+fn netcdf_is_readable_during_the_run_and_after_a_crash() {
+    let dir = out_dir("crash");
+    let mesh = l_mesh();
+    let bed = bed_of(&mesh);
+    let crs = Crs::default();
+    let c = ctx(&mesh, &crs, &bed, &dir);
+    let path = dir.join(format!("{NAME}.nc"));
+    // an older file of another run is replaced, not appended to
+    fs::write(&path, b"stale").unwrap();
+    let mut ugrid = UgridNetcdf::new(&c).unwrap();
+    let mut written = Vec::new();
+    for s in 0..2 {
+        let v = snapshot_values(&mesh, &bed, s);
+        let slices: Vec<&[f64]> = v.iter().map(|x| x.as_slice()).collect();
+        ugrid
+            .snapshot(&Snapshot {
+                time: TIMES[s],
+                step: STEPS[s],
+                values: &slices,
+            })
+            .unwrap();
+        written.push(v);
+        // a reader opening the file while the writer holds it sees every record so far
+        let f = netcdf::open(&path).unwrap();
+        assert_eq!(f.dimension_len("time"), Some(s + 1));
+        let h: Vec<f64> = f.variable("h").unwrap().get_values((s, ..)).unwrap();
+        assert_eq!(h, written[s][0]);
+    }
+    // "crash": the writer disappears without finish or close
+    std::mem::forget(ugrid);
+    let f = netcdf::open(&path).unwrap();
+    assert_eq!(f.dimension_len("time"), Some(2));
+    let t: Vec<f64> = f.variable("time").unwrap().get_values(..).unwrap();
+    assert_eq!(t, TIMES[..2].to_vec());
+    for (k, meta) in FIELDS.iter().enumerate() {
+        for (s, w) in written.iter().enumerate() {
+            let got: Vec<f64> = f.variable(meta.name).unwrap().get_values((s, ..)).unwrap();
+            assert_eq!(got, w[k]);
+        }
+    }
+    // no CRS known: no crs variable, no grid_mapping
+    assert!(f.variable("crs").is_none());
+    assert!(f.variable("h").unwrap().attribute("grid_mapping").is_none());
 }

@@ -30,8 +30,8 @@ use netcdf::{AttributeValue, Options};
 
 use super::ugrid::{define_crs, define_time, global_attrs, meta_attrs, nc, put_attrs};
 use super::{
-    check_context, check_values, commit_tmp, ensure_dir, tmp_path, write_atomic, FieldMeta,
-    MaxMaps, Observer, OutputContext, OutputError, Snapshot,
+    check_context, check_time, check_values, commit_tmp, ensure_dir, tmp_path, write_atomic,
+    FieldMeta, MaxMaps, Observer, OutputContext, OutputError, Snapshot,
 };
 use crate::mesh::CellLocator;
 use crate::raster::Crs;
@@ -187,11 +187,12 @@ impl GaugeRecorder {
     pub fn record(&mut self, time: f64, values: &[&[f64]]) -> Result<(), OutputError> {
         let csv = self.csv_path();
         check_values(values, &self.fields, self.n_cells, &csv)?;
+        check_time(time, &csv)?;
         if let Some(&previous) = self.times.last() {
             if time == previous {
                 return Ok(());
             }
-            if !(time > previous) {
+            if time <= previous {
                 return Err(OutputError::TimeNotIncreasing {
                     target: csv.display().to_string(),
                     time,

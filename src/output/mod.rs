@@ -447,6 +447,18 @@ pub(crate) fn check_values(
     Ok(())
 }
 
+/// A snapshot time must be finite.
+pub(crate) fn check_time(time: f64, target: &Path) -> Result<(), OutputError> {
+    if time.is_finite() {
+        Ok(())
+    } else {
+        Err(OutputError::invalid(
+            target,
+            format!("output time {time}: expected a finite number of seconds"),
+        ))
+    }
+}
+
 /// Current UTC time as `YYYY-MM-DDThh:mm:ssZ` (for NetCDF `history`).
 pub(crate) fn utc_now_iso() -> String {
     let secs = std::time::SystemTime::now()

@@ -30,8 +30,9 @@ use std::path::{Path, PathBuf};
 use netcdf::{AttributeValue, FileMut, Options};
 
 use super::{
-    check_context, check_values, ensure_dir, source_attribute, utc_now_iso, FieldMeta, MaxMaps,
-    Observer, OutputContext, OutputError, Snapshot, MAP_FILL_VALUE, TIME_COMMENT, TIME_UNITS,
+    check_context, check_time, check_values, ensure_dir, source_attribute, utc_now_iso, FieldMeta,
+    MaxMaps, Observer, OutputContext, OutputError, Snapshot, MAP_FILL_VALUE, TIME_COMMENT,
+    TIME_UNITS,
 };
 use crate::raster::Crs;
 
@@ -410,7 +411,7 @@ impl UgridNetcdf {
             ),
             (
                 "arrival_time",
-                "first model time at which the flow depth exceeded depth_threshold",
+                "first model time at which the flow depth exceeded depth_threshold (m)",
                 "s",
             ),
         ] {
@@ -424,8 +425,10 @@ impl UgridNetcdf {
             if name != "arrival_time" {
                 a.push(("cell_methods", "time: maximum".into()));
             }
-            // rewritten in place (same size) at finish
-            a.push(("depth_threshold", f64::NAN.into()));
+            if name != "max_depth" {
+                // rewritten in place (same size) at finish
+                a.push(("depth_threshold", f64::NAN.into()));
+            }
             put_attrs(&mut v, a, p)?;
         }
         nc(file.enddef(), p, "leaving define mode")?;
@@ -507,8 +510,9 @@ impl UgridNetcdf {
 impl Observer for UgridNetcdf {
     fn snapshot(&mut self, snap: &Snapshot) -> Result<(), OutputError> {
         check_values(snap.values, &self.fields, self.n_cells, &self.path)?;
+        check_time(snap.time, &self.path)?;
         if let Some(previous) = self.last_time {
-            if !(snap.time > previous) {
+            if snap.time <= previous {
                 return Err(OutputError::TimeNotIncreasing {
                     target: self.path.display().to_string(),
                     time: snap.time,
@@ -571,11 +575,13 @@ impl Observer for UgridNetcdf {
                 .variable_mut(name)
                 .ok_or_else(|| OutputError::invalid(p, format!("variable {name} vanished")))?;
             nc(var.put_values(&data, ..), p, &format!("writing {name}"))?;
-            nc(
-                var.put_attribute("depth_threshold", maps.arrival_threshold),
-                p,
-                &format!("setting {name}:depth_threshold"),
-            )?;
+            if name != "max_depth" {
+                nc(
+                    var.put_attribute("depth_threshold", maps.arrival_threshold),
+                    p,
+                    &format!("setting {name}:depth_threshold"),
+                )?;
+            }
         }
         nc(file.sync(), p, "syncing")?;
         if let Some(f) = self.file.take() {

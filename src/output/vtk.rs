@@ -19,12 +19,13 @@ use vtkio::model::{
 use vtkio::xml::Compressor;
 
 use super::{
-    check_context, check_values, ensure_dir, pvd::write_pvd, write_atomic, FieldMeta, MaxMaps,
-    Observer, OutputContext, OutputError, Snapshot,
+    check_context, check_time, check_values, ensure_dir, pvd::write_pvd, write_atomic, FieldMeta,
+    MaxMaps, Observer, OutputContext, OutputError, Snapshot,
 };
 
-/// zlib level of the binary arrays (1 fastest … 9 smallest).
-const ZLIB_LEVEL: u32 = 5;
+/// zlib level of the binary arrays (1 fastest … 9 smallest): snapshots are frequent and
+/// float64 data compress little better at higher levels.
+const ZLIB_LEVEL: u32 = 1;
 
 /// A series of `.vtu` snapshots with a `.pvd` index.
 #[derive(Debug)]
@@ -147,8 +148,9 @@ impl Observer for VtkSeries {
         let file = format!("{}_{:04}.vtu", self.name, self.entries.len());
         let path = self.dir.join(&file);
         check_values(snap.values, &self.fields, self.n_cells, &path)?;
+        check_time(snap.time, &path)?;
         if let Some(&(previous, _)) = self.entries.last() {
-            if !(snap.time > previous) {
+            if snap.time <= previous {
                 return Err(OutputError::TimeNotIncreasing {
                     target: path.display().to_string(),
                     time: snap.time,
