@@ -8,6 +8,9 @@ Usage: python3 tools/check_outputs.py DIR NAME
   and the max/arrival maps;
 * <DIR>/<NAME>.pvd: every listed .vtu reads with meshio, has the .nc's triangle count, node
   coordinates and cell fields (h etc.) equal to the .nc's records;
+* <DIR>/<NAME>_{max_depth,max_speed,arrival_time}.tif (when present): parsed with a small
+  TIFF reader written here (independent of the Rust tiff crate): float32, GeoTIFF tags, and
+  up to 200 pixels compared with the .nc map value of the face containing the pixel centre;
 * <DIR>/<NAME>_gauges.nc: CF timeSeries with station names, coordinates and series
   (and <DIR>/gauges.csv has one row per record and station).
 
@@ -15,8 +18,10 @@ Prints a summary and exits non-zero with a message on the first problem.
 """
 
 import os
+import struct
 import sys
 import xml.etree.ElementTree as ET
+import zlib
 
 import meshio
 import netCDF4
@@ -119,6 +124,99 @@ def check_vtk_series(dir_, name, nc_fields, nc_times, geom):
     return len(entries)
 
 
+TIFF_TYPES = {1: ("B", 1), 2: ("s", 1), 3: ("H", 2), 4: ("I", 4), 11: ("f", 4), 12: ("d", 8), 16: ("Q", 8)}
+
+
+def read_tiff(path):
+    """Tags and float32 pixels of a little/big-endian classic TIFF with strips."""
+    with open(path, "rb") as fh:
+        buf = fh.read()
+    bo = {b"II": "<", b"MM": ">"}.get(buf[:2])
+    need(bo is not None, f"{path}: not a TIFF")
+    need(struct.unpack(bo + "H", buf[2:4])[0] == 42, f"{path}: not a classic TIFF")
+    off = struct.unpack(bo + "I", buf[4:8])[0]
+    n = struct.unpack(bo + "H", buf[off:off + 2])[0]
+    tags = {}
+    for k in range(n):
+        e = off + 2 + 12 * k
+        tag, typ, count = struct.unpack(bo + "HHI", buf[e:e + 8])
+        if typ not in TIFF_TYPES:  # e.g. RATIONAL resolutions: not needed here
+            continue
+        fmt, size = TIFF_TYPES[typ]
+        raw = buf[e + 8:e + 12] if size * count <= 4 else buf[
+            struct.unpack(bo + "I", buf[e + 8:e + 12])[0]:][:size * count]
+        if typ == 2:
+            tags[tag] = raw[:count].rstrip(b"\0").decode()
+        else:
+            tags[tag] = list(struct.unpack(bo + fmt * count, raw[:size * count]))
+    w, h = tags[256][0], tags[257][0]
+    need(tags.get(258) == [32] and tags.get(339) == [3], f"{path}: not float32")
+    comp = tags.get(259, [1])[0]
+    need(tags.get(317, [1])[0] == 1, f"{path}: predictor not supported here")
+    data = b""
+    for o, c in zip(tags[273], tags[279]):
+        chunk = buf[o:o + c]
+        data += zlib.decompress(chunk) if comp in (8, 32946) else chunk
+        need(comp in (1, 8, 32946), f"{path}: compression {comp} not supported here")
+    px = np.frombuffer(data, dtype=bo + "f4")
+    need(px.size == w * h, f"{path}: {px.size} pixels for {w} x {h}")
+    return tags, px.reshape(h, w)
+
+
+def locate(x, y, faces, px, py):
+    """Index of the face containing (px, py), or -1 (brute force, closed triangles)."""
+    ax, ay = x[faces[:, 0]], y[faces[:, 0]]
+    bx, by = x[faces[:, 1]], y[faces[:, 1]]
+    cx, cy = x[faces[:, 2]], y[faces[:, 2]]
+    scale = np.maximum(np.abs(bx - ax) + np.abs(by - ay), np.abs(cx - ax) + np.abs(cy - ay)) ** 2
+    tol = -1e-9 * scale
+    d1 = (bx - ax) * (py - ay) - (by - ay) * (px - ax)
+    d2 = (cx - bx) * (py - by) - (cy - by) * (px - bx)
+    d3 = (ax - cx) * (py - cy) - (ay - cy) * (px - cx)
+    hit = np.nonzero((d1 >= tol) & (d2 >= tol) & (d3 >= tol))[0]
+    return int(hit.min()) if hit.size else -1
+
+
+def check_geotiffs(dir_, name, nc_path, geom):
+    x, y, faces = geom
+    ds = netCDF4.Dataset(nc_path)
+    ds.set_auto_mask(False)
+    checked = {}
+    rng = np.random.default_rng(1)
+    for what in ("max_depth", "max_speed", "arrival_time"):
+        path = os.path.join(dir_, f"{name}_{what}.tif")
+        if not os.path.isfile(path):
+            continue
+        need(what in ds.variables, f"{nc_path}: no {what} to compare {path} with")
+        cell_values = ds[what][:]
+        fill = ds[what].getncattr("_FillValue")
+        tags, px = read_tiff(path)
+        for t in (33550, 33922, 34735, 42113):
+            need(t in tags, f"{path}: GeoTIFF tag {t} missing")
+        nodata = float(tags[42113])
+        sx, sy = tags[33550][:2]
+        x_west, y_north = tags[33922][3], tags[33922][4]
+        keys = tags[34735]
+        key_ids = keys[4::4]
+        need(1024 in key_ids and 1025 in key_ids, f"{path}: GTModelType/GTRasterType keys missing")
+        h, w = px.shape
+        need(x_west <= x.min() + 1e-6 and x_west + w * sx >= x.max() - 1e-6
+             and y_north >= y.max() - 1e-6 and y_north - h * sy <= y.min() + 1e-6,
+             f"{path}: raster extent does not cover the mesh")
+        n_sample = min(200, w * h)
+        flat = rng.choice(w * h, size=n_sample, replace=False)
+        for k in flat:
+            r, c = divmod(int(k), w)
+            pxc, pyc = x_west + (c + 0.5) * sx, y_north - (r + 0.5) * sy
+            f = locate(x, y, faces, pxc, pyc)
+            want = nodata if f < 0 or cell_values[f] == fill else np.float32(cell_values[f])
+            need(px[r, c] == want,
+                 f"{path}: pixel ({r}, {c}) at ({pxc}, {pyc}) is {px[r, c]}, expected {want} (face {f})")
+        checked[what] = f"{w}x{h}, {n_sample} pixels compared"
+    ds.close()
+    return checked
+
+
 def check_gauges(path):
     if not os.path.isfile(path):
         return None
@@ -150,6 +248,7 @@ def main():
     try:
         summary, fields, times, geom = check_ugrid(os.path.join(dir_, f"{name}.nc"))
         n_vtu = check_vtk_series(dir_, name, fields, times, geom)
+        tifs = check_geotiffs(dir_, name, os.path.join(dir_, f"{name}.nc"), geom)
         gauges = check_gauges(os.path.join(dir_, f"{name}_gauges.nc"))
     except CheckError as e:
         print(f"check_outputs: FAILED: {e}", file=sys.stderr)
@@ -161,6 +260,8 @@ def main():
     for k, v in summary.items():
         print(f"  nc {k}: {v}")
     print(f"  vtu files read with meshio: {n_vtu}")
+    for k, v in tifs.items():
+        print(f"  GeoTIFF {k}: {v}")
     if gauges is None:
         print("  gauges nc: absent")
     else:
