@@ -68,7 +68,7 @@ pub use vtk::VtkSeries;
 /// Units of every time coordinate written (NetCDF `time` variables).
 ///
 /// The model clock starts at 0 s and has no calendar date; CF checkers require a time
-/// coordinate to have units "<unit> since <reference>", so a nominal reference date is used
+/// coordinate to have units "`<unit> since <reference>`", so a nominal reference date is used
 /// and each time variable says so in its `comment`.
 pub const TIME_UNITS: &str = "seconds since 1970-01-01 00:00:00";
 /// The `comment` attribute explaining [`TIME_UNITS`].
