@@ -68,7 +68,7 @@ pub use vtk::VtkSeries;
 /// Units of every time coordinate written (NetCDF `time` variables).
 ///
 /// The model clock starts at 0 s and has no calendar date; CF checkers require a time
-/// coordinate to have units "<unit> since <reference>", so a nominal reference date is used
+/// coordinate to have units "`<unit> since <reference>`", so a nominal reference date is used
 /// and each time variable says so in its `comment`.
 pub const TIME_UNITS: &str = "seconds since 1970-01-01 00:00:00";
 /// The `comment` attribute explaining [`TIME_UNITS`].
@@ -445,6 +445,18 @@ pub(crate) fn check_values(
         }
     }
     Ok(())
+}
+
+/// A snapshot time must be finite.
+pub(crate) fn check_time(time: f64, target: &Path) -> Result<(), OutputError> {
+    if time.is_finite() {
+        Ok(())
+    } else {
+        Err(OutputError::invalid(
+            target,
+            format!("output time {time}: expected a finite number of seconds"),
+        ))
+    }
 }
 
 /// Current UTC time as `YYYY-MM-DDThh:mm:ssZ` (for NetCDF `history`).
