@@ -306,8 +306,8 @@ impl RunLog {
         let _ = writeln!(self.file, "{s}");
         if !self.quiet {
             match &self.bar {
-                Some(b) => b.println(s),
-                None => eprintln!("{s}"),
+                Some(b) if !b.is_hidden() => b.println(s),
+                _ => eprintln!("{s}"),
             }
         }
     }

@@ -389,6 +389,26 @@ pub struct GaugeSpec {
     pub y: f64,
 }
 
+/// Lexically remove `.` and `a/..` pairs from a path (no file-system access).
+pub fn normalize(p: &Path) -> PathBuf {
+    use std::path::Component;
+    let mut out: Vec<Component> = Vec::new();
+    for c in p.components() {
+        match c {
+            Component::CurDir => {}
+            Component::ParentDir if matches!(out.last(), Some(Component::Normal(_))) => {
+                out.pop();
+            }
+            c => out.push(c),
+        }
+    }
+    if out.is_empty() {
+        PathBuf::from(".")
+    } else {
+        out.iter().collect()
+    }
+}
+
 impl Scene {
     /// Read and validate a scene file.
     pub fn read(path: &Path) -> Result<Scene, SceneError> {
@@ -419,7 +439,7 @@ impl Scene {
     fn resolve_paths(&mut self, folder: &Path) {
         let fix = |p: &mut PathBuf| {
             if p.is_relative() {
-                *p = folder.join(&*p);
+                *p = normalize(&folder.join(&*p));
             }
         };
         fix(&mut self.mesh.file);
@@ -430,7 +450,7 @@ impl Scene {
         let fix_field = |f: &mut Option<FieldSpec>| {
             if let Some(FieldSpec::Raster { raster }) = f {
                 if raster.is_relative() {
-                    *raster = folder.join(&*raster);
+                    *raster = normalize(&folder.join(&*raster));
                 }
             }
         };
