@@ -347,6 +347,7 @@ fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
         flux: scene.numerics.flux,
         order: scene.numerics.order(),
         cfl: scene.numerics.cfl,
+        limiter: scene.numerics.limiter,
         dry_depth: scene.numerics.dry_depth,
         g: scene.model.gravity,
         parallel: rayon::current_num_threads() > 1,

@@ -27,7 +27,7 @@ use serde::Deserialize;
 use thiserror::Error;
 
 use crate::flux::NumericalFlux;
-use crate::solver::Order;
+use crate::solver::{Limiter, Order};
 
 /// Error reading a scene file.
 #[derive(Debug, Error)]
@@ -174,6 +174,9 @@ pub struct NumericsSection {
     /// CFL number in (0, 1] (default 0.9)
     #[serde(default = "default_cfl")]
     pub cfl: f64,
+    /// slope limiter of order 2: `"venkatakrishnan"` (default) or `"barth-jespersen"`
+    #[serde(default)]
+    pub limiter: Limiter,
     /// depth below which a cell is dry (m, default 1e-6)
     #[serde(default = "default_dry")]
     pub dry_depth: f64,
@@ -198,6 +201,7 @@ impl Default for NumericsSection {
             flux: NumericalFlux::Hll,
             order: 2,
             cfl: 0.9,
+            limiter: Limiter::Venkatakrishnan,
             dry_depth: 1e-6,
             threads: 0,
         }

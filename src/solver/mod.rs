@@ -4,5 +4,5 @@
 pub mod shallow_water;
 
 pub use shallow_water::{
-    Friction, Order, SchemeOptions, ShallowWaterSolver, StaticFields, SwState,
+    Friction, Limiter, Order, SchemeOptions, ShallowWaterSolver, StaticFields, SwState,
 };

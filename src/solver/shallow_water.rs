@@ -51,6 +51,22 @@ pub enum Order {
     Second,
 }
 
+/// Slope limiter of the second-order reconstruction.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Limiter {
+    /// Barth–Jespersen (1989): the largest gradient keeping every edge value within the
+    /// neighbours' range. Sharp, but not differentiable: steady shocks may flicker.
+    BarthJespersen,
+    /// Venkatakrishnan (1995) smooth limiter on η, u, v with ε = K·(local range), K = 0.3;
+    /// Barth–Jespersen on the depth (positivity). Default.
+    #[default]
+    Venkatakrishnan,
+}
+
+/// K of the Venkatakrishnan limiter, relative to the local range of the variable.
+pub const VENKAT_K: f64 = 0.3;
+
 /// Numerical options of the scheme.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SchemeOptions {
@@ -60,6 +76,8 @@ pub struct SchemeOptions {
     pub order: Order,
     /// CFL number (0, 1]
     pub cfl: f64,
+    /// slope limiter (second order)
+    pub limiter: Limiter,
     /// depth below which a cell is dry: its velocity is zero (m)
     pub dry_depth: f64,
     /// gravity (m/s²)
@@ -74,6 +92,7 @@ impl Default for SchemeOptions {
             flux: NumericalFlux::Hll,
             order: Order::Second,
             cfl: 0.9,
+            limiter: Limiter::Venkatakrishnan,
             dry_depth: 1e-6,
             g: 9.81,
             parallel: true,
@@ -583,7 +602,8 @@ impl<'m> ShallowWaterSolver<'m> {
         }
         let m = self.mesh;
         let prim = &self.prim;
-        let fg = |(c, g): (usize, &mut CellGrad)| *g = limited_gradient(m, prim, c, dry);
+        let limiter = self.opts.limiter;
+        let fg = |(c, g): (usize, &mut CellGrad)| *g = limited_gradient(m, prim, c, dry, limiter);
         if par {
             self.grad.par_iter_mut().enumerate().for_each(fg);
         } else {
@@ -854,7 +874,7 @@ fn hydrostatic_flux(
 
 /// Least-squares gradient of η, h, u, v from the neighbouring centroids, Barth–Jespersen
 /// limited per variable; zero if the cell or any neighbour is dry.
-fn limited_gradient(m: &Mesh, prim: &[Prim], c: usize, dry: f64) -> CellGrad {
+fn limited_gradient(m: &Mesh, prim: &[Prim], c: usize, dry: f64, limiter: Limiter) -> CellGrad {
     let pc = prim[c];
     if pc.h <= dry {
         return CellGrad::default();
@@ -906,16 +926,34 @@ fn limited_gradient(m: &Mesh, prim: &[Prim], c: usize, dry: f64) -> CellGrad {
         }
         let gx = (a22 * b1 - a12 * b2) / det;
         let gy = (a11 * b2 - a12 * b1) / det;
-        // Barth–Jespersen at the edge midpoints
+        // limiter factor from the edge midpoints
+        let eps2 = match limiter {
+            Limiter::BarthJespersen => 0.0,
+            Limiter::Venkatakrishnan => {
+                let r = VENKAT_K * (qmax - qmin);
+                r * r
+            }
+        };
         let mut phi: f64 = 1.0;
         for &e in &m.cell_edges[c] {
             let mid = m.edge_midpoint[e as usize];
-            let dq = gx * (mid[0] - cen[0]) + gy * (mid[1] - cen[1]);
-            if dq > 1e-300 {
-                phi = phi.min((qmax - q) / dq);
-            } else if dq < -1e-300 {
-                phi = phi.min((qmin - q) / dq);
-            }
+            let d2 = gx * (mid[0] - cen[0]) + gy * (mid[1] - cen[1]);
+            let d1 = if d2 > 1e-300 {
+                qmax - q
+            } else if d2 < -1e-300 {
+                qmin - q
+            } else {
+                continue;
+            };
+            // Barth–Jespersen: min(1, d1/d2); for the depth always (positivity)
+            let bj = d1 / d2;
+            let f = if eps2 > 0.0 && var != 1 {
+                // Venkatakrishnan (1995): a smooth version of min(1, d1/d2)
+                (d1 * d1 + eps2 + 2.0 * d1 * d2) / (d1 * d1 + 2.0 * d2 * d2 + d1 * d2 + eps2)
+            } else {
+                bj
+            };
+            phi = phi.min(f);
         }
         let phi = phi.clamp(0.0, 1.0);
         *o = [phi * gx, phi * gy];
