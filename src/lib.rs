@@ -5,7 +5,9 @@
 //! hierarchy of simpler members around it, on unstructured triangle meshes.
 #![warn(missing_docs)]
 
+pub mod closures;
 pub mod data;
 pub mod mesh;
 pub mod output;
 pub mod raster;
+pub mod uniform;
