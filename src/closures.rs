@@ -276,7 +276,8 @@ pub fn dilatancy_rate_closure_c(
 ) -> f64 {
     let fluid = 1.0 - phi;
     let source_ii = beta / fluid
-        * (h_m * h_m / (3.0 * fluid) * div_relative_flux - 0.5 * h_m * relative_velocity_dot_grad_b);
+        * (h_m * h_m / (3.0 * fluid) * div_relative_flux
+            - 0.5 * h_m * relative_velocity_dot_grad_b);
     let lhs = 1.0 + beta * k_p * gamma_dot * h_m * h_m / (3.0 * fluid * fluid);
     k_p * gamma_dot * (critical_pressure - mean_hydrostatic - source_ii) / lhs
 }
@@ -558,7 +559,10 @@ mod tests {
 
     #[test]
     fn shear_rate_factor_and_sign() {
-        assert!((shear_rate(-0.3, 0.1, 3.0) - 9.0).abs() < 1e-14, "γ̇ uses |v|");
+        assert!(
+            (shear_rate(-0.3, 0.1, 3.0) - 9.0).abs() < 1e-14,
+            "γ̇ uses |v|"
+        );
         assert!((shear_rate(0.3, 0.1, 1.0) - 3.0).abs() < 1e-15);
     }
 
@@ -580,7 +584,10 @@ mod tests {
     #[test]
     fn critical_fraction_limits_and_monotonicity() {
         let (phi_stat, k2, eta) = (0.582, 25.0, 1e-2);
-        assert_eq!(critical_fraction_inertial(phi_stat, k2, eta, 0.0, 10.0), phi_stat);
+        assert_eq!(
+            critical_fraction_inertial(phi_stat, k2, eta, 0.0, 10.0),
+            phi_stat
+        );
         let mut previous = phi_stat;
         for i in 1..20 {
             let gd = i as f64;
@@ -668,7 +675,10 @@ mod tests {
                 let rate = dilatancy_rate(params.dilatancy_k, gd, phi_try, phi_ceq);
                 let residual = s.p_s_b - (p_h + c * rate);
                 let scale = p_h + (c * rate).abs();
-                assert!(residual.abs() <= 1e-11 * scale, "residual {residual} at γ̇={gd}");
+                assert!(
+                    residual.abs() <= 1e-11 * scale,
+                    "residual {residual} at γ̇={gd}"
+                );
                 assert!(s.phi_ceq < params.phi_c_stat);
                 assert!((s.p_e_b + c * s.dilatancy).abs() <= 1e-11 * scale);
             }
@@ -682,14 +692,20 @@ mod tests {
 
     #[test]
     fn loose_packing_is_fluidised_when_pore_pressure_exceeds_weight() {
-        // very loose and fast: the excess pore pressure carries almost the whole weight,
-        // p_s|b stays positive but ≪ hydrostatic (§4.6, "totally fluidized")
+        // very loose, slowly sheared: the excess pore pressure carries almost the whole weight,
+        // p_s|b stays positive but ≪ hydrostatic (§4.6, "totally fluidized"); a hand solution
+        // of the quadratic gives p_s|b ≈ 1.95 Pa against p_hydro ≈ 34.8 Pa
         let params = ClosureParams::default();
         let (phi, h) = (0.45, 6.1e-3);
         let p_h = params.bed_hydrostatic(phi, 8.6, h);
         let c = bed_excess_pressure_factor(params.drag(phi), phi, h);
-        let s = params.bed_state(p_h, c, 50.0, phi);
-        assert!(s.p_s_b > 0.0 && s.p_s_b < 1e-2 * p_h, "p_s|b = {}", s.p_s_b);
-        assert!(s.p_e_b > 0.99 * p_h);
+        let s = params.bed_state(p_h, c, 1.0, phi);
+        assert!(s.p_s_b > 0.0 && s.p_s_b < 0.1 * p_h, "p_s|b = {}", s.p_s_b);
+        assert!((s.p_s_b - 1.95).abs() < 0.01, "p_s|b = {}", s.p_s_b);
+        assert!(s.p_e_b > 0.9 * p_h && s.dilatancy < 0.0);
+        // sheared fast, the same packing is denser than its critical fraction: the inertial
+        // number lowers φ_c^eq below φ, Φ > 0 and p_s|b exceeds the hydrostatic value
+        let fast = params.bed_state(p_h, c, 50.0, phi);
+        assert!(fast.phi_ceq < phi && fast.dilatancy > 0.0 && fast.p_s_b > p_h);
     }
 }

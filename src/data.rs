@@ -12,7 +12,10 @@ use std::path::PathBuf;
 pub fn shared_data_dir() -> PathBuf {
     match std::env::var_os("LAHAR_DATA") {
         Some(d) => PathBuf::from(d),
-        None => PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("..").join("shared").join("data"),
+        None => PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+            .join("..")
+            .join("shared")
+            .join("data"),
     }
 }
 

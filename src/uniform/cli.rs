@@ -138,9 +138,10 @@ impl UniformArgs {
             let Some((name, value)) = assignment.split_once('=') else {
                 bail!("--set expects NAME=VALUE, got `{assignment}`");
             };
-            let value: f64 = value.trim().parse().with_context(|| {
-                format!("--set {assignment}: `{value}` is not a number")
-            })?;
+            let value: f64 = value
+                .trim()
+                .parse()
+                .with_context(|| format!("--set {assignment}: `{value}` is not a number"))?;
             params.set(name.trim(), value)?;
         }
         params.validate()?;
@@ -151,7 +152,11 @@ impl UniformArgs {
 fn format_times(label: &str, params: &UniformParams, phi: f64, h_m: f64, alphas: &[f64]) -> String {
     let mut line = format!("  {label:<34}");
     let base = characteristic_times(params, phi, h_m, None);
-    let _ = write!(line, " t_visc = {:.3e} s   t_rel = {:.3e} s", base.t_visc, base.t_rel);
+    let _ = write!(
+        line,
+        " t_visc = {:.3e} s   t_rel = {:.3e} s",
+        base.t_visc, base.t_rel
+    );
     for &alpha in alphas {
         let t_ig = characteristic_times(params, phi, h_m, Some(alpha))
             .t_ig
@@ -275,10 +280,13 @@ pub fn describe(data_set: DataSet, params: &UniformParams, models: &[Model]) -> 
 pub fn summarize(result: &RunResult, steady: Option<&SteadyState>) -> String {
     let mut text = String::new();
     let last = result.last();
+    let mass_note = match result.model {
+        Model::PailhaPouliquen { .. } => "change of φh_m (PP conserves h_m instead)",
+        _ => "solid-mass drift",
+    };
     let _ = write!(
         text,
-        "  {:<18} steps accepted {:>6}, rejected {:>5}, f evaluations {:>7}; solid-mass drift \
-         {:.1e}",
+        "  {:<18} steps accepted {:>6}, rejected {:>5}, f evaluations {:>7}; {mass_note} {:.1e}",
         result.model.label(),
         result.stats.accepted,
         result.stats.rejected,

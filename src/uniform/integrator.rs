@@ -421,11 +421,7 @@ mod tests {
                 y = integrator.attempt(&system, &y, 0.1).y;
             }
             // error after 10 steps: stiff transient gone, smooth error O(h^p)
-            assert!(
-                (y[0] - 1f64.cos()).abs() < 1e-2,
-                "{method:?}: y = {}",
-                y[0]
-            );
+            assert!((y[0] - 1f64.cos()).abs() < 1e-2, "{method:?}: y = {}", y[0]);
         }
     }
 
@@ -439,8 +435,8 @@ mod tests {
         let mut integrator = Rosenbrock::new(RosenbrockMethod::Rodas3, tol);
         let mut y = DVector::from_vec(vec![1.0, 0.0]);
         let mut t = 0.0;
-        let mut h = 1e-6;
-        let t_end = 5.0;
+        let mut h: f64 = 1e-6;
+        let t_end: f64 = 5.0;
         while t < t_end {
             let step = h.min(t_end - t);
             let attempt = integrator.attempt(&system, &y, step);
@@ -451,7 +447,11 @@ mod tests {
             h = attempt.next_h;
         }
         // global error within a few hundred times the tolerance (tolerance 1e-6 absolute)
-        assert!((y[0] - t_end.cos()).abs() < 1e-6, "error {}", y[0] - t_end.cos());
+        assert!(
+            (y[0] - t_end.cos()).abs() < 1e-6,
+            "error {}",
+            y[0] - t_end.cos()
+        );
         assert!(integrator.stats.accepted < 2000, "{:?}", integrator.stats);
     }
 }

@@ -158,8 +158,18 @@ impl UniformParams {
             c.phi_c_stat > 0.0 && c.phi_c_stat < 1.0,
             "a volume fraction in (0, 1)",
         )?;
-        check("tan_delta", c.tan_delta, c.tan_delta >= 0.0, "a non-negative coefficient")?;
-        check("K", c.dilatancy_k, c.dilatancy_k >= 0.0, "a non-negative constant")?;
+        check(
+            "tan_delta",
+            c.tan_delta,
+            c.tan_delta >= 0.0,
+            "a non-negative coefficient",
+        )?;
+        check(
+            "K",
+            c.dilatancy_k,
+            c.dilatancy_k >= 0.0,
+            "a non-negative constant",
+        )?;
         check("K1", c.k1, c.k1 >= 0.0, "a non-negative constant")?;
         check("K2", c.k2, c.k2 >= 0.0, "a non-negative constant")?;
         check(
@@ -182,7 +192,12 @@ impl UniformParams {
             self.phi0 > 0.0 && self.phi0 < 1.0,
             "a volume fraction in (0, 1)",
         )?;
-        check("k_b", self.k_b, self.k_b >= 0.0, "a non-negative coefficient")?;
+        check(
+            "k_b",
+            self.k_b,
+            self.k_b >= 0.0,
+            "a non-negative coefficient",
+        )?;
         check(
             "exchange_factor",
             self.exchange_momentum_factor,
@@ -284,7 +299,10 @@ impl DataSet {
             DataSet::LowViscosityLoose => low,
             DataSet::LowViscosityDense => UniformParams { phi0: 0.592, ..low },
             DataSet::HighViscosityLoose => high,
-            DataSet::HighViscosityDense => UniformParams { phi0: 0.588, ..high },
+            DataSet::HighViscosityDense => UniformParams {
+                phi0: 0.588,
+                ..high
+            },
         }
     }
 

@@ -365,10 +365,7 @@ fn motion_at_rest(params: &UniformParams, model: Model, y: &[f64]) -> Option<Mot
 /// capacity (tan δ + K(φ⁰ − φ_c^stat))₊ p^hydro / h_m at t = 0).
 pub fn release_from_rest(params: &UniformParams, model: Model) -> bool {
     let y = initial_state(params, model);
-    matches!(
-        motion_at_rest(params, model, &y),
-        Some(Motion::Moving(_))
-    )
+    matches!(motion_at_rest(params, model, &y), Some(Motion::Moving(_)))
 }
 
 fn initial_state(params: &UniformParams, model: Model) -> [f64; 3] {
@@ -586,7 +583,9 @@ pub struct RunResult {
 impl RunResult {
     /// The last output row (at t_end).
     pub fn last(&self) -> &OutputRow {
-        self.rows.last().expect("a run has at least the initial row")
+        self.rows
+            .last()
+            .expect("a run has at least the initial row")
     }
 
     /// Largest relative deviation of φh_m from its initial value over the outputs.
@@ -762,7 +761,10 @@ pub fn run_model(
             let tolerance = match motion {
                 Motion::Moving(_) => 1e-13,
                 Motion::Stuck => {
-                    1e-10 * system.evaluate(y.as_slice()).map_or(1.0, |e| e.friction.abs())
+                    1e-10
+                        * system
+                            .evaluate(y.as_slice())
+                            .map_or(1.0, |e| e.friction.abs())
                 }
             };
             let (length, state) = locate_switch(

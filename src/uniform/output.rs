@@ -226,7 +226,9 @@ fn draw_chart(
         .iter()
         .flat_map(|(r, _)| r.rows.iter().map(|row| row.t))
         .filter(|t| *t > 0.0)
-        .fold((f64::INFINITY, 0.0f64), |(lo, hi), t| (lo.min(t), hi.max(t)));
+        .fold((f64::INFINITY, 0.0f64), |(lo, hi), t| {
+            (lo.min(t), hi.max(t))
+        });
     if !(t_min < t_max) {
         return Err("no positive output times".to_string());
     }
