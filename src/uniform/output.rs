@@ -168,13 +168,13 @@ const PANELS: [Panel; 8] = [
 /// The panel that carries the legend (its curves rise from the lower left).
 const LEGEND_PANEL: &str = "v (m/s)";
 
-fn format_tick(y: f64) -> String {
-    let magnitude = y.abs();
-    if y == 0.0 {
+/// Tick label of `y` on an axis whose largest magnitude is `axis_max` and span `span`: one
+/// format per axis, 4 significant digits, exact zero for rounding noise.
+fn format_tick(y: f64, axis_max: f64, span: f64) -> String {
+    if y.abs() <= 1e-9 * span {
         "0".to_string()
-    } else if (1e-2..1e4).contains(&magnitude) {
-        // four significant digits
-        let decimals = (3 - magnitude.log10().floor() as i32).max(0) as usize;
+    } else if (1e-2..1e4).contains(&axis_max) {
+        let decimals = (3 - axis_max.log10().floor() as i32).max(0) as usize;
         format!("{y:.decimals$}")
     } else {
         format!("{y:.3e}")
@@ -266,7 +266,7 @@ fn draw_chart(
             .configure_mesh()
             .x_desc("t (s)")
             .x_label_formatter(&|t| format!("{t:.0e}"))
-            .y_label_formatter(&|y| format_tick(*y))
+            .y_label_formatter(&|y| format_tick(*y, y_lo.abs().max(y_hi.abs()), y_hi - y_lo))
             .label_style(("sans-serif", 13))
             .draw()
             .map_err(|e| err(&e))?;
