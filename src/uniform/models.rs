@@ -613,6 +613,7 @@ fn switching_value(system: &UniformSystem, y: &DVector<f64>) -> Option<f64> {
 /// where the switching function reaches 0. `step` is an accepted step whose end has a
 /// negative value. Returns (step length, state): for a moving layer the last state with
 /// s·v ≥ 0 (the caller sets v = 0), for a stuck one the first state past the release.
+#[allow(clippy::too_many_arguments)]
 fn locate_switch(
     integrator: &mut Rosenbrock,
     system: &UniformSystem,
