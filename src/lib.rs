@@ -12,6 +12,7 @@
 
 pub mod bench;
 pub mod boundary;
+pub mod closures;
 pub mod data;
 pub mod exact;
 pub mod flux;
@@ -22,3 +23,4 @@ pub mod raster;
 pub mod run;
 pub mod scene;
 pub mod solver;
+pub mod uniform;

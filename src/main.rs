@@ -32,6 +32,9 @@ enum Command {
     },
     /// Measure cell-updates per second of the solver kernels.
     Bench(lahar::bench::BenchArgs),
+    /// Spatially uniform immersed flows of the paper's §5 (no mesh): proposed,
+    /// Pailha–Pouliquen and Iverson–George models.
+    Uniform(lahar::uniform::UniformArgs),
 }
 
 fn main() -> ExitCode {
@@ -55,6 +58,7 @@ fn main() -> ExitCode {
             .map(|(m, r)| print!("{}", lahar::gmsh::mesh_info(&m, &r)))
             .map_err(Into::into),
         Command::Bench(args) => lahar::bench::run(&args),
+        Command::Uniform(args) => lahar::uniform::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
