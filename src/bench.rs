@@ -51,25 +51,49 @@ pub struct BenchRow {
 pub fn dam_break_mesh(cells: usize) -> Mesh {
     let ny = ((cells as f64 / 10.0).sqrt().round() as usize).max(2);
     let nx = 5 * ny;
-    Mesh::build(&MeshSource::rectangle(0.0, 0.0, 100.0, 20.0, nx, ny, 0.2)).expect("valid mesh").0
+    Mesh::build(&MeshSource::rectangle(0.0, 0.0, 100.0, 20.0, nx, ny, 0.2))
+        .expect("valid mesh")
+        .0
 }
 
 /// Measure one configuration.
-pub fn measure(mesh: &Mesh, order: Order, flux: NumericalFlux, threads: usize, steps: u64, repeats: usize) -> BenchRow {
+pub fn measure(
+    mesh: &Mesh,
+    order: Order,
+    flux: NumericalFlux,
+    threads: usize,
+    steps: u64,
+    repeats: usize,
+) -> BenchRow {
     let n = mesh.n_cells();
     let mut st = SwState::zeros(n);
     for c in 0..n {
-        st.h[c] = if mesh.cell_centroid[c][0] < 50.0 { 1.0 } else { 0.1 };
+        st.h[c] = if mesh.cell_centroid[c][0] < 50.0 {
+            1.0
+        } else {
+            0.1
+        };
     }
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build().expect("thread pool");
-    let opts = SchemeOptions { order, flux, parallel: threads > 1, ..Default::default() };
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .expect("thread pool");
+    let opts = SchemeOptions {
+        order,
+        flux,
+        parallel: threads > 1,
+        ..Default::default()
+    };
     let bcs = vec![BoundaryCondition::Wall; mesh.boundary_tags.len()];
     let mut rates = Vec::new();
     pool.install(|| {
         for rep in 0..=repeats {
             let mut s = ShallowWaterSolver::new(
                 mesh,
-                StaticFields { bed: vec![0.0; n], friction: Friction::None },
+                StaticFields {
+                    bed: vec![0.0; n],
+                    friction: Friction::None,
+                },
                 bcs.clone(),
                 opts,
                 st.clone(),
@@ -85,7 +109,13 @@ pub fn measure(mesh: &Mesh, order: Order, flux: NumericalFlux, threads: usize, s
         }
     });
     rates.sort_by(|a, b| a.partial_cmp(b).unwrap());
-    BenchRow { cells: n, order, threads, median: rates[rates.len() / 2], range: (rates[0], rates[rates.len() - 1]) }
+    BenchRow {
+        cells: n,
+        order,
+        threads,
+        median: rates[rates.len() / 2],
+        range: (rates[0], rates[rates.len() - 1]),
+    }
 }
 
 /// Run the benchmark table and print it (Markdown).
@@ -96,7 +126,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         "hllc" => NumericalFlux::Hllc,
         f => anyhow::bail!("--flux {f}: expected hll, rusanov or hllc"),
     };
-    let all = std::thread::available_parallelism().map(|n| n.get()).unwrap_or(1);
+    let all = std::thread::available_parallelism()
+        .map(|n| n.get())
+        .unwrap_or(1);
     let mut threads = vec![1];
     if all > 1 {
         threads.push(all);

@@ -40,20 +40,25 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Run { scene, out, quiet } => {
-            lahar::run::run_scene(&scene, &lahar::run::RunOptions { out_dir: out, quiet }).map(|s| {
-                if !quiet {
-                    eprintln!(
-                        "finished: {} steps to t = {} s in {:.2} s on {} cells; outputs in {}",
-                        s.steps,
-                        s.time,
-                        s.wall_seconds,
-                        s.n_cells,
-                        s.out_dir.display()
-                    );
-                }
-            })
-        }
+        Command::Run { scene, out, quiet } => lahar::run::run_scene(
+            &scene,
+            &lahar::run::RunOptions {
+                out_dir: out,
+                quiet,
+            },
+        )
+        .map(|s| {
+            if !quiet {
+                eprintln!(
+                    "finished: {} steps to t = {} s in {:.2} s on {} cells; outputs in {}",
+                    s.steps,
+                    s.time,
+                    s.wall_seconds,
+                    s.n_cells,
+                    s.out_dir.display()
+                );
+            }
+        }),
         Command::MeshInfo { file } => lahar::gmsh::load_mesh(&file)
             .map(|(m, r)| print!("{}", lahar::gmsh::mesh_info(&m, &r)))
             .map_err(Into::into),

@@ -15,8 +15,8 @@ use crate::boundary::{BoundaryCondition, TimeSeries};
 use crate::gmsh::load_mesh;
 use crate::mesh::{CellLocator, Mesh};
 use crate::output::{
-    write_map_geotiffs, FieldMeta, Gauge, GaugeRecorder, MaxMaps, Observer, OutputContext, Snapshot,
-    UgridNetcdf, VtkSeries,
+    write_map_geotiffs, FieldMeta, Gauge, GaugeRecorder, MaxMaps, Observer, OutputContext,
+    Snapshot, UgridNetcdf, VtkSeries,
 };
 use crate::raster::{crs_disagreement, Crs, Raster};
 use crate::scene::{BoundarySpec, FieldSpec, Scene, SimpleBoundary};
@@ -46,15 +46,48 @@ pub struct RunSummary {
     pub mass_error: f64,
     /// output folder
     pub out_dir: PathBuf,
+    /// depth per cell at the end (m)
+    pub final_depth: Vec<f64>,
+    /// maximum depth, speed and arrival time per cell
+    pub maps: MaxMaps,
+    /// cell areas (m²) of the mesh that was run
+    pub cell_area: Vec<f64>,
+    /// cell centroids (world coordinates) of the mesh that was run
+    pub cell_centroid: Vec<[f64; 2]>,
 }
 
 /// Output fields of the shallow-water member (names shared with the later members).
 pub const SW_FIELDS: [FieldMeta; 5] = [
-    FieldMeta { name: "depth", long_name: "flow depth (total flow thickness)", units: "m", standard_name: Some("sea_floor_depth_below_sea_surface") },
-    FieldMeta { name: "eta", long_name: "free-surface elevation", units: "m", standard_name: Some("sea_surface_height_above_geoid") },
-    FieldMeta { name: "u_x", long_name: "fluid velocity, x component", units: "m s-1", standard_name: Some("eastward_sea_water_velocity") },
-    FieldMeta { name: "u_y", long_name: "fluid velocity, y component", units: "m s-1", standard_name: Some("northward_sea_water_velocity") },
-    FieldMeta { name: "speed", long_name: "flow speed", units: "m s-1", standard_name: None },
+    FieldMeta {
+        name: "depth",
+        long_name: "flow depth (total flow thickness)",
+        units: "m",
+        standard_name: Some("sea_floor_depth_below_sea_surface"),
+    },
+    FieldMeta {
+        name: "eta",
+        long_name: "free-surface elevation",
+        units: "m",
+        standard_name: Some("sea_surface_height_above_geoid"),
+    },
+    FieldMeta {
+        name: "u_x",
+        long_name: "fluid velocity, x component",
+        units: "m s-1",
+        standard_name: Some("eastward_sea_water_velocity"),
+    },
+    FieldMeta {
+        name: "u_y",
+        long_name: "fluid velocity, y component",
+        units: "m s-1",
+        standard_name: Some("northward_sea_water_velocity"),
+    },
+    FieldMeta {
+        name: "speed",
+        long_name: "flow speed",
+        units: "m s-1",
+        standard_name: None,
+    },
 ];
 
 /// Everything a run needs, read and checked.
@@ -90,7 +123,10 @@ fn sample_field(spec: &FieldSpec, mesh: &Mesh, what: &str) -> Result<Vec<f64>> {
             for c in 0..n {
                 let p = mesh.centroid_world(c);
                 out.push(r.bilinear(p[0], p[1]).with_context(|| {
-                    format!("{what}: cell {c} (element {}) centred at ({:.3}, {:.3})", mesh.element_tag[c], p[0], p[1])
+                    format!(
+                        "{what}: cell {c} (element {}) centred at ({:.3}, {:.3})",
+                        mesh.element_tag[c], p[0], p[1]
+                    )
                 })?);
             }
             out
@@ -99,7 +135,12 @@ fn sample_field(spec: &FieldSpec, mesh: &Mesh, what: &str) -> Result<Vec<f64>> {
             use parry2d_f64::math::Vector2;
             let polys: Vec<(Vec<Vector2>, f64)> = polygons
                 .iter()
-                .map(|p| (p.points.iter().map(|q| Vector2::new(q[0], q[1])).collect(), p.value))
+                .map(|p| {
+                    (
+                        p.points.iter().map(|q| Vector2::new(q[0], q[1])).collect(),
+                        p.value,
+                    )
+                })
                 .collect();
             (0..n)
                 .map(|c| {
@@ -118,8 +159,18 @@ fn sample_field(spec: &FieldSpec, mesh: &Mesh, what: &str) -> Result<Vec<f64>> {
 /// Read and check every input of a scene. Touches no output.
 pub fn prepare(scene_path: &Path) -> Result<Prepared> {
     let scene = Scene::read(scene_path)?;
-    let mut log = Vec::new();
     let (mesh, report) = load_mesh(&scene.mesh.file)?;
+    prepare_with_mesh(scene, mesh, &report)
+}
+
+/// As [`prepare`], for a scene already read and a mesh given by the caller (e.g. a refined
+/// mesh in a convergence study).
+pub fn prepare_with_mesh(
+    scene: Scene,
+    mesh: Mesh,
+    report: &crate::mesh::BuildReport,
+) -> Result<Prepared> {
+    let mut log = Vec::new();
     log.push(format!(
         "mesh {}: {} cells, {} nodes, {} edges, area {:.6e} m², local origin ({}, {})",
         scene.mesh.file.display(),
@@ -142,7 +193,10 @@ pub fn prepare(scene_path: &Path) -> Result<Prepared> {
             .strip_prefix("EPSG:")
             .and_then(|s| s.parse().ok());
         if crs.epsg.is_none() {
-            bail!("{}: crs = \"{c}\": expected \"EPSG:nnnn\"", scene.path.display());
+            bail!(
+                "{}: crs = \"{c}\": expected \"EPSG:nnnn\"",
+                scene.path.display()
+            );
         }
     }
     let mut dem_cell = None;
@@ -152,7 +206,13 @@ pub fn prepare(scene_path: &Path) -> Result<Prepared> {
     } else if scene.topography.from_mesh_nodes {
         log.push("bed: mean of the mesh nodes' z coordinates per triangle".into());
         (0..n)
-            .map(|c| mesh.triangles[c].iter().map(|&k| mesh.node_z[k as usize]).sum::<f64>() / 3.0)
+            .map(|c| {
+                mesh.triangles[c]
+                    .iter()
+                    .map(|&k| mesh.node_z[k as usize])
+                    .sum::<f64>()
+                    / 3.0
+            })
             .collect()
     } else {
         let file = scene.topography.file.as_ref().expect("validated");
@@ -203,7 +263,11 @@ pub fn prepare(scene_path: &Path) -> Result<Prepared> {
             state.h[c] = (eta[c] - bed[c]).max(0.0);
         }
     } else {
-        let d = sample_field(scene.initial.depth.as_ref().expect("validated"), &mesh, "initial depth")?;
+        let d = sample_field(
+            scene.initial.depth.as_ref().expect("validated"),
+            &mesh,
+            "initial depth",
+        )?;
         for c in 0..n {
             if !(d[c] >= 0.0) {
                 let w = mesh.centroid_world(c);
@@ -233,9 +297,17 @@ pub fn prepare(scene_path: &Path) -> Result<Prepared> {
         }
     }
     for c in 0..n {
-        if !(state.h[c].is_finite() && state.hu[c].is_finite() && state.hv[c].is_finite() && bed[c].is_finite()) {
+        if !(state.h[c].is_finite()
+            && state.hu[c].is_finite()
+            && state.hv[c].is_finite()
+            && bed[c].is_finite())
+        {
             let w = mesh.centroid_world(c);
-            bail!("initial state is not finite at cell {c} ({:.3}, {:.3})", w[0], w[1]);
+            bail!(
+                "initial state is not finite at cell {c} ({:.3}, {:.3})",
+                w[0],
+                w[1]
+            );
         }
     }
 
@@ -245,7 +317,11 @@ pub fn prepare(scene_path: &Path) -> Result<Prepared> {
         Some(spec) => {
             let nm = sample_field(spec, &mesh, "Manning coefficient")?;
             if let Some(c) = nm.iter().position(|v| !(*v >= 0.0)) {
-                bail!("{}: Manning coefficient {} at cell {c}: expected ≥ 0", scene.path.display(), nm[c]);
+                bail!(
+                    "{}: Manning coefficient {} at cell {c}: expected ≥ 0",
+                    scene.path.display(),
+                    nm[c]
+                );
             }
             Friction::Manning(nm)
         }
@@ -266,7 +342,9 @@ pub fn prepare(scene_path: &Path) -> Result<Prepared> {
     for tag in &mesh.boundary_tags {
         let bc = match scene.boundary.get(tag) {
             None => {
-                log.push(format!("boundary `{tag}`: no condition given, using a wall"));
+                log.push(format!(
+                    "boundary `{tag}`: no condition given, using a wall"
+                ));
                 BoundaryCondition::Wall
             }
             Some(BoundarySpec::Simple(SimpleBoundary::Wall)) => BoundaryCondition::Wall,
@@ -291,7 +369,17 @@ pub fn prepare(scene_path: &Path) -> Result<Prepared> {
         log.push(format!("boundary `{tag}`: {}", bc.kind()));
         boundaries.push(bc);
     }
-    Ok(Prepared { scene, mesh, bed, friction, state, boundaries, crs, dem_cell, log })
+    Ok(Prepared {
+        scene,
+        mesh,
+        bed,
+        friction,
+        state,
+        boundaries,
+        crs,
+        dem_cell,
+        log,
+    })
 }
 
 /// The run log: lines go to `<dir>/<name>.log` and, unless quiet, to stderr.
@@ -317,29 +405,70 @@ impl RunLog {
 pub fn run_scene(scene_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
     let prep = prepare(scene_path)?;
     let threads = prep.scene.numerics.threads;
-    let pool = rayon::ThreadPoolBuilder::new().num_threads(threads).build()?;
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()?;
     pool.install(|| run_prepared(prep, opts))
 }
 
-fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
-    let Prepared { scene, mesh, bed, friction, state, boundaries, crs, dem_cell, log: prep_log } = prep;
-    let out_dir = opts.out_dir.clone().unwrap_or_else(|| scene.output.dir.clone());
+/// Run prepared inputs (in the current rayon pool).
+pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
+    let Prepared {
+        scene,
+        mesh,
+        bed,
+        friction,
+        state,
+        boundaries,
+        crs,
+        dem_cell,
+        log: prep_log,
+    } = prep;
+    let out_dir = opts
+        .out_dir
+        .clone()
+        .unwrap_or_else(|| scene.output.dir.clone());
     let name = scene.name.clone();
     let locator = CellLocator::new(&mesh);
-    let gauges: Vec<Gauge> =
-        scene.output.gauges.iter().map(|g| Gauge { name: g.name.clone(), x: g.x, y: g.y }).collect();
+    let gauges: Vec<Gauge> = scene
+        .output
+        .gauges
+        .iter()
+        .map(|g| Gauge {
+            name: g.name.clone(),
+            x: g.x,
+            y: g.y,
+        })
+        .collect();
     for g in &gauges {
         if locator.locate(&mesh, g.x, g.y).is_none() {
-            bail!("{}: gauge `{}` at ({}, {}) lies outside the mesh", scene.path.display(), g.name, g.x, g.y);
+            bail!(
+                "{}: gauge `{}` at ({}, {}) lies outside the mesh",
+                scene.path.display(),
+                g.name,
+                g.x,
+                g.y
+            );
         }
     }
 
     // outputs
-    std::fs::create_dir_all(&out_dir).with_context(|| format!("cannot create the output folder {}", out_dir.display()))?;
+    std::fs::create_dir_all(&out_dir)
+        .with_context(|| format!("cannot create the output folder {}", out_dir.display()))?;
     let log_path = out_dir.join(format!("{name}.log"));
-    let file = std::fs::File::create(&log_path).with_context(|| format!("cannot write {}", log_path.display()))?;
-    let mut log = RunLog { file, quiet: opts.quiet, bar: None };
-    log.line(&format!("lahar {} — scene {} ({})", env!("CARGO_PKG_VERSION"), scene.path.display(), name));
+    let file = std::fs::File::create(&log_path)
+        .with_context(|| format!("cannot write {}", log_path.display()))?;
+    let mut log = RunLog {
+        file,
+        quiet: opts.quiet,
+        bar: None,
+    };
+    log.line(&format!(
+        "lahar {} — scene {} ({})",
+        env!("CARGO_PKG_VERSION"),
+        scene.path.display(),
+        name
+    ));
     for l in &prep_log {
         log.line(l);
     }
@@ -359,9 +488,20 @@ fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
         opts_s.cfl,
         rayon::current_num_threads()
     ));
-    log.line(&format!("CRS: {}", crs.epsg.map_or("unknown".to_string(), |e| format!("EPSG:{e}"))));
+    log.line(&format!(
+        "CRS: {}",
+        crs.epsg
+            .map_or("unknown".to_string(), |e| format!("EPSG:{e}"))
+    ));
 
-    let ctx = OutputContext { mesh: &mesh, crs: &crs, bed: &bed, name: &name, dir: &out_dir, fields: &SW_FIELDS };
+    let ctx = OutputContext {
+        mesh: &mesh,
+        crs: &crs,
+        bed: &bed,
+        name: &name,
+        dir: &out_dir,
+        fields: &SW_FIELDS,
+    };
     let mut observers: Vec<Box<dyn Observer>> = Vec::new();
     if scene.output.vtk {
         observers.push(Box::new(VtkSeries::new(&ctx)?));
@@ -369,12 +509,19 @@ fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
     if scene.output.netcdf {
         observers.push(Box::new(UgridNetcdf::new(&ctx)?));
     }
-    let mut gauge_rec = if gauges.is_empty() { None } else { Some(GaugeRecorder::new(&ctx, gauges.clone(), &locator)?) };
+    let mut gauge_rec = if gauges.is_empty() {
+        None
+    } else {
+        Some(GaugeRecorder::new(&ctx, gauges.clone(), &locator)?)
+    };
     let mut maps = MaxMaps::new(mesh.n_cells(), scene.output.arrival_threshold);
 
     let mut solver = ShallowWaterSolver::new(
         &mesh,
-        StaticFields { bed: bed.clone(), friction },
+        StaticFields {
+            bed: bed.clone(),
+            friction,
+        },
         boundaries,
         opts_s,
         state,
@@ -421,7 +568,11 @@ fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
         if t >= next_snap - 1e-12 * t_end.max(1.0) {
             fill(&solver, &mut fields);
             let vals: Vec<&[f64]> = fields.iter().map(|v| v.as_slice()).collect();
-            let snap = Snapshot { time: t, step: solver.steps, values: &vals };
+            let snap = Snapshot {
+                time: t,
+                step: solver.steps,
+                values: &vals,
+            };
             for o in observers.iter_mut() {
                 o.snapshot(&snap)?;
             }
@@ -439,7 +590,11 @@ fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
             }
             let _ = write!(line, "), balance error {err:.3e} relative");
             if solver.clipped_volume != 0.0 {
-                let _ = write!(line, " (round-off clipping added {:.3e} m³)", solver.clipped_volume);
+                let _ = write!(
+                    line,
+                    " (round-off clipping added {:.3e} m³)",
+                    solver.clipped_volume
+                );
             }
             log.line(&line);
             snap_index += 1;
@@ -457,7 +612,9 @@ fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
             }
         }
         let dt_max = (next_snap - t).min(max_dt);
-        solver.step(dt_max).map_err(|e| anyhow!("the run stopped: {e}"))?;
+        solver
+            .step(dt_max)
+            .map_err(|e| anyhow!("the run stopped: {e}"))?;
         // maxima every step
         {
             let dry = solver.opts.dry_depth;
@@ -497,11 +654,14 @@ fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
     if let Some(r) = res {
         if r > 0.0 {
             write_map_geotiffs(&ctx, &maps, r)?;
-            log.line(&format!("maps: GeoTIFF max_depth, max_speed, arrival_time at {r} m"));
+            log.line(&format!(
+                "maps: GeoTIFF max_depth, max_speed, arrival_time at {r} m"
+            ));
         }
     }
     let inflow: f64 = solver.boundary_inflow.iter().sum();
-    let mass_error = (solver.volume() - v0 - inflow - solver.clipped_volume) / v0.max(f64::MIN_POSITIVE);
+    let mass_error =
+        (solver.volume() - v0 - inflow - solver.clipped_volume) / v0.max(f64::MIN_POSITIVE);
     log.line(&format!(
         "done: {} steps ({} rejected and retried), t = {:.6} s, wall {:.3} s, {:.3e} cell-updates/s, balance error {:.3e}",
         solver.steps,
@@ -513,8 +673,16 @@ fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
     ));
     let total: f64 = solver.timers.total.iter().map(|d| d.as_secs_f64()).sum();
     let mut tl = String::from("time per phase:");
-    for (p, d) in crate::solver::shallow_water::PHASES.iter().zip(&solver.timers.total) {
-        let _ = write!(tl, " {} {:.1}%", p.name(), 100.0 * d.as_secs_f64() / total.max(1e-12));
+    for (p, d) in crate::solver::shallow_water::PHASES
+        .iter()
+        .zip(&solver.timers.total)
+    {
+        let _ = write!(
+            tl,
+            " {} {:.1}%",
+            p.name(),
+            100.0 * d.as_secs_f64() / total.max(1e-12)
+        );
     }
     log.line(&tl);
     Ok(RunSummary {
@@ -524,5 +692,9 @@ fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
         n_cells: n,
         mass_error,
         out_dir,
+        final_depth: solver.state.h.clone(),
+        maps,
+        cell_area: mesh.cell_area.clone(),
+        cell_centroid: (0..n).map(|c| mesh.centroid_world(c)).collect(),
     })
 }

@@ -19,7 +19,9 @@ fn transcritical_bump_with_jump() {
     for order in [Order::First, Order::Second] {
         let m = shipped_mesh("bump_0.2.msh");
         let n = m.n_cells();
-        let bed: Vec<f64> = (0..n).map(|c| BumpSolution::bed(m.centroid_world(c)[0])).collect();
+        let bed: Vec<f64> = (0..n)
+            .map(|c| BumpSolution::bed(m.centroid_world(c)[0]))
+            .collect();
         let mut st = SwState::zeros(n);
         for c in 0..n {
             st.h[c] = (0.33 - bed[c]).max(0.0);
@@ -52,9 +54,19 @@ fn transcritical_bump_with_jump() {
             .filter(|&c| (m.centroid_world(c)[0] - xs).abs() > 1.0)
             .map(|c| (s.state.h[c] - h_prev[c]).abs())
             .fold(0.0, f64::max);
-        let cmax = (0..n).max_by(|&a, &b| (s.state.h[a] - h_prev[a]).abs().partial_cmp(&(s.state.h[b] - h_prev[b]).abs()).unwrap()).unwrap();
+        let cmax = (0..n)
+            .max_by(|&a, &b| {
+                (s.state.h[a] - h_prev[a])
+                    .abs()
+                    .partial_cmp(&(s.state.h[b] - h_prev[b]).abs())
+                    .unwrap()
+            })
+            .unwrap();
         let drift_l1 = l1(&m, |c| s.state.h[c] - h_prev[c]);
-        println!("largest change over the last second at x = {:.3} (L1 {drift_l1:.2e})", m.centroid_world(cmax)[0]);
+        println!(
+            "largest change over the last second at x = {:.3} (L1 {drift_l1:.2e})",
+            m.centroid_world(cmax)[0]
+        );
         let bal_end = balance(&s);
         let mut err = 0.0;
         let mut area = 0.0;
@@ -74,11 +86,17 @@ fn transcritical_bump_with_jump() {
         // computed jump position: where h crosses the mean of the two conjugate depths
         let hmid = 0.5 * (ex.depth(xs - 0.01) + ex.depth(xs + 0.01));
         let mut xj = f64::NAN;
-        let mut cells: Vec<(f64, f64)> = (0..n).map(|c| (m.centroid_world(c)[0], s.state.h[c])).filter(|(x, _)| *x > 10.5 && *x < 15.0).collect();
+        let mut cells: Vec<(f64, f64)> = (0..n)
+            .map(|c| (m.centroid_world(c)[0], s.state.h[c]))
+            .filter(|(x, _)| *x > 10.5 && *x < 15.0)
+            .collect();
         cells.sort_by(|a, b| a.0.partial_cmp(&b.0).unwrap());
         let mut avg: Vec<(f64, f64)> = Vec::new();
         for ch in cells.chunks(20) {
-            avg.push((ch.iter().map(|p| p.0).sum::<f64>() / ch.len() as f64, ch.iter().map(|p| p.1).sum::<f64>() / ch.len() as f64));
+            avg.push((
+                ch.iter().map(|p| p.0).sum::<f64>() / ch.len() as f64,
+                ch.iter().map(|p| p.1).sum::<f64>() / ch.len() as f64,
+            ));
         }
         for w in avg.windows(2) {
             if w[0].1 < hmid && w[1].1 >= hmid {
@@ -94,6 +112,9 @@ fn transcritical_bump_with_jump() {
         assert!(e < 5e-3, "L1 depth error {e:e}");
         assert!((xj - xs).abs() < 0.5, "jump at {xj}, exact {xs}");
         assert!(ql1 < 0.01, "discharge error {ql1}");
-        assert!(drift_l1 < 1e-4, "not steady: L1(Δh) = {drift_l1} m over the last second");
+        assert!(
+            drift_l1 < 1e-4,
+            "not steady: L1(Δh) = {drift_l1} m over the last second"
+        );
     }
 }

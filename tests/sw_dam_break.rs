@@ -21,7 +21,11 @@ fn case(h_r: f64, order: Order) -> Vec<f64> {
         let n = m.n_cells();
         let mut st = SwState::zeros(n);
         for c in 0..n {
-            st.h[c] = if m.centroid_world(c)[0] < 50.0 { 1.0 } else { h_r };
+            st.h[c] = if m.centroid_world(c)[0] < 50.0 {
+                1.0
+            } else {
+                h_r
+            };
         }
         let bcs = walls(&m);
         let mut s = solver(&m, vec![0.0; n], st, order, bcs);
@@ -62,5 +66,10 @@ fn stoker_second_order() {
     let e2 = case(0.1, Order::Second);
     // second order must beat first order on the finest mesh
     let e1 = case(0.1, Order::First);
-    assert!(e2[2] < e1[2], "second order {} not better than first {}", e2[2], e1[2]);
+    assert!(
+        e2[2] < e1[2],
+        "second order {} not better than first {}",
+        e2[2],
+        e1[2]
+    );
 }

@@ -11,13 +11,19 @@ use lahar::solver::{Order, SwState};
 #[test]
 #[cfg_attr(not(shared_data), ignore = "needs ../shared/data (set LAHAR_DATA)")]
 fn lake_at_rest_over_colima() {
-    let dem = Raster::read(&lahar::data::shared_data("colima_dem/colimafinemini_5m_utm13n.tif")).unwrap();
+    let dem = Raster::read(&lahar::data::shared_data(
+        "colima_dem/colimafinemini_5m_utm13n.tif",
+    ))
+    .unwrap();
     // 1.5 km × 1.5 km of the flank west of the summit, irregular triangles of ~20 m
     let (x0, y0) = (642_000.0, 2_155_500.0);
     let (m, _) = Mesh::build(&MeshSource::rectangle(x0, y0, 1500.0, 1500.0, 60, 60, 0.25)).unwrap();
     let n = m.n_cells();
     let bed: Vec<f64> = (0..n)
-        .map(|c| dem.triangle_average(m.cell_nodes(c).map(|p| m.to_world(p))).unwrap())
+        .map(|c| {
+            dem.triangle_average(m.cell_nodes(c).map(|p| m.to_world(p)))
+                .unwrap()
+        })
         .collect();
     let mut sorted = bed.clone();
     sorted.sort_by(|a, b| a.partial_cmp(b).unwrap());

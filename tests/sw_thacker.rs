@@ -14,7 +14,12 @@ fn run(order: Order) {
     for name in ["thacker_0.1.msh", "thacker_0.05.msh", "thacker_0.025.msh"] {
         let m = shipped_mesh(name);
         let n = m.n_cells();
-        let bed: Vec<f64> = (0..n).map(|c| { let p = m.centroid_world(c); th.bed(p[0], p[1]) }).collect();
+        let bed: Vec<f64> = (0..n)
+            .map(|c| {
+                let p = m.centroid_world(c);
+                th.bed(p[0], p[1])
+            })
+            .collect();
         let mut st = SwState::zeros(n);
         for c in 0..n {
             let p = m.centroid_world(c);
@@ -32,7 +37,10 @@ fn run(order: Order) {
         run_to(&mut s, period);
         let dv = (s.volume() - v0).abs() / v0;
         assert!(dv < 1e-12, "{name}: volume drift {dv:e}");
-        let e_h = l1(&m, |c| { let p = m.centroid_world(c); s.state.h[c] - th.depth(p[0], p[1], period) });
+        let e_h = l1(&m, |c| {
+            let p = m.centroid_world(c);
+            s.state.h[c] - th.depth(p[0], p[1], period)
+        });
         // velocity error in cells wet in both (exact depth > 1 mm and computed > 1 mm)
         let mut num = 0.0;
         let mut area = 0.0;
@@ -50,7 +58,11 @@ fn run(order: Order) {
         eh.push(e_h);
         eu.push(e_u);
     }
-    println!("{order:?}: observed orders depth {:.3?}, velocity {:.3?}", orders(&eh), orders(&eu));
+    println!(
+        "{order:?}: observed orders depth {:.3?}, velocity {:.3?}",
+        orders(&eh),
+        orders(&eu)
+    );
     for w in eh.windows(2) {
         assert!(w[1] < w[0], "depth error did not decrease: {eh:?}");
     }

@@ -9,8 +9,12 @@ use lahar::solver::{Friction, Order, SchemeOptions, ShallowWaterSolver, StaticFi
 
 /// A mesh shipped in `meshes/`.
 pub fn shipped_mesh(name: &str) -> Mesh {
-    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("meshes").join(name);
-    lahar::gmsh::load_mesh(&p).unwrap_or_else(|e| panic!("{e}")).0
+    let p = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("meshes")
+        .join(name);
+    lahar::gmsh::load_mesh(&p)
+        .unwrap_or_else(|e| panic!("{e}"))
+        .0
 }
 
 /// Walls on every boundary tag.
@@ -19,9 +23,27 @@ pub fn walls(m: &Mesh) -> Vec<BoundaryCondition> {
 }
 
 /// A solver with no friction.
-pub fn solver<'m>(m: &'m Mesh, bed: Vec<f64>, st: SwState, order: Order, bcs: Vec<BoundaryCondition>) -> ShallowWaterSolver<'m> {
-    let opts = SchemeOptions { order, ..Default::default() };
-    ShallowWaterSolver::new(m, StaticFields { bed, friction: Friction::None }, bcs, opts, st)
+pub fn solver<'m>(
+    m: &'m Mesh,
+    bed: Vec<f64>,
+    st: SwState,
+    order: Order,
+    bcs: Vec<BoundaryCondition>,
+) -> ShallowWaterSolver<'m> {
+    let opts = SchemeOptions {
+        order,
+        ..Default::default()
+    };
+    ShallowWaterSolver::new(
+        m,
+        StaticFields {
+            bed,
+            friction: Friction::None,
+        },
+        bcs,
+        opts,
+        st,
+    )
 }
 
 /// Advance to exactly `t_end`.
@@ -37,7 +59,10 @@ pub fn run_to(s: &mut ShallowWaterSolver, t_end: f64) {
 
 /// Area-weighted L1 norm of `f(cell)` over the mesh divided by the total area.
 pub fn l1(m: &Mesh, f: impl Fn(usize) -> f64) -> f64 {
-    (0..m.n_cells()).map(|c| m.cell_area[c] * f(c).abs()).sum::<f64>() / m.total_area()
+    (0..m.n_cells())
+        .map(|c| m.cell_area[c] * f(c).abs())
+        .sum::<f64>()
+        / m.total_area()
 }
 
 /// Observed orders between consecutive errors with refinement ratio 2.
