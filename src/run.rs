@@ -580,12 +580,12 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
             let v = solver.volume();
             let err = (v - v0 - inflow - solver.clipped_volume) / v0.max(f64::MIN_POSITIVE);
             let mut line = format!(
-                "snapshot {snap_index} t = {t:.6} s, step {}: volume {v:.12e} m³ (initial {v0:.12e}, boundary net inflow {inflow:+.6e}",
+                "snapshot {snap_index} t = {t:.6} s, step {}: volume {v:.12e} m³ (initial {v0:.12e}, boundary net inflow {inflow:+.9e}",
                 solver.steps
             );
             for (tag, f) in mesh.boundary_tags.iter().zip(&solver.boundary_inflow) {
                 if *f != 0.0 {
-                    let _ = write!(line, "; {tag} {f:+.6e}");
+                    let _ = write!(line, "; {tag} {f:+.9e}");
                 }
             }
             let _ = write!(line, "), balance error {err:.3e} relative");
