@@ -40,14 +40,30 @@ fn valley_scene_end_to_end() {
         assert!(!n.ends_with(".tmp"), "temporary file left: {n}");
     }
     let log = std::fs::read_to_string(out.join("valley.log")).unwrap();
-    let last = log.lines().find(|l| l.starts_with("done:")).expect("done line");
-    let err: f64 = last.split("balance error ").nth(1).unwrap().trim().parse().unwrap();
+    let last = log
+        .lines()
+        .find(|l| l.starts_with("done:"))
+        .expect("done line");
+    let err: f64 = last
+        .split("balance error ")
+        .nth(1)
+        .unwrap()
+        .trim()
+        .parse()
+        .unwrap();
     assert!(err.abs() < 1e-12, "volume balance {err}");
 
     // ncdump -h shows the UGRID topology
-    let nc = Command::new("ncdump").arg("-h").arg(out.join("valley.nc")).output().expect("ncdump (netcdf-bin; run tools/ensure-deps)");
+    let nc = Command::new("ncdump")
+        .arg("-h")
+        .arg(out.join("valley.nc"))
+        .output()
+        .expect("ncdump (netcdf-bin; run tools/ensure-deps)");
     let text = String::from_utf8_lossy(&nc.stdout);
-    assert!(text.contains("cf_role = \"mesh_topology\"") && text.contains("UGRID-1.0"), "{text}");
+    assert!(
+        text.contains("cf_role = \"mesh_topology\"") && text.contains("UGRID-1.0"),
+        "{text}"
+    );
     assert!(text.contains("mesh2d_face_x") && text.contains("max_depth"));
 
     // independent Python readers
@@ -58,17 +74,33 @@ fn valley_scene_end_to_end() {
         .output()
         .expect("python3");
     println!("{}", String::from_utf8_lossy(&py.stdout));
-    assert!(py.status.success(), "tools/check_outputs.py failed (run tools/ensure-deps for numpy, netCDF4, meshio): {}", String::from_utf8_lossy(&py.stderr));
+    assert!(
+        py.status.success(),
+        "tools/check_outputs.py failed (run tools/ensure-deps for numpy, netCDF4, meshio): {}",
+        String::from_utf8_lossy(&py.stderr)
+    );
 
     // regression: outflow volume through `outlet` at t = 300 s and the largest max depth
     let outflow: f64 = log
         .lines()
         .filter(|l| l.starts_with("snapshot 10 "))
-        .map(|l| l.split("outlet ").nth(1).unwrap().split(')').next().unwrap().parse::<f64>().unwrap())
+        .map(|l| {
+            l.split("outlet ")
+                .nth(1)
+                .unwrap()
+                .split(')')
+                .next()
+                .unwrap()
+                .parse::<f64>()
+                .unwrap()
+        })
         .next()
         .unwrap();
     println!("outflow volume {outflow:e} m³");
     let stored_outflow = -4.359559390e5;
-    assert!((outflow / stored_outflow - 1.0).abs() < 1e-6, "outflow {outflow} vs stored {stored_outflow}");
+    assert!(
+        (outflow / stored_outflow - 1.0).abs() < 1e-6,
+        "outflow {outflow} vs stored {stored_outflow}"
+    );
     let _ = std::fs::remove_dir_all(&out);
 }

@@ -945,13 +945,16 @@ fn limited_gradient(m: &Mesh, prim: &[Prim], c: usize, dry: f64, limiter: Limite
             } else {
                 continue;
             };
-            // Barth–Jespersen: min(1, d1/d2); for the depth always (positivity)
-            let bj = d1 / d2;
+            // d1/d2 ≥ 2 leaves both limiters at 1: skip the division (the common, smooth case)
+            if d1.abs() >= 2.0 * d2.abs() {
+                continue;
+            }
             let f = if eps2 > 0.0 && var != 1 {
                 // Venkatakrishnan (1995): a smooth version of min(1, d1/d2)
                 (d1 * d1 + eps2 + 2.0 * d1 * d2) / (d1 * d1 + 2.0 * d2 * d2 + d1 * d2 + eps2)
             } else {
-                bj
+                // Barth–Jespersen: min(1, d1/d2); for the depth always (positivity)
+                d1 / d2
             };
             phi = phi.min(f);
         }

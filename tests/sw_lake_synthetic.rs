@@ -1,9 +1,13 @@
+//! Lake at rest with wet and dry cells over a rough synthetic bed on an irregular (jittered)
+//! triangulation: after 200 steps every velocity is below 1e-10 m/s and the volume is
+//! unchanged to round-off, at first and second order. (The real-DEM version is
+//! sw_lake_at_rest.rs.)
 use lahar::boundary::BoundaryCondition;
 use lahar::mesh::{Mesh, MeshSource};
 use lahar::solver::*;
 
 #[test]
-fn quick_lake_and_dambreak() {
+fn lake_at_rest_on_synthetic_bed() {
     let (m, _) = Mesh::build(&MeshSource::rectangle(0.0, 0.0, 10.0, 2.0, 50, 10, 0.3)).unwrap();
     let n = m.n_cells();
     let bed: Vec<f64> = (0..n)
@@ -47,39 +51,7 @@ fn quick_lake_and_dambreak() {
             (s.volume() - v0) / v0,
             s.time
         );
-        assert!(umax < 1e-10);
+        assert!(umax < 1e-10, "{order:?}: {umax:e}");
+        assert!(((s.volume() - v0) / v0).abs() < 1e-13);
     }
-    // dam break
-    let bed = vec![0.0; n];
-    let mut st = SwState::zeros(n);
-    for c in 0..n {
-        st.h[c] = if m.cell_centroid[c][0] < 5.0 {
-            1.0
-        } else {
-            0.1
-        };
-    }
-    let bcs = vec![BoundaryCondition::Wall; m.boundary_tags.len()];
-    let mut s = ShallowWaterSolver::new(
-        &m,
-        StaticFields {
-            bed,
-            friction: Friction::None,
-        },
-        bcs,
-        SchemeOptions::default(),
-        st,
-    );
-    let v0 = s.volume();
-    while s.time < 1.0 {
-        let t = s.time;
-        s.step(1.0 - t).unwrap();
-    }
-    println!(
-        "dam break steps {} rej {} minscale {} dv {:e}",
-        s.steps,
-        s.rejected_steps,
-        (0..n).map(|c| m.cell_length_scale(c)).fold(1e9, f64::min),
-        (s.volume() - v0) / v0
-    );
 }
