@@ -23,4 +23,5 @@ pub mod raster;
 pub mod run;
 pub mod scene;
 pub mod solver;
+pub mod stress;
 pub mod uniform;

@@ -35,6 +35,8 @@ enum Command {
     /// Spatially uniform immersed flows of the paper's §5 (no mesh): proposed,
     /// Pailha–Pouliquen and Iverson–George models.
     Uniform(lahar::uniform::UniformArgs),
+    /// Run the adversarial scene suite for every scheme option and print the survival table.
+    Stress(lahar::stress::StressArgs),
 }
 
 fn main() -> ExitCode {
@@ -64,6 +66,7 @@ fn main() -> ExitCode {
             .map_err(Into::into),
         Command::Bench(args) => lahar::bench::run(&args),
         Command::Uniform(args) => lahar::uniform::run(&args),
+        Command::Stress(args) => lahar::stress::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,

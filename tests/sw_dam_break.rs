@@ -83,24 +83,42 @@ fn stoker_every_flux() {
     let n = m.n_cells();
     let mut first_hll = f64::NAN;
     for order in [Order::First, Order::Second] {
-        for flux in [NumericalFlux::Hll, NumericalFlux::Rusanov, NumericalFlux::Hllc] {
+        for flux in [
+            NumericalFlux::Hll,
+            NumericalFlux::Rusanov,
+            NumericalFlux::Hllc,
+        ] {
             let mut st = SwState::zeros(n);
             for c in 0..n {
-                st.h[c] = if m.centroid_world(c)[0] < 50.0 { 1.0 } else { 0.1 };
+                st.h[c] = if m.centroid_world(c)[0] < 50.0 {
+                    1.0
+                } else {
+                    0.1
+                };
             }
             let mut s = solver(&m, vec![0.0; n], st, order, walls(&m));
             s.opts.flux = flux;
             let v0 = s.volume();
             run_to(&mut s, T);
-            let e = l1(&m, |c| s.state.h[c] - dam_break(1.0, 0.1, G, 50.0, m.centroid_world(c)[0], T).h);
+            let e = l1(&m, |c| {
+                s.state.h[c] - dam_break(1.0, 0.1, G, 50.0, m.centroid_world(c)[0], T).h
+            });
             let dv = (s.volume() - v0).abs() / v0;
-            println!("Stoker, {order:?}, {}: L1(h) = {e:.4e} m, {} steps, volume drift {dv:.1e}", flux.name(), s.steps);
+            println!(
+                "Stoker, {order:?}, {}: L1(h) = {e:.4e} m, {} steps, volume drift {dv:.1e}",
+                flux.name(),
+                s.steps
+            );
             assert!(dv < 1e-12);
             if order == Order::First && flux == NumericalFlux::Hll {
                 first_hll = e;
             }
             if order == Order::Second {
-                assert!(e < first_hll, "{}: second order {e} not below first-order HLL {first_hll}", flux.name());
+                assert!(
+                    e < first_hll,
+                    "{}: second order {e} not below first-order HLL {first_hll}",
+                    flux.name()
+                );
             }
         }
     }
