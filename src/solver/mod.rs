@@ -2,7 +2,11 @@
 //! integrator into a fixed, timed step pipeline.
 
 pub mod shallow_water;
+pub mod two_phase;
 
 pub use shallow_water::{
     Friction, Limiter, Order, SchemeOptions, ShallowWaterSolver, StaticFields, SwState,
+};
+pub use two_phase::{
+    Member, TwoPhaseOptions, TwoPhaseParams, TwoPhaseSolver, TwoPhaseState, TwoPhaseStatics,
 };

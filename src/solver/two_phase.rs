@@ -1,0 +1,1745 @@
+//! The two-phase two-layer model with dilatancy (Bouchut, Fernández-Nieto, Mangeney &
+//! Narbona-Reina, JFM 2016, §4.1, (4.10)–(4.15), case (I)) on triangles, and the hierarchy of
+//! its limits (§4.3, §4.6) as options of the same code ([`Member`]).
+//!
+//! # Unknowns and conserved variables
+//!
+//! Per cell: φ, h_m (mixture thickness), h_f (pure-fluid thickness), v (solid), u (pore fluid),
+//! u_f (top fluid). The conserved variables are **volumes** and **volume momenta** (each
+//! phase's momentum divided by its own density, so ρ_f = 0 is not singular):
+//!
+//! ```text
+//!   sol = φ h_m,  mw = (1−φ) h_m,  hf = h_f,     sv = sol v,  wu = mw u,  fu = hf u_f
+//!   ∂t sol + ∇·(sol v)                  = 0                         (4.1)
+//!   ∂t mw  + ∇·(mw v)                   = + h_m Φ                   (4.7) − (4.1)
+//!   ∂t hf  + ∇·(hf u_f + mw (u − v))    = − h_m Φ                   (4.8)
+//! ```
+//!
+//! The mixture layer (solid and its pore fluid) is carried by the solid velocity v — the
+//! interface is a material surface for the solid (3.16) — and the relative pore-fluid flux
+//! `R = mw (u − v)` is booked at every edge into the top layer, so that the discrete exchange is
+//! `V_f = −h_m Φ − ∇·R` (4.9) with exactly the edge fluxes that moved the volumes. Solid volume
+//! and total fluid volume are therefore exact under the fluxes (sums of edge fluxes that cancel
+//! pairwise). Where no solid is present the interface is carried by the pore fluid (v := u) and
+//! where no pore fluid is present u := v, so R vanishes identically in both limits.
+//!
+//! # Pressure terms (path-conservative, well-balanced)
+//!
+//! The momentum equations (4.10b), (4.11b), (4.12b) times the thickness, divided by the phase
+//! density, have the pressure/bed parts (g' = g cosθ, ρ̃ = ρ_f/ρ_s, r' = 1 − ρ̃, η = b+h_m+h_f,
+//! H = h_m + h_f):
+//!
+//! ```text
+//!   solid : −ρ̃ g' sol ∇η  − r' g' [∇(sol h_m/2) + sol ∇b]       (regrouped form, numerics §1)
+//!   pore  : −g' mw ∇η
+//!   top   : −g' hf ∇η
+//! ```
+//!
+//! The three `−g' X ∇η` products sum to the column term `−g' H ∇η = −g'[∇(H²/2) + H∇b]`. It is
+//! discretised **once per cell** by the hydrostatic reconstruction of Audusse et al. (2004) on
+//! the column (H over b: interface value H* = max(0, η − max(b_L, b_R)), pressure g'H*²/2 and the
+//! side correction g'(H² − H*²)/2) and the resulting cell force is shared among the three
+//! phases in proportion to their volumes X/H. The reduced solid pressure r'g'φh_m²/2 over b is
+//! reconstructed the same way on h_m (h_m* = max(0, h_m + b − b*)). Consequences:
+//! * on a flat bed both pressure parts are conservative, so total momentum (4.17) is conserved
+//!   to round-off (the shares sum to the conservative column force);
+//! * η flat ⇒ the column force is Σ_e l_e g'H²/2 n_e = 0 (round-off) in every cell, whatever
+//!   the layers' shapes (lake at rest, fluid above a pile);
+//! * b + h_m flat and φ constant ⇒ the reduced solid force vanishes too (two-layer rest (b));
+//! * the ∇φ force −r'g'(h_m²/2)∇φ is contained in ∇(sol h_m/2) (a genuine force, not balanced).
+//!
+//! # Fluxes
+//!
+//! Each edge gets one pair of wave-speed bounds (s_L, s_R) shared by all layers: for every
+//! layer present, the Einfeldt/Toro bounds of [`crate::flux`] of a shallow-water column of
+//! depth H* (the whole column, gravity g') moving with that layer's normal velocity; the
+//! extreme values are kept. This bounds the external waves of the coupled system at any
+//! density ratio (for equal layer velocities the external speed is ū ± c_ext with
+//! c_ext² ≤ g'(h_1 + h_2) for every ratio r ∈ [0, 1]; internal waves are slower), and needs no
+//! internal-wave formula that degenerates at r = 1. The choice is HLL per layer with these
+//! common bounds (a Rusanov/HLL-type viscosity on the coupled system; the Bouchut–Morales de
+//! Luna idea of treating each layer as shallow water over an effective bed, for its mass and
+//! advective momentum): mixture layer h_m* over b moving with v (solid) and with u (pore
+//! fluid), top layer h_f* over b + h_m moving with u_f. The solid/pore-fluid fractions of the
+//! mixture flux are upwinded (φ of the donor cell), so a constant φ stays constant and φ stays
+//! in [0, 1] under the CFL condition. The pressures are the HLL averages
+//! (s_R P_L − s_L P_R)/(s_R − s_L) of the reconstructed side pressures. With no mixture layer
+//! anywhere every operation reduces to the shallow-water member's first-order HLL with
+//! hydrostatic reconstruction ([`crate::solver::shallow_water`]), to round-off.
+//!
+//! **Granular rest** (numerics §2.3–2.4): an upwind viscosity moves mass inside a pile at rest
+//! on a slope even when friction holds it. At an edge where Coulomb friction is active and the
+//! solid is exactly at rest on both sides (v = 0 is produced exactly by the set-valued
+//! friction step), the mixture-layer fluxes drop their viscosity (centred fluxes, which carry no
+//! mass at zero velocity) — the wave cancellation of D-Claw's Riemann solver. As soon as the
+//! friction step lets the solid move the usual fluxes apply again.
+//!
+//! # Positivity and the exchange limit
+//!
+//! Thicknesses stay ≥ 0 under the CFL condition `dt = CFL·min |T|/(3 max l_e s_e)` for the
+//! HLL+HR parts. The relative flux R can empty the top layer where h_f → 0: the outgoing part of
+//! R of a cell is scaled down so that the cell's top layer cannot go negative (volume exact),
+//! and the dilatancy source cannot take more top fluid than is there (§4.1 holds only while
+//! h_f ≥ 0). Every cell where either limit acted in the last step is flagged
+//! ([`TwoPhaseSolver::exchange_limited`]). A thickness negative beyond round-off rejects the
+//! step, which is retried with half the dt.
+//!
+//! # Sources (per cell, after the flux update)
+//!
+//! 1. explicit: slope gravity −g sinθ (1,0) on every phase; the excess-pore-pressure force
+//!    ±(1−φ)(∇(h_m p̄_e) + p_e|b ∇b) (4.14) from the previous step's p_e, added to the solid and
+//!    removed from the pore fluid (exact cancellation of momentum); the interface momentum
+//!    transfer ∓ρ_f V_f (u + u_f)/2 (numerics §1) with the discrete V_f of this step.
+//! 2. dilatancy (4.6), implicit: φ_new = (φ + dt Kγ̇φ φ_c)/(1 + dt Kγ̇φ) — a convex combination
+//!    of φ and φ_c^eq, never overshooting; solid volume is kept, h_m = sol/φ_new, and the pore
+//!    volume change is taken from / given to the top layer (limited as above). Closures (A)
+//!    (4.52, the quadratic of [`crate::closures::closure_a_bed_state`]), (B) (4.54) and (C)
+//!    (4.55–4.56, case (I)).
+//! 3. implicit drag β, interface friction k_i, bed fluid friction k_b, viscous bed friction
+//!    K₁η_f γ̇ (5.4b) and Coulomb friction with (tan δ_eff)₊(p_s|b)₊ (4.10b), (4.50): one
+//!    backward-Euler solve per cell (numerics §4), set-valued Coulomb (v = 0 exactly when the
+//!    driving impulse is below the threshold). No time-step restriction from β, k or K₁.
+//!
+//! Excess pore pressure: case (I) (4.15) only; case (II) (4.16) needs an implicit elliptic
+//! solve and is not implemented (it would replace [`PorePressure`]).
+//!
+//! # Scope
+//!
+//! First order in space and time (forward Euler + implicit sources). Boundary conditions:
+//! walls and open (transmissive) edges. Parallelism: per-edge records, then per-cell gathers in
+//! a fixed order ⇒ serial and rayon runs are bitwise identical.
+
+use std::time::{Duration, Instant};
+
+use rayon::prelude::*;
+
+use crate::closures::{
+    bed_excess_pressure_factor, critical_fraction_closure_b, dilatancy_rate_closure_c,
+    ClosureParams, ExponentialCriticalPressure,
+};
+use crate::flux::{wave_speeds, Sw1d};
+use crate::mesh::Mesh;
+
+/// The member of the model hierarchy that is solved (`[model] kind = …`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Member {
+    /// φ ≡ 0: shallow water for h_m + h_f (§4.6). The mixture layer must be pure fluid; it is
+    /// merged into the top layer at construction.
+    ShallowWater,
+    /// φ ≡ 1: the usual two-layer shallow water (lower layer: grains of density ρ_s without
+    /// pore fluid, Coulomb friction optional; upper layer: fluid). Φ ≡ 0, no drag.
+    TwoLayer,
+    /// β → ∞, Φ = 0 (Fernández-Nieto et al. 2008): the pore fluid moves with the grains; a
+    /// mixture of density ρ_sφ + ρ_f(1−φ) under a fluid layer.
+    SubmarineAvalanche,
+    /// ρ_f = 0: dry granular flow with dilatancy (φ, h_m, v); no fluid anywhere.
+    DryGranular,
+    /// k_i → ∞: u_f = u, two velocities (§4.3, (4.33)–(4.34)).
+    TwoVelocity,
+    /// The full three-velocity model (§4.1, (4.10)–(4.14)).
+    #[default]
+    ThreeVelocity,
+}
+
+impl Member {
+    /// Name as written in scene files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Member::ShallowWater => "shallow-water",
+            Member::TwoLayer => "two-layer",
+            Member::SubmarineAvalanche => "submarine-avalanche",
+            Member::DryGranular => "dry-granular",
+            Member::TwoVelocity => "two-velocity",
+            Member::ThreeVelocity => "three-velocity",
+        }
+    }
+}
+
+/// Dilatancy closure Φ (§4.6).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum Dilatancy {
+    /// Φ = 0 (φ is only advected).
+    Off,
+    /// Closure (A): φ_c^eq = φ_c^stat − K₂η_fγ̇/p_s|b (4.52), coupled to p_s|b through case (I):
+    /// the quadratic of [`crate::closures::closure_a_bed_state`].
+    A,
+    /// Closure (B): φ_c^eq = φ_c^eq(p̄_s^hydro) (4.54) with the given critical-pressure law.
+    B(ExponentialCriticalPressure),
+    /// Closure (C), case (I): Φ = K_pγ̇(p_c^eq(φ) − p̄_s) solved as (4.56) without its second line.
+    C {
+        /// critical-pressure law p_c^eq(φ)
+        law: ExponentialCriticalPressure,
+        /// K_p of (2.25) (Pa⁻¹)
+        k_p: f64,
+    },
+}
+
+/// Excess pore pressure expansion (§3.5, Table 1).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum PorePressure {
+    /// Case (I), (4.15): p_e|b = −β h_m² Φ/(2(1−φ)²), p̄_e = (2/3) p_e|b. Relevant for strong drag
+    /// (assumption (i), β ~ 1/ε); not for moderate drag (use case (II), not implemented).
+    #[default]
+    CaseI,
+}
+
+/// A friction coefficient between fluid layers (k_i) or at the bed (k_b), §2.5.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub enum FluidFriction {
+    /// A constant coefficient (kg m⁻² s⁻¹).
+    Constant(f64),
+    /// k = c ρ_f |Δu| (c dimensionless), the Manning-like choice suggested in §2.5.
+    Quadratic(f64),
+}
+
+impl FluidFriction {
+    fn coefficient(self, rho_f: f64, slip: f64) -> f64 {
+        match self {
+            FluidFriction::Constant(k) => k,
+            FluidFriction::Quadratic(c) => c * rho_f * slip,
+        }
+    }
+}
+
+/// Physical parameters of the two-phase model.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TwoPhaseParams {
+    /// member of the hierarchy
+    pub member: Member,
+    /// material and closure constants (ρ_s, ρ_f, η_f, κ(φ), φ_c^stat, K, K₁, K₂, tan δ,
+    /// shear-rate factor 1 (§4.6) or 3 (5.9)); tan δ is overridden per cell by
+    /// [`TwoPhaseStatics::tan_delta`]
+    pub closures: ClosureParams,
+    /// dilatancy closure
+    pub dilatancy: Dilatancy,
+    /// excess pore pressure expansion
+    pub pore_pressure: PorePressure,
+    /// Coulomb bed friction on the solid (4.10b)
+    pub coulomb: bool,
+    /// viscous bed friction K₁η_fγ̇ of (5.4b)
+    pub viscous_friction: bool,
+    /// interface friction k_i (2.40)
+    pub k_i: FluidFriction,
+    /// bed friction of the pore fluid k_b (2.33)
+    pub k_b: FluidFriction,
+    /// inclination θ of the reference plane (rad); the slope-aligned gravity is −g sinθ (1,0)
+    /// as in (4.10b), so θ < 0 drives the flow towards +x
+    pub slope_angle: f64,
+    /// gravity (m s⁻²)
+    pub g: f64,
+}
+
+impl Default for TwoPhaseParams {
+    fn default() -> Self {
+        Self {
+            member: Member::ThreeVelocity,
+            closures: ClosureParams::default(),
+            dilatancy: Dilatancy::Off,
+            pore_pressure: PorePressure::CaseI,
+            coulomb: true,
+            viscous_friction: false,
+            k_i: FluidFriction::Constant(0.0),
+            k_b: FluidFriction::Constant(0.0),
+            slope_angle: 0.0,
+            g: 9.81,
+        }
+    }
+}
+
+/// Numerical options.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct TwoPhaseOptions {
+    /// CFL number (0, 1]
+    pub cfl: f64,
+    /// thickness below which a layer has no velocity (m)
+    pub dry_depth: f64,
+    /// use rayon for the loops (results are bitwise identical either way)
+    pub parallel: bool,
+}
+
+impl Default for TwoPhaseOptions {
+    fn default() -> Self {
+        Self {
+            cfl: 0.9,
+            dry_depth: 1e-6,
+            parallel: true,
+        }
+    }
+}
+
+/// Boundary condition of one boundary tag.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum TwoPhaseBoundary {
+    /// Reflecting wall (all normal velocities mirrored).
+    #[default]
+    Wall,
+    /// Transmissive: the ghost state equals the inside state.
+    Open,
+}
+
+/// Static fields: bed and spatially varying material parameters, per cell.
+#[derive(Debug, Clone)]
+pub struct TwoPhaseStatics {
+    /// bed elevation b (m), measured normal to the reference plane
+    pub bed: Vec<f64>,
+    /// static friction coefficient tan δ per cell
+    pub tan_delta: Vec<f64>,
+    /// multiplier of the permeability law κ(φ) per cell (e.g. (d/d_ref)² for Kozeny–Carman)
+    pub permeability_factor: Vec<f64>,
+    /// boundary condition per boundary tag (indexed like `mesh.boundary_tags`)
+    pub boundaries: Vec<TwoPhaseBoundary>,
+}
+
+impl TwoPhaseStatics {
+    /// Uniform material (tan δ, permeability factor 1), walls everywhere.
+    pub fn uniform(mesh: &Mesh, bed: Vec<f64>, tan_delta: f64) -> Self {
+        let n = mesh.n_cells();
+        Self {
+            bed,
+            tan_delta: vec![tan_delta; n],
+            permeability_factor: vec![1.0; n],
+            boundaries: vec![TwoPhaseBoundary::Wall; mesh.boundary_tags.len()],
+        }
+    }
+}
+
+/// Conserved state, structure of arrays (volumes per unit area in m, volume momenta in m²/s).
+#[derive(Debug, Clone, PartialEq)]
+pub struct TwoPhaseState {
+    /// solid volume φ h_m
+    pub sol: Vec<f64>,
+    /// pore-fluid volume (1−φ) h_m
+    pub mw: Vec<f64>,
+    /// top-fluid thickness h_f
+    pub hf: Vec<f64>,
+    /// solid momentum / ρ_s: φ h_m v (x, y)
+    pub sv: [Vec<f64>; 2],
+    /// pore-fluid momentum / ρ_f: (1−φ) h_m u (x, y)
+    pub wu: [Vec<f64>; 2],
+    /// top-fluid momentum / ρ_f: h_f u_f (x, y)
+    pub fu: [Vec<f64>; 2],
+}
+
+impl TwoPhaseState {
+    /// All-zero state for `n` cells.
+    pub fn zeros(n: usize) -> Self {
+        let z = || vec![0.0; n];
+        Self {
+            sol: z(),
+            mw: z(),
+            hf: z(),
+            sv: [z(), z()],
+            wu: [z(), z()],
+            fu: [z(), z()],
+        }
+    }
+    /// Number of cells.
+    pub fn len(&self) -> usize {
+        self.sol.len()
+    }
+    /// Whether there are no cells.
+    pub fn is_empty(&self) -> bool {
+        self.sol.is_empty()
+    }
+    /// Set cell `i` from primitive values φ, h_m, h_f, v, u, u_f.
+    #[allow(clippy::too_many_arguments)]
+    pub fn set(
+        &mut self,
+        i: usize,
+        phi: f64,
+        h_m: f64,
+        h_f: f64,
+        v: [f64; 2],
+        u: [f64; 2],
+        u_f: [f64; 2],
+    ) {
+        self.sol[i] = phi * h_m;
+        self.mw[i] = h_m - phi * h_m;
+        self.hf[i] = h_f;
+        for k in 0..2 {
+            self.sv[k][i] = self.sol[i] * v[k];
+            self.wu[k][i] = self.mw[i] * u[k];
+            self.fu[k][i] = h_f * u_f[k];
+        }
+    }
+    /// Mixture thickness h_m of cell `i`.
+    #[inline]
+    pub fn h_m(&self, i: usize) -> f64 {
+        self.sol[i] + self.mw[i]
+    }
+    /// Solid volume fraction φ of cell `i` (0 where there is no mixture).
+    #[inline]
+    pub fn phi(&self, i: usize) -> f64 {
+        let h = self.h_m(i);
+        if h > 0.0 {
+            self.sol[i] / h
+        } else {
+            0.0
+        }
+    }
+    fn copy_from(&mut self, o: &TwoPhaseState) {
+        self.sol.copy_from_slice(&o.sol);
+        self.mw.copy_from_slice(&o.mw);
+        self.hf.copy_from_slice(&o.hf);
+        for k in 0..2 {
+            self.sv[k].copy_from_slice(&o.sv[k]);
+            self.wu[k].copy_from_slice(&o.wu[k]);
+            self.fu[k].copy_from_slice(&o.fu[k]);
+        }
+    }
+}
+
+/// Why the solver could not be built.
+#[derive(Debug, thiserror::Error)]
+pub enum TwoPhaseError {
+    /// A field does not have one value per cell (or per boundary tag).
+    #[error("{what} has {got} values, the mesh {mesh} needs {expected}")]
+    Length {
+        /// field name
+        what: &'static str,
+        /// values given
+        got: usize,
+        /// values needed
+        expected: usize,
+        /// mesh source name
+        mesh: String,
+    },
+    /// The initial state is not valid for the member (or not physical).
+    #[error("cell {cell}: {what} (member {member})")]
+    State {
+        /// cell index
+        cell: usize,
+        /// description
+        what: String,
+        /// member name
+        member: &'static str,
+    },
+}
+
+/// Why a step failed.
+#[derive(Debug, thiserror::Error)]
+pub enum TwoPhaseStepError {
+    /// Negative thickness or non-finite value that halving the dt did not cure.
+    #[error("cell {cell} at ({x:.3}, {y:.3}): {what} at t = {time} s, step {step}")]
+    Invalid {
+        /// cell
+        cell: usize,
+        /// world x
+        x: f64,
+        /// world y
+        y: f64,
+        /// description
+        what: String,
+        /// time
+        time: f64,
+        /// step
+        step: u64,
+    },
+}
+
+/// The named phases of one step, timed separately.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Phase {
+    /// primitive variables and closures of the start-of-step state
+    Primitives,
+    /// interior edge fluxes
+    EdgeFluxes,
+    /// boundary edge fluxes
+    Boundaries,
+    /// limiter of the relative (exchange) flux
+    ExchangeLimit,
+    /// cell gather, explicit and implicit sources
+    Sources,
+    /// positivity check and dry-cell cleanup
+    Positivity,
+}
+
+/// All phases in pipeline order.
+pub const PHASES: [Phase; 6] = [
+    Phase::Primitives,
+    Phase::EdgeFluxes,
+    Phase::Boundaries,
+    Phase::ExchangeLimit,
+    Phase::Sources,
+    Phase::Positivity,
+];
+
+impl Phase {
+    /// Name for logs.
+    pub fn name(self) -> &'static str {
+        match self {
+            Phase::Primitives => "primitives",
+            Phase::EdgeFluxes => "edge fluxes",
+            Phase::Boundaries => "boundaries",
+            Phase::ExchangeLimit => "exchange limit",
+            Phase::Sources => "sources",
+            Phase::Positivity => "positivity",
+        }
+    }
+}
+
+/// Wall time spent per phase.
+#[derive(Debug, Clone, Default)]
+pub struct PhaseTimers {
+    /// durations indexed like [`PHASES`]
+    pub total: [Duration; 6],
+}
+
+impl PhaseTimers {
+    fn add(&mut self, p: Phase, since: Instant) -> Instant {
+        let now = Instant::now();
+        self.total[p as usize] += now - since;
+        now
+    }
+}
+
+/// Primitive values of a cell at the start of a step.
+#[derive(Debug, Clone, Copy, Default)]
+struct Prim {
+    hm: f64,
+    phi: f64,
+    hf: f64,
+    v: [f64; 2],
+    u: [f64; 2],
+    uf: [f64; 2],
+}
+
+/// Per-edge record (each flux computed once). Scalars along the edge normal; momentum
+/// fluxes in world axes.
+#[derive(Debug, Clone, Copy, Default)]
+struct EdgeRec {
+    /// solid volume flux
+    sol: f64,
+    /// pore-fluid volume flux carried with the solid velocity
+    mwv: f64,
+    /// relative pore-fluid flux R (to the top layer), before limiting
+    rel: f64,
+    /// top-fluid volume flux
+    hf: f64,
+    /// advective momentum fluxes (solid, pore fluid, top fluid)
+    msv: [f64; 2],
+    mwu: [f64; 2],
+    mfu: [f64; 2],
+    /// column pressure g'H*²/2 and side corrections
+    p_col: f64,
+    corr_col: [f64; 2],
+    /// reduced solid pressure r'g'φh_m*²/2 and side corrections
+    p_sol: f64,
+    corr_sol: [f64; 2],
+    speed: f64,
+}
+
+/// Cell diagnostics of the last step.
+#[derive(Debug, Clone, Copy, Default)]
+struct CellDiag {
+    p_e_b: f64,
+    p_e_mean: f64,
+    p_s_b: f64,
+    tan_delta_eff: f64,
+    v_f: f64,
+    dilatancy: f64,
+    limited: bool,
+}
+
+/// Effective physics switches derived from the member and the parameters.
+#[derive(Debug, Clone, Copy)]
+struct Physics {
+    g_n: f64,
+    g_t: f64,
+    rho_s: f64,
+    rho_f: f64,
+    /// ρ_f/ρ_s
+    rho_ratio: f64,
+    /// 1 − ρ_f/ρ_s
+    reduced: f64,
+    has_fluid: bool,
+    infinite_drag: bool,
+    infinite_ki: bool,
+    drag: bool,
+    dilatancy: Dilatancy,
+    coulomb: bool,
+    viscous: bool,
+}
+
+/// The two-phase two-layer solver. Owns its work arrays (no allocation inside a step).
+pub struct TwoPhaseSolver<'m> {
+    mesh: &'m Mesh,
+    /// static fields
+    pub statics: TwoPhaseStatics,
+    /// physical parameters (as given; the member's limits are applied internally)
+    pub params: TwoPhaseParams,
+    /// numerical options
+    pub opts: TwoPhaseOptions,
+    /// the state
+    pub state: TwoPhaseState,
+    /// simulated time (s)
+    pub time: f64,
+    /// steps taken
+    pub steps: u64,
+    /// time per phase
+    pub timers: PhaseTimers,
+    /// step attempts rejected and retried with half the dt
+    pub rejected_steps: u64,
+    /// volume removed by clipping round-off negative thicknesses (m³)
+    pub clipped_volume: f64,
+    /// number of steps in which each cell had its exchange limited (h_f → 0)
+    pub exchange_limit_count: Vec<u32>,
+    phys: Physics,
+    prim: Vec<Prim>,
+    edge: Vec<EdgeRec>,
+    alpha: Vec<f64>,
+    diag: Vec<CellDiag>,
+    new_diag: Vec<CellDiag>,
+    out: Vec<[f64; 9]>,
+    q0: TwoPhaseState,
+    grad_b: Vec<[f64; 2]>,
+    cell_rate: Vec<f64>,
+}
+
+impl<'m> TwoPhaseSolver<'m> {
+    /// Compose a solver. The member's limits are applied to the state (e.g. the shallow-water
+    /// member merges a pure-fluid mixture layer into the top layer); states that the member
+    /// cannot represent are rejected with the offending cell.
+    pub fn new(
+        mesh: &'m Mesh,
+        statics: TwoPhaseStatics,
+        params: TwoPhaseParams,
+        opts: TwoPhaseOptions,
+        mut state: TwoPhaseState,
+    ) -> Result<Self, TwoPhaseError> {
+        let n = mesh.n_cells();
+        let check = |what: &'static str, got: usize, expected: usize| {
+            if got != expected {
+                Err(TwoPhaseError::Length {
+                    what,
+                    got,
+                    expected,
+                    mesh: mesh.source_name.clone(),
+                })
+            } else {
+                Ok(())
+            }
+        };
+        check("state", state.len(), n)?;
+        check("bed", statics.bed.len(), n)?;
+        check("tan_delta", statics.tan_delta.len(), n)?;
+        check("permeability_factor", statics.permeability_factor.len(), n)?;
+        check(
+            "boundary conditions",
+            statics.boundaries.len(),
+            mesh.boundary_tags.len(),
+        )?;
+        let member = params.member;
+        let bad = |cell: usize, what: String| TwoPhaseError::State {
+            cell,
+            what,
+            member: member.name(),
+        };
+        for i in 0..n {
+            let vals = [state.sol[i], state.mw[i], state.hf[i]];
+            if vals.iter().any(|x| !(x.is_finite() && *x >= 0.0)) {
+                return Err(bad(i, format!("negative or non-finite volumes {vals:?}")));
+            }
+        }
+        let c = &params.closures;
+        match member {
+            Member::ShallowWater => {
+                for i in 0..n {
+                    if state.sol[i] != 0.0 {
+                        return Err(bad(i, "solid present (the member needs φ ≡ 0)".into()));
+                    }
+                    state.hf[i] += state.mw[i];
+                    state.mw[i] = 0.0;
+                    for k in 0..2 {
+                        state.fu[k][i] += state.wu[k][i];
+                        state.wu[k][i] = 0.0;
+                    }
+                }
+            }
+            Member::TwoLayer => {
+                for i in 0..n {
+                    if state.mw[i] != 0.0 {
+                        return Err(bad(i, "pore fluid present (the member needs φ ≡ 1)".into()));
+                    }
+                }
+            }
+            Member::DryGranular => {
+                for i in 0..n {
+                    if state.hf[i] != 0.0 {
+                        return Err(bad(i, "top fluid present (the member has ρ_f = 0)".into()));
+                    }
+                }
+            }
+            _ => {}
+        }
+        let theta = params.slope_angle;
+        let rho_f = if member == Member::DryGranular {
+            0.0
+        } else {
+            c.rho_f
+        };
+        let phys = Physics {
+            g_n: params.g * theta.cos(),
+            g_t: params.g * theta.sin(),
+            rho_s: c.rho_s,
+            rho_f,
+            rho_ratio: rho_f / c.rho_s,
+            reduced: 1.0 - rho_f / c.rho_s,
+            has_fluid: rho_f > 0.0,
+            infinite_drag: member == Member::SubmarineAvalanche,
+            infinite_ki: member == Member::TwoVelocity,
+            drag: matches!(member, Member::ThreeVelocity | Member::TwoVelocity),
+            dilatancy: match member {
+                Member::ThreeVelocity | Member::TwoVelocity | Member::DryGranular => {
+                    params.dilatancy
+                }
+                _ => Dilatancy::Off,
+            },
+            coulomb: params.coulomb && member != Member::ShallowWater,
+            viscous: params.viscous_friction && rho_f > 0.0,
+        };
+        // Green–Gauss bed gradient (for the p_e|b ∇b term of (4.14))
+        let grad_b = (0..n)
+            .map(|cc| {
+                let mut g = [0.0; 2];
+                for &e in &mesh.cell_edges[cc] {
+                    let e = e as usize;
+                    let nb = mesh.neighbour(cc, e).unwrap_or(cc);
+                    let s = mesh.normal_sign(cc, e)
+                        * mesh.edge_length[e]
+                        * 0.5
+                        * (statics.bed[cc] + statics.bed[nb]);
+                    g[0] += s * mesh.edge_normal[e][0];
+                    g[1] += s * mesh.edge_normal[e][1];
+                }
+                [g[0] / mesh.cell_area[cc], g[1] / mesh.cell_area[cc]]
+            })
+            .collect();
+        Ok(Self {
+            mesh,
+            statics,
+            params,
+            opts,
+            q0: state.clone(),
+            state,
+            time: 0.0,
+            steps: 0,
+            timers: PhaseTimers::default(),
+            rejected_steps: 0,
+            clipped_volume: 0.0,
+            exchange_limit_count: vec![0; n],
+            phys,
+            prim: vec![Prim::default(); n],
+            edge: vec![EdgeRec::default(); mesh.n_edges()],
+            alpha: vec![1.0; n],
+            diag: vec![CellDiag::default(); n],
+            new_diag: vec![CellDiag::default(); n],
+            out: vec![[0.0; 9]; n],
+            grad_b,
+            cell_rate: vec![0.0; n],
+        })
+    }
+
+    /// The mesh.
+    pub fn mesh(&self) -> &'m Mesh {
+        self.mesh
+    }
+
+    /// The member solved.
+    pub fn member(&self) -> Member {
+        self.params.member
+    }
+
+    /// Total solid volume Σ φ h_m |T| (m³).
+    pub fn solid_volume(&self) -> f64 {
+        dot_area(&self.state.sol, &self.mesh.cell_area)
+    }
+
+    /// Total fluid volume Σ ((1−φ) h_m + h_f) |T| (m³) (pore volume for the dry member).
+    pub fn fluid_volume(&self) -> f64 {
+        dot_area(&self.state.mw, &self.mesh.cell_area)
+            + dot_area(&self.state.hf, &self.mesh.cell_area)
+    }
+
+    /// Solid mass ρ_s × solid volume (kg).
+    pub fn solid_mass(&self) -> f64 {
+        self.phys.rho_s * self.solid_volume()
+    }
+
+    /// Fluid mass ρ_f × fluid volume (kg); 0 for the dry member.
+    pub fn fluid_mass(&self) -> f64 {
+        self.phys.rho_f * self.fluid_volume()
+    }
+
+    /// Total momentum (4.17) Σ (ρ_s φh_m v + ρ_f (1−φ)h_m u + ρ_f h_f u_f) |T| (kg m/s).
+    pub fn momentum(&self) -> [f64; 2] {
+        let a = &self.mesh.cell_area;
+        let st = &self.state;
+        let mut p = [0.0; 2];
+        for k in 0..2 {
+            p[k] = self.phys.rho_s * dot_area(&st.sv[k], a)
+                + self.phys.rho_f * (dot_area(&st.wu[k], a) + dot_area(&st.fu[k], a));
+        }
+        p
+    }
+
+    /// Domain-integrated energy of (4.41) without the e_c^eq term (J): kinetic energy of the
+    /// three phases plus the potential energy g cosθ[(ρ_sφh_m + ρ_f((1−φ)h_m + h_f))(b + b̃) +
+    /// (ρ_s−ρ_f)φh_m²/2 + ρ_f(h_m+h_f)²/2], b̃ = x tanθ (4.40).
+    pub fn energy(&self) -> f64 {
+        let m = self.mesh;
+        let ph = &self.phys;
+        let st = &self.state;
+        let tan_t = self.params.slope_angle.tan();
+        (0..m.n_cells())
+            .map(|i| {
+                let (sol, mw, hf) = (st.sol[i], st.mw[i], st.hf[i]);
+                let ke = |q: &[Vec<f64>; 2], h: f64| {
+                    if h > 0.0 {
+                        0.5 * (q[0][i] * q[0][i] + q[1][i] * q[1][i]) / h
+                    } else {
+                        0.0
+                    }
+                };
+                let kin = ph.rho_s * ke(&st.sv, sol) + ph.rho_f * (ke(&st.wu, mw) + ke(&st.fu, hf));
+                let hm = sol + mw;
+                let x = m.cell_centroid[i][0] + m.origin[0];
+                let btot = self.statics.bed[i] + x * tan_t;
+                let pot = ph.g_n
+                    * ((ph.rho_s * sol + ph.rho_f * (mw + hf)) * btot
+                        + 0.5 * (ph.rho_s - ph.rho_f) * sol * hm
+                        + 0.5 * ph.rho_f * (hm + hf) * (hm + hf));
+                (kin + pot) * m.cell_area[i]
+            })
+            .sum()
+    }
+
+    /// Mixture thickness h_m per cell (m).
+    pub fn h_m(&self) -> Vec<f64> {
+        (0..self.state.len()).map(|i| self.state.h_m(i)).collect()
+    }
+    /// Top-fluid thickness h_f per cell (m).
+    pub fn h_f(&self) -> Vec<f64> {
+        self.state.hf.clone()
+    }
+    /// Solid volume fraction φ per cell (0 where no mixture).
+    pub fn phi(&self) -> Vec<f64> {
+        (0..self.state.len()).map(|i| self.state.phi(i)).collect()
+    }
+    /// Velocities (v, u, u_f) per cell (m/s), zero in dry layers (u := v without pore fluid,
+    /// v := u without solid).
+    pub fn velocities(&self) -> Vec<[[f64; 2]; 3]> {
+        (0..self.state.len())
+            .map(|i| {
+                let p = primitive(&self.state, i, self.opts.dry_depth);
+                [p.v, p.u, p.uf]
+            })
+            .collect()
+    }
+    /// Basal excess pore pressure (p_fm^e)|b of the last step (Pa).
+    pub fn p_e_b(&self) -> Vec<f64> {
+        self.diag.iter().map(|d| d.p_e_b).collect()
+    }
+    /// Basal solid pressure p_s|b of the last step (Pa).
+    pub fn p_s_b(&self) -> Vec<f64> {
+        self.diag.iter().map(|d| d.p_s_b).collect()
+    }
+    /// tan δ_eff (4.50) of the last step.
+    pub fn tan_delta_eff(&self) -> Vec<f64> {
+        self.diag.iter().map(|d| d.tan_delta_eff).collect()
+    }
+    /// Fluid exchange V_f (4.9) of the last step (m/s; > 0: from the mixture to the top layer).
+    pub fn v_f(&self) -> Vec<f64> {
+        self.diag.iter().map(|d| d.v_f).collect()
+    }
+    /// Dilatancy rate Φ of the last step (s⁻¹).
+    pub fn dilatancy_rate(&self) -> Vec<f64> {
+        self.diag.iter().map(|d| d.dilatancy).collect()
+    }
+    /// 1 where the exchange was limited in the last step because the top layer ran dry, else 0.
+    pub fn exchange_limited(&self) -> Vec<f64> {
+        self.diag.iter().map(|d| d.limited as u8 as f64).collect()
+    }
+
+    /// Advance one step of at most `dt_max` (s). Returns the dt taken.
+    pub fn step(&mut self, dt_max: f64) -> Result<f64, TwoPhaseStepError> {
+        self.q0.copy_from(&self.state);
+        let t = Instant::now();
+        self.primitives();
+        let t = self.timers.add(Phase::Primitives, t);
+        self.edge_fluxes();
+        let t = self.timers.add(Phase::EdgeFluxes, t);
+        self.boundary_fluxes();
+        self.timers.add(Phase::Boundaries, t);
+        let rate = self.max_rate();
+        let mut dt = if rate > 0.0 {
+            (self.opts.cfl / rate).min(dt_max)
+        } else {
+            dt_max
+        };
+        let mut rejections = 0;
+        loop {
+            match self.try_step(dt) {
+                Ok(()) => break,
+                Err((cell, what)) => {
+                    rejections += 1;
+                    self.rejected_steps += 1;
+                    if rejections > 30 || dt < 1e-14 {
+                        let p = self.mesh.centroid_world(cell);
+                        return Err(TwoPhaseStepError::Invalid {
+                            cell,
+                            x: p[0],
+                            y: p[1],
+                            what,
+                            time: self.time,
+                            step: self.steps,
+                        });
+                    }
+                    dt *= 0.5;
+                    self.state.copy_from(&self.q0);
+                }
+            }
+        }
+        std::mem::swap(&mut self.diag, &mut self.new_diag);
+        for (c, d) in self.exchange_limit_count.iter_mut().zip(&self.diag) {
+            *c += d.limited as u32;
+        }
+        self.time += dt;
+        self.steps += 1;
+        Ok(dt)
+    }
+
+    fn try_step(&mut self, dt: f64) -> Result<(), (usize, String)> {
+        let t = Instant::now();
+        self.exchange_limiter(dt);
+        let t = self.timers.add(Phase::ExchangeLimit, t);
+        self.update_cells(dt);
+        let t = self.timers.add(Phase::Sources, t);
+        let r = self.check_and_clean();
+        self.timers.add(Phase::Positivity, t);
+        r
+    }
+
+    fn primitives(&mut self) {
+        let st = &self.state;
+        let dry = self.opts.dry_depth;
+        let f = |(i, p): (usize, &mut Prim)| *p = primitive(st, i, dry);
+        if self.opts.parallel {
+            self.prim.par_iter_mut().enumerate().for_each(f);
+        } else {
+            self.prim.iter_mut().enumerate().for_each(f);
+        }
+    }
+
+    fn edge_fluxes(&mut self) {
+        let m = self.mesh;
+        let (prim, bed, tan_d) = (&self.prim, &self.statics.bed, &self.statics.tan_delta);
+        let ph = self.phys;
+        let f = |(e, out): (usize, &mut EdgeRec)| {
+            let [a, b] = m.edge_cells[e];
+            let (a, b) = (a as usize, b as usize);
+            let held = ph.coulomb && tan_d[a] > 0.0 && tan_d[b] > 0.0;
+            *out = edge_flux(
+                &ph,
+                m.edge_normal[e],
+                &prim[a],
+                bed[a],
+                &prim[b],
+                bed[b],
+                held,
+            );
+        };
+        let ni = m.n_interior;
+        if self.opts.parallel {
+            self.edge[..ni].par_iter_mut().enumerate().for_each(f);
+        } else {
+            self.edge[..ni].iter_mut().enumerate().for_each(f);
+        }
+    }
+
+    fn boundary_fluxes(&mut self) {
+        let m = self.mesh;
+        let ph = self.phys;
+        for e in m.n_interior..m.n_edges() {
+            let c = m.edge_cells[e][0] as usize;
+            let n = m.edge_normal[e];
+            let inside = self.prim[c];
+            let ghost = match self.statics.boundaries[m.boundary_tag_of(e)] {
+                TwoPhaseBoundary::Open => inside,
+                TwoPhaseBoundary::Wall => {
+                    let mirror = |w: [f64; 2]| {
+                        let un = w[0] * n[0] + w[1] * n[1];
+                        [w[0] - 2.0 * un * n[0], w[1] - 2.0 * un * n[1]]
+                    };
+                    Prim {
+                        v: mirror(inside.v),
+                        u: mirror(inside.u),
+                        uf: mirror(inside.uf),
+                        ..inside
+                    }
+                }
+            };
+            let b = self.statics.bed[c];
+            let held = ph.coulomb && self.statics.tan_delta[c] > 0.0;
+            self.edge[e] = edge_flux(&ph, n, &inside, b, &ghost, b, held);
+        }
+    }
+
+    fn max_rate(&mut self) -> f64 {
+        let m = self.mesh;
+        let edge = &self.edge;
+        let f = |(c, r): (usize, &mut f64)| {
+            let mut x: f64 = 0.0;
+            for &e in &m.cell_edges[c] {
+                let e = e as usize;
+                x = x.max(m.edge_length[e] * edge[e].speed);
+            }
+            *r = 3.0 * x / m.cell_area[c];
+        };
+        if self.opts.parallel {
+            self.cell_rate.par_iter_mut().enumerate().for_each(f);
+        } else {
+            self.cell_rate.iter_mut().enumerate().for_each(f);
+        }
+        self.cell_rate.iter().cloned().fold(0.0, f64::max)
+    }
+
+    /// Scale factor α ≤ 1 of each cell's outgoing relative flux so that its top layer stays
+    /// non-negative: hf A/dt ≥ out(F_hf) + α out(R).
+    fn exchange_limiter(&mut self, dt: f64) {
+        let m = self.mesh;
+        let (edge, hf) = (&self.edge, &self.q0.hf);
+        let has_fluid = self.phys.has_fluid;
+        let f = |(c, a): (usize, &mut f64)| {
+            *a = 1.0;
+            if !has_fluid {
+                return;
+            }
+            let (mut out_f, mut out_r) = (0.0, 0.0);
+            for &e in &m.cell_edges[c] {
+                let e = e as usize;
+                let s = m.normal_sign(c, e) * m.edge_length[e];
+                out_f += (s * edge[e].hf).max(0.0);
+                out_r += (s * edge[e].rel).max(0.0);
+            }
+            if out_r > 0.0 {
+                let avail = hf[c] * m.cell_area[c] / dt - out_f;
+                if out_r > avail {
+                    *a = avail.max(0.0) / out_r;
+                }
+            }
+        };
+        if self.opts.parallel {
+            self.alpha.par_iter_mut().enumerate().for_each(f);
+        } else {
+            self.alpha.iter_mut().enumerate().for_each(f);
+        }
+    }
+
+    /// Gather of the edge fluxes, explicit sources, dilatancy, implicit friction: new
+    /// conserved values of every cell into `out`, diagnostics into `new_diag`.
+    fn update_cells(&mut self, dt: f64) {
+        let ctx = UpdateCtx {
+            m: self.mesh,
+            edge: &self.edge,
+            alpha: &self.alpha,
+            prim: &self.prim,
+            q0: &self.q0,
+            old_diag: &self.diag,
+            statics: &self.statics,
+            grad_b: &self.grad_b,
+            ph: self.phys,
+            params: &self.params,
+            dry: self.opts.dry_depth,
+            dt,
+        };
+        let f = |(c, (o, d)): (usize, (&mut [f64; 9], &mut CellDiag))| {
+            (*o, *d) = ctx.cell(c);
+        };
+        if self.opts.parallel {
+            self.out
+                .par_iter_mut()
+                .zip(self.new_diag.par_iter_mut())
+                .enumerate()
+                .for_each(f);
+        } else {
+            self.out
+                .iter_mut()
+                .zip(self.new_diag.iter_mut())
+                .enumerate()
+                .for_each(f);
+        }
+        let st = &mut self.state;
+        for (i, o) in self.out.iter().enumerate() {
+            st.sol[i] = o[0];
+            st.mw[i] = o[1];
+            st.hf[i] = o[2];
+            st.sv[0][i] = o[3];
+            st.sv[1][i] = o[4];
+            st.wu[0][i] = o[5];
+            st.wu[1][i] = o[6];
+            st.fu[0][i] = o[7];
+            st.fu[1][i] = o[8];
+        }
+    }
+
+    /// Thicknesses negative beyond round-off reject the step; round-off negatives are set to
+    /// zero (booked in `clipped_volume`); dry layers lose their momentum.
+    fn check_and_clean(&mut self) -> Result<(), (usize, String)> {
+        let dry = self.opts.dry_depth;
+        let a = &self.mesh.cell_area;
+        let st = &mut self.state;
+        let q0 = &self.q0;
+        let mut clipped = 0.0;
+        for i in 0..st.len() {
+            let vals = [
+                st.sol[i],
+                st.mw[i],
+                st.hf[i],
+                st.sv[0][i],
+                st.sv[1][i],
+                st.wu[0][i],
+                st.wu[1][i],
+                st.fu[0][i],
+                st.fu[1][i],
+            ];
+            if vals.iter().any(|x| !x.is_finite()) {
+                return Err((i, format!("non-finite state {vals:?}")));
+            }
+            let scale = (q0.sol[i] + q0.mw[i] + q0.hf[i]).max(1e-3);
+            for (x, name) in [
+                (&mut st.sol[i], "solid volume"),
+                (&mut st.mw[i], "pore-fluid volume"),
+                (&mut st.hf[i], "top-fluid thickness"),
+            ] {
+                if *x < 0.0 {
+                    if *x < -1e-10 * scale {
+                        return Err((i, format!("negative {name} {:e}", *x)));
+                    }
+                    clipped -= *x * a[i];
+                    *x = 0.0;
+                }
+            }
+            if st.sol[i] + st.mw[i] <= dry {
+                st.sv[0][i] = 0.0;
+                st.sv[1][i] = 0.0;
+                st.wu[0][i] = 0.0;
+                st.wu[1][i] = 0.0;
+            }
+            if st.hf[i] <= dry {
+                st.fu[0][i] = 0.0;
+                st.fu[1][i] = 0.0;
+            }
+        }
+        self.clipped_volume += clipped;
+        Ok(())
+    }
+}
+
+fn dot_area(x: &[f64], a: &[f64]) -> f64 {
+    x.iter().zip(a).map(|(x, a)| x * a).sum()
+}
+
+/// Primitive values of cell `i`: velocities zero in dry layers; u := v without pore fluid,
+/// v := u without solid (the interface is then carried by the fluid).
+#[inline]
+fn primitive(st: &TwoPhaseState, i: usize, dry: f64) -> Prim {
+    let (sol, mw, hf) = (st.sol[i], st.mw[i], st.hf[i]);
+    let hm = sol + mw;
+    let mut p = Prim {
+        hm,
+        phi: if hm > 0.0 { sol / hm } else { 0.0 },
+        hf,
+        ..Default::default()
+    };
+    if hm > dry {
+        let tiny = 1e-12 * hm;
+        let has_s = sol > tiny;
+        let has_w = mw > tiny;
+        if has_s {
+            p.v = [st.sv[0][i] / sol, st.sv[1][i] / sol];
+        }
+        if has_w {
+            p.u = [st.wu[0][i] / mw, st.wu[1][i] / mw];
+        }
+        if !has_s {
+            p.v = p.u;
+        }
+        if !has_w {
+            p.u = p.v;
+        }
+    }
+    if hf > dry {
+        p.uf = [st.fu[0][i] / hf, st.fu[1][i] / hf];
+    }
+    p
+}
+
+/// HLL flux of one component with bounds (sl, sr).
+#[inline(always)]
+fn hll(sl: f64, sr: f64, inv: f64, ql: f64, qr: f64, fl: f64, fr: f64) -> f64 {
+    if sl >= 0.0 {
+        fl
+    } else if sr <= 0.0 {
+        fr
+    } else {
+        (sr * fl - sl * fr + sl * sr * (qr - ql)) * inv
+    }
+}
+
+/// One layer's mass and advective momentum HLL fluxes in the normal frame:
+/// (mass, mom_n, mom_t). `centred` drops the viscosity.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn layer_flux(
+    sl: f64,
+    sr: f64,
+    inv: f64,
+    hl: f64,
+    hr: f64,
+    (unl, utl): (f64, f64),
+    (unr, utr): (f64, f64),
+    centred: bool,
+) -> [f64; 3] {
+    let (ql, qr) = (hl * unl, hr * unr);
+    let fl = [ql, ql * unl, ql * utl];
+    let fr = [qr, qr * unr, qr * utr];
+    let cl = [hl, ql, hl * utl];
+    let cr = [hr, qr, hr * utr];
+    let mut out = [0.0; 3];
+    for k in 0..3 {
+        out[k] = if centred {
+            0.5 * (fl[k] + fr[k])
+        } else {
+            hll(sl, sr, inv, cl[k], cr[k], fl[k], fr[k])
+        };
+    }
+    out
+}
+
+/// The edge record between a left and a right state (normal `n` from left to right).
+#[inline(always)]
+fn edge_flux(
+    ph: &Physics,
+    n: [f64; 2],
+    l: &Prim,
+    bl: f64,
+    r: &Prim,
+    br: f64,
+    friction: bool,
+) -> EdgeRec {
+    let g = ph.g_n;
+    let bstar = bl.max(br);
+    // column over b
+    let (col_l, col_r) = (l.hm + l.hf, r.hm + r.hf);
+    let hcl = (col_l + bl - bstar).max(0.0);
+    let hcr = (col_r + br - bstar).max(0.0);
+    // mixture over b
+    let hml = (l.hm + bl - bstar).max(0.0);
+    let hmr = (r.hm + br - bstar).max(0.0);
+    // top fluid over b + h_m
+    let (bfl, bfr) = (bl + l.hm, br + r.hm);
+    let bfs = bfl.max(bfr);
+    let hfl = (l.hf + bfl - bfs).max(0.0);
+    let hfr = (r.hf + bfr - bfs).max(0.0);
+    let rot = |w: [f64; 2]| (w[0] * n[0] + w[1] * n[1], -w[0] * n[1] + w[1] * n[0]);
+    let (vl, vr) = (rot(l.v), rot(r.v));
+    let (ul, ur) = (rot(l.u), rot(r.u));
+    let (fl, fr) = (rot(l.uf), rot(r.uf));
+    let mut rec = EdgeRec {
+        corr_col: [
+            0.5 * g * (col_l * col_l - hcl * hcl),
+            0.5 * g * (col_r * col_r - hcr * hcr),
+        ],
+        corr_sol: [
+            ph.reduced * 0.5 * g * l.phi * (l.hm * l.hm - hml * hml),
+            ph.reduced * 0.5 * g * r.phi * (r.hm * r.hm - hmr * hmr),
+        ],
+        ..Default::default()
+    };
+    if hcl <= 0.0 && hcr <= 0.0 {
+        return rec;
+    }
+    let mixture = l.hm > 0.0 || r.hm > 0.0;
+    let top = l.hf > 0.0 || r.hf > 0.0;
+    let (mut sl, mut sr) = (f64::INFINITY, f64::NEG_INFINITY);
+    let mut bound = |a: f64, b: f64| {
+        let (x, y) = wave_speeds(
+            &Sw1d {
+                h: hcl,
+                un: a,
+                ut: 0.0,
+            },
+            &Sw1d {
+                h: hcr,
+                un: b,
+                ut: 0.0,
+            },
+            g,
+        );
+        sl = sl.min(x);
+        sr = sr.max(y);
+    };
+    if top {
+        bound(fl.0, fr.0);
+    }
+    if mixture {
+        bound(vl.0, vr.0);
+        if ph.has_fluid {
+            bound(ul.0, ur.0);
+        }
+    }
+    if !(sl < sr) {
+        return rec;
+    }
+    let inv = 1.0 / (sr - sl);
+    rec.speed = sl.abs().max(sr.abs());
+    let to_world = |mn: f64, mt: f64| [mn * n[0] - mt * n[1], mn * n[1] + mt * n[0]];
+    let pressure = |pl: f64, pr: f64, centred: bool| {
+        if centred {
+            0.5 * (pl + pr)
+        } else {
+            hll(sl, sr, inv, 0.0, 0.0, pl, pr)
+        }
+    };
+    rec.p_col = pressure(0.5 * g * hcl * hcl, 0.5 * g * hcr * hcr, false);
+    if top {
+        let f = layer_flux(sl, sr, inv, hfl, hfr, fl, fr, false);
+        rec.hf = f[0];
+        rec.mfu = to_world(f[1], f[2]);
+    }
+    if mixture {
+        // solid at rest on both sides and held by friction: no viscosity (granular rest)
+        let held = friction && l.v == [0.0, 0.0] && r.v == [0.0, 0.0];
+        let fv = layer_flux(sl, sr, inv, hml, hmr, vl, vr, held);
+        let phi_v = if fv[0] >= 0.0 { l.phi } else { r.phi };
+        rec.sol = phi_v * fv[0];
+        rec.mwv = (1.0 - phi_v) * fv[0];
+        rec.msv = to_world(phi_v * fv[1], phi_v * fv[2]);
+        rec.p_sol = pressure(
+            ph.reduced * 0.5 * g * l.phi * hml * hml,
+            ph.reduced * 0.5 * g * r.phi * hmr * hmr,
+            held,
+        );
+        if ph.has_fluid {
+            let fu = layer_flux(sl, sr, inv, hml, hmr, ul, ur, held);
+            let phi_u = if fu[0] >= 0.0 { l.phi } else { r.phi };
+            let w = 1.0 - phi_u;
+            rec.rel = w * fu[0] - rec.mwv;
+            rec.mwu = to_world(w * fu[1], w * fu[2]);
+        }
+    }
+    rec
+}
+
+/// Read-only context of the per-cell update.
+struct UpdateCtx<'a> {
+    m: &'a Mesh,
+    edge: &'a [EdgeRec],
+    alpha: &'a [f64],
+    prim: &'a [Prim],
+    q0: &'a TwoPhaseState,
+    old_diag: &'a [CellDiag],
+    statics: &'a TwoPhaseStatics,
+    grad_b: &'a [[f64; 2]],
+    ph: Physics,
+    params: &'a TwoPhaseParams,
+    dry: f64,
+    dt: f64,
+}
+
+impl UpdateCtx<'_> {
+    /// New conserved values of cell `c` and its diagnostics.
+    fn cell(&self, c: usize) -> ([f64; 9], CellDiag) {
+        let m = self.m;
+        let ph = &self.ph;
+        let dt = self.dt;
+        let area = m.cell_area[c];
+        let p0 = &self.prim[c];
+        let q0 = self.q0;
+        // --- gather of the edge fluxes
+        let mut d = [0.0f64; 9];
+        let mut f_col = [0.0f64; 2];
+        let mut f_sol = [0.0f64; 2];
+        let mut div_rel = 0.0;
+        let mut grad_pe = [0.0f64; 2];
+        let mut limited = self.alpha[c] < 1.0;
+        let pe_c = self.old_diag[c].p_e_mean * p0.hm;
+        for &e in &m.cell_edges[c] {
+            let e = e as usize;
+            let r = &self.edge[e];
+            let l = m.edge_length[e];
+            let n = m.edge_normal[e];
+            let first = m.edge_cells[e][0] as usize == c;
+            let s = if first { -l } else { l }; // sign for "into the cell"
+            let side = if first { 0 } else { 1 };
+            // relative flux, limited by its donor
+            let rel = if r.rel != 0.0 {
+                let donor = if r.rel > 0.0 {
+                    m.edge_cells[e][0] as usize
+                } else if e < m.n_interior {
+                    m.edge_cells[e][1] as usize
+                } else {
+                    usize::MAX
+                };
+                let a = if donor == usize::MAX {
+                    1.0
+                } else {
+                    self.alpha[donor]
+                };
+                a * r.rel
+            } else {
+                0.0
+            };
+            d[0] += s * r.sol;
+            d[1] += s * r.mwv;
+            d[2] += s * (r.hf + rel);
+            div_rel -= s * rel;
+            d[3] += s * r.msv[0];
+            d[4] += s * r.msv[1];
+            d[5] += s * r.mwu[0];
+            d[6] += s * r.mwu[1];
+            d[7] += s * r.mfu[0];
+            d[8] += s * r.mfu[1];
+            let pc = r.p_col + r.corr_col[side];
+            let ps = r.p_sol + r.corr_sol[side];
+            f_col[0] += s * pc * n[0];
+            f_col[1] += s * pc * n[1];
+            f_sol[0] += s * ps * n[0];
+            f_sol[1] += s * ps * n[1];
+            // Green–Gauss gradient of h_m p̄_e (previous step), outward normal
+            let nb = m.neighbour(c, e).unwrap_or(c);
+            let pe_e = 0.5 * (pe_c + self.old_diag[nb].p_e_mean * self.prim[nb].hm);
+            grad_pe[0] -= s * pe_e * n[0];
+            grad_pe[1] -= s * pe_e * n[1];
+        }
+        let inv = 1.0 / area;
+        let sol = q0.sol[c] + dt * (d[0] * inv);
+        let mut mw = q0.mw[c] + dt * (d[1] * inv);
+        let mut hf = q0.hf[c] + dt * (d[2] * inv);
+        let div_rel = div_rel * inv;
+        let (s0, w0, h0) = (q0.sol[c], q0.mw[c], q0.hf[c]);
+        let col0 = s0 + w0 + h0;
+        let mut sv = [0.0; 2];
+        let mut wu = [0.0; 2];
+        let mut fu = [0.0; 2];
+        for k in 0..2 {
+            let fc = f_col[k] * inv;
+            let (a_s, a_w, a_f) = if col0 > 0.0 {
+                (ph.rho_ratio * s0 / col0, w0 / col0, h0 / col0)
+            } else {
+                (0.0, 0.0, 0.0)
+            };
+            sv[k] = q0.sv[k][c] + dt * (d[3 + k] * inv + a_s * fc + f_sol[k] * inv);
+            wu[k] = q0.wu[k][c] + dt * (d[5 + k] * inv + a_w * fc);
+            fu[k] = q0.fu[k][c] + dt * (d[7 + k] * inv + a_f * fc);
+        }
+        let mut diag = CellDiag::default();
+        let hm0 = p0.hm;
+        let hm_new = sol + mw;
+        let has_mixture = hm_new > self.dry || hm0 > self.dry;
+        if !has_mixture {
+            // shallow-water path (no closure, no friction on the top layer)
+            if ph.g_t != 0.0 {
+                fu[0] -= dt * ph.g_t * h0;
+                sv[0] -= dt * ph.g_t * s0;
+                wu[0] -= dt * ph.g_t * w0;
+            }
+            diag.v_f = -div_rel;
+            diag.limited = limited;
+            return (
+                [sol, mw, hf, sv[0], sv[1], wu[0], wu[1], fu[0], fu[1]],
+                diag,
+            );
+        }
+        // --- explicit sources: slope gravity and the excess-pore-pressure force (4.14)
+        for (q, x) in [(&mut sv, s0), (&mut wu, w0), (&mut fu, h0)] {
+            q[0] -= dt * ph.g_t * x;
+        }
+        if ph.has_fluid {
+            let od = &self.old_diag[c];
+            let fluid = 1.0 - p0.phi;
+            for k in 0..2 {
+                // h_m (1−φ) ∇̄p_e = (1−φ)(∇(h_m p̄_e) + p_e|b ∇b), per unit area (N/m²·m)
+                let force = fluid * (grad_pe[k] * inv + od.p_e_b * self.grad_b[c][k]);
+                sv[k] += dt * force / ph.rho_s;
+                wu[k] -= dt * force / ph.rho_f;
+            }
+        }
+        // --- dilatancy (implicit in φ) and the exchange with the top layer
+        let speed0 = (p0.v[0] * p0.v[0] + p0.v[1] * p0.v[1]).sqrt();
+        let cl = &self.params.closures;
+        let hm = sol + mw;
+        let phi = if hm > 0.0 { sol / hm } else { 0.0 };
+        let gd = if hm > self.dry {
+            cl.shear_rate(speed0, hm)
+        } else {
+            0.0
+        };
+        let tan_delta = self.statics.tan_delta[c];
+        let fluid = 1.0 - phi;
+        let pore = ph.has_fluid && mw > 1e-12 * hm && sol > 1e-12 * hm;
+        let beta = if ph.drag && pore {
+            let kappa = self.statics.permeability_factor[c] * cl.permeability(phi);
+            (fluid * fluid * cl.eta_f / kappa).min(f64::MAX)
+        } else {
+            0.0
+        };
+        let p_hydro = phi * (ph.rho_s - ph.rho_f) * ph.g_n * hm;
+        let excess = if pore && beta > 0.0 {
+            bed_excess_pressure_factor(beta, phi, hm)
+        } else {
+            0.0
+        };
+        let mut phi_new = phi;
+        let mut rate = 0.0; // Φ
+        let mut p_e_b = 0.0;
+        let mut tan_eff = tan_delta;
+        if gd > 0.0 && sol > 0.0 {
+            let k = cl.dilatancy_k;
+            match ph.dilatancy {
+                Dilatancy::Off => {}
+                Dilatancy::A => {
+                    let st = crate::closures::closure_a_bed_state(
+                        p_hydro,
+                        excess,
+                        k,
+                        gd,
+                        phi,
+                        cl.phi_c_stat,
+                        cl.k2,
+                        cl.eta_f,
+                        tan_delta,
+                    );
+                    phi_new = implicit_fraction(phi, k * gd, st.phi_ceq, dt);
+                    p_e_b = st.p_e_b;
+                    tan_eff = st.tan_delta_eff;
+                    rate = st.dilatancy;
+                }
+                Dilatancy::B(law) => {
+                    let phi_c =
+                        critical_fraction_closure_b(&law, phi, ph.rho_s, ph.rho_f, ph.g_n, hm);
+                    phi_new = implicit_fraction(phi, k * gd, phi_c, dt);
+                    rate = k * gd * (phi - phi_c);
+                    p_e_b = -excess * rate;
+                    tan_eff = tan_delta + k * (phi - phi_c);
+                }
+                Dilatancy::C { law, k_p } => {
+                    let mean_h = 0.5 * p_hydro;
+                    let f = |x: f64| {
+                        dilatancy_rate_closure_c(
+                            k_p,
+                            gd,
+                            law.pressure(x),
+                            0.5 * x * (ph.rho_s - ph.rho_f) * ph.g_n * hm,
+                            beta,
+                            x,
+                            hm,
+                            0.0,
+                            0.0,
+                        )
+                    };
+                    rate = dilatancy_rate_closure_c(
+                        k_p,
+                        gd,
+                        law.pressure(phi),
+                        mean_h,
+                        beta,
+                        phi,
+                        hm,
+                        0.0,
+                        0.0,
+                    );
+                    // one linearised backward-Euler step of ∂tφ = −φΦ(φ)
+                    let eps = 1e-7;
+                    let dphi_rate = (f(phi + eps) - f(phi - eps)) / (2.0 * eps);
+                    let jac = 1.0 + dt * (rate + phi * dphi_rate);
+                    phi_new = if jac > 0.0 {
+                        (phi - dt * phi * rate / jac).clamp(0.0, 1.0)
+                    } else {
+                        phi / (1.0 + dt * rate.max(0.0))
+                    };
+                    p_e_b = -excess * rate;
+                    // tan ψ = Φ/γ̇ (2.19)
+                    tan_eff = tan_delta + rate / gd;
+                }
+            }
+        }
+        let mut dmw = 0.0;
+        if phi_new != phi && phi_new > 0.0 {
+            let target = sol / phi_new - sol; // pore volume after the change
+            dmw = target - mw;
+            if ph.has_fluid && dmw > hf {
+                dmw = hf;
+                limited = true;
+            }
+            mw += dmw;
+            hf -= dmw;
+            if !ph.has_fluid {
+                hf = 0.0;
+            }
+        }
+        let hm = sol + mw;
+        let phi = if hm > 0.0 { sol / hm } else { 0.0 };
+        let dil_rate = if hm0 > 0.0 { dmw / (dt * hm0) } else { 0.0 };
+        // --- interface momentum transfer −ρ_f V_f (u+u_f)/2, V_f = −h_mΦ − ∇·R
+        let v_f = -dmw / dt - div_rel;
+        if ph.has_fluid {
+            let uf_ref = if h0 > self.dry { p0.uf } else { p0.u };
+            for k in 0..2 {
+                let t = dt * v_f * 0.5 * (p0.u[k] + uf_ref[k]);
+                wu[k] -= t;
+                fu[k] += t;
+            }
+        }
+        // --- implicit drag, fluid frictions, viscous and Coulomb friction
+        let p_s_b = phi * (ph.rho_s - ph.rho_f) * ph.g_n * hm - p_e_b;
+        let tau = if ph.coulomb {
+            tan_eff.max(0.0) * p_s_b.max(0.0)
+        } else {
+            0.0
+        };
+        let (ms, mwm, mf) = (ph.rho_s * sol, ph.rho_f * mw, ph.rho_f * hf);
+        let a = dt * beta * hm;
+        let slip_i = {
+            let du = [p0.uf[0] - p0.u[0], p0.uf[1] - p0.u[1]];
+            (du[0] * du[0] + du[1] * du[1]).sqrt()
+        };
+        let speed_u = (p0.u[0] * p0.u[0] + p0.u[1] * p0.u[1]).sqrt();
+        let ki = if ph.has_fluid && hf > self.dry {
+            dt * self.params.k_i.coefficient(ph.rho_f, slip_i)
+        } else {
+            0.0
+        };
+        let kb = if ph.has_fluid {
+            dt * self.params.k_b.coefficient(ph.rho_f, speed_u)
+        } else {
+            0.0
+        };
+        let cv = if ph.viscous && hm > self.dry {
+            dt * cl.k1 * cl.eta_f * cl.shear_rate_factor / hm
+        } else {
+            0.0
+        };
+        // momenta (kg m⁻¹ s⁻¹) before the implicit step
+        let ps_star = [ph.rho_s * sv[0], ph.rho_s * sv[1]];
+        let pw_star = [ph.rho_f * wu[0], ph.rho_f * wu[1]];
+        let pf_star = [ph.rho_f * fu[0], ph.rho_f * fu[1]];
+        // top fluid coupled to the pore fluid by k_i: effective coefficient κ and the part of
+        // the top momentum that enters the pore-fluid equation
+        let kappa = if ph.infinite_ki {
+            mf
+        } else if mf + ki > 0.0 {
+            ki * mf / (mf + ki)
+        } else {
+            0.0
+        };
+        let uf_star = |k: usize| if mf > 0.0 { pf_star[k] / mf } else { 0.0 };
+        let v: [f64; 2];
+        let mut u = [0.0; 2];
+        let mut uf = [0.0; 2];
+        if ph.infinite_drag || (ms > 0.0 && mwm > 0.0 && a.is_infinite()) {
+            // u = v: one momentum balance for the mixture
+            let mm = ms + mwm + kappa + kb + cv;
+            let p = [
+                ps_star[0] + pw_star[0] + kappa * uf_star(0),
+                ps_star[1] + pw_star[1] + kappa * uf_star(1),
+            ];
+            v = coulomb(p, mm, dt * tau);
+            u = v;
+        } else if ms > 0.0 {
+            let dd = mwm + a + kappa + kb;
+            let (gain, pw) = if dd > 0.0 {
+                (
+                    a * (mwm + kappa + kb) / dd,
+                    [
+                        a * (pw_star[0] + kappa * uf_star(0)) / dd,
+                        a * (pw_star[1] + kappa * uf_star(1)) / dd,
+                    ],
+                )
+            } else {
+                (0.0, [0.0, 0.0])
+            };
+            let mm = ms + gain + cv;
+            v = coulomb([ps_star[0] + pw[0], ps_star[1] + pw[1]], mm, dt * tau);
+            if dd > 0.0 {
+                for k in 0..2 {
+                    u[k] = (pw_star[k] + kappa * uf_star(k) + a * v[k]) / dd;
+                }
+            } else {
+                u = v;
+            }
+        } else {
+            // no solid: the pore fluid alone (v := u)
+            let dd = mwm + kappa + kb;
+            if dd > 0.0 {
+                for k in 0..2 {
+                    u[k] = (pw_star[k] + kappa * uf_star(k)) / dd;
+                }
+            }
+            v = u;
+        }
+        if mf > 0.0 {
+            if ph.infinite_ki {
+                uf = u;
+            } else {
+                for k in 0..2 {
+                    uf[k] = (pf_star[k] + ki * u[k]) / (mf + ki);
+                }
+            }
+        }
+        if ph.has_fluid {
+            for k in 0..2 {
+                wu[k] = mw * u[k];
+                fu[k] = if ki == 0.0 && !ph.infinite_ki {
+                    fu[k]
+                } else {
+                    hf * uf[k]
+                };
+            }
+        } else {
+            wu = [mw * v[0], mw * v[1]];
+            fu = [0.0, 0.0];
+        }
+        if ms > 0.0 {
+            sv = [sol * v[0], sol * v[1]];
+        }
+        diag = CellDiag {
+            p_e_b,
+            p_e_mean: 2.0 / 3.0 * p_e_b,
+            p_s_b,
+            tan_delta_eff: tan_eff,
+            v_f,
+            dilatancy: if rate != 0.0 { rate } else { dil_rate },
+            limited,
+        };
+        (
+            [sol, mw, hf, sv[0], sv[1], wu[0], wu[1], fu[0], fu[1]],
+            diag,
+        )
+    }
+}
+
+/// Backward-Euler step of ∂tφ = −φ·r(φ − φ_c) linearised as φ' − φ = −dt r φ (φ' − φ_c):
+/// a convex combination of φ and φ_c (no overshoot, φ stays in [min, max] of both).
+#[inline]
+fn implicit_fraction(phi: f64, r: f64, phi_c: f64, dt: f64) -> f64 {
+    let w = dt * r * phi;
+    let phi_c = phi_c.clamp(0.0, 1.0);
+    (phi + w * phi_c) / (1.0 + w)
+}
+
+/// Set-valued Coulomb step: v = max(0, 1 − J/|P|) P/M, with J = dt τ the friction impulse.
+#[inline]
+fn coulomb(p: [f64; 2], mass: f64, impulse: f64) -> [f64; 2] {
+    if !(mass > 0.0) {
+        return [0.0, 0.0];
+    }
+    let norm = (p[0] * p[0] + p[1] * p[1]).sqrt();
+    if norm <= impulse {
+        return [0.0, 0.0];
+    }
+    let f = (1.0 - impulse / norm) / mass;
+    [p[0] * f, p[1] * f]
+}
