@@ -228,6 +228,10 @@ pub struct TwoPhaseParams {
     pub slope_angle: f64,
     /// gravity (m s⁻²)
     pub g: f64,
+    /// lower bound of φ_c^eq: (4.52) gives φ_c^eq → −∞ as p_s|b → 0 in thin fast fronts, and
+    /// the implicit dilatancy step would then swell the mixture without bound; a packing looser
+    /// than this is not granular (numerical safeguard, default 0.4)
+    pub min_critical_fraction: f64,
 }
 
 impl Default for TwoPhaseParams {
@@ -243,6 +247,7 @@ impl Default for TwoPhaseParams {
             k_b: FluidFriction::Constant(0.0),
             slope_angle: 0.0,
             g: 9.81,
+            min_critical_fraction: 0.4,
         }
     }
 }
@@ -939,7 +944,15 @@ impl<'m> TwoPhaseSolver<'m> {
         let f = |(e, out): (usize, &mut EdgeRec)| {
             let [a, b] = m.edge_cells[e];
             let (a, b) = (a as usize, b as usize);
-            let held = ph.coulomb && tan_d[a] > 0.0 && tan_d[b] > 0.0;
+            let (ca, cb) = (m.cell_centroid[a], m.cell_centroid[b]);
+            let fr = EdgeFriction {
+                tan_delta: if ph.coulomb {
+                    tan_d[a].min(tan_d[b]).max(0.0)
+                } else {
+                    0.0
+                },
+                dist: (ca[0] - cb[0]).hypot(ca[1] - cb[1]),
+            };
             *out = edge_flux(
                 &ph,
                 m.edge_normal[e],
@@ -947,7 +960,7 @@ impl<'m> TwoPhaseSolver<'m> {
                 bed[a],
                 &prim[b],
                 bed[b],
-                held,
+                fr,
             );
         };
         let ni = m.n_interior;
@@ -981,8 +994,16 @@ impl<'m> TwoPhaseSolver<'m> {
                 }
             };
             let b = self.statics.bed[c];
-            let held = ph.coulomb && self.statics.tan_delta[c] > 0.0;
-            self.edge[e] = edge_flux(&ph, n, &inside, b, &ghost, b, held);
+            let (cc, mid) = (m.cell_centroid[c], m.edge_midpoint[e]);
+            let fr = EdgeFriction {
+                tan_delta: if ph.coulomb {
+                    self.statics.tan_delta[c].max(0.0)
+                } else {
+                    0.0
+                },
+                dist: 2.0 * (cc[0] - mid[0]).hypot(cc[1] - mid[1]),
+            };
+            self.edge[e] = edge_flux(&ph, n, &inside, b, &ghost, b, fr);
         }
     }
 
@@ -1219,6 +1240,15 @@ fn layer_flux(
 }
 
 /// The edge record between a left and a right state (normal `n` from left to right).
+/// Coulomb data of an edge for the granular-rest test: `tan_delta` (smaller of the two
+/// cells) and `dist` (distance between the two centroids, twice the centroid–edge distance at
+/// the boundary). `tan_delta = 0` disables the test.
+#[derive(Debug, Clone, Copy)]
+struct EdgeFriction {
+    tan_delta: f64,
+    dist: f64,
+}
+
 #[inline(always)]
 fn edge_flux(
     ph: &Physics,
@@ -1227,8 +1257,9 @@ fn edge_flux(
     bl: f64,
     r: &Prim,
     br: f64,
-    friction: bool,
+    fr_edge: EdgeFriction,
 ) -> EdgeRec {
+    let friction = fr_edge.tan_delta > 0.0;
     let g = ph.g_n;
     let bstar = bl.max(br);
     // column over b
@@ -1317,11 +1348,26 @@ fn edge_flux(
         rec.sol = phi_v * fv[0];
         rec.mwv = (1.0 - phi_v) * fv[0];
         rec.msv = to_world(phi_v * fv[1], phi_v * fv[2]);
-        rec.p_sol = pressure(
+        let (psl, psr) = (
             ph.reduced * 0.5 * g * l.phi * hml * hml,
             ph.reduced * 0.5 * g * r.phi * hmr * hmr,
-            held,
         );
+        rec.p_sol = pressure(psl, psr, held);
+        // Granular rest (D-Claw's test): a static edge whose reconstructed solid-pressure
+        // jump is below the Coulomb resistance of the strip between the two centroids,
+        // tan δ · r'g φ̄ h̄ · dist, exerts no net force on either cell: each side receives its
+        // own hydrostatic value r'g φ h²/2 (Σ over a cell's edges of l n times it is zero). The
+        // momentum not transmitted is taken by the bed friction.
+        if held {
+            let hbar = 0.5 * (l.hm + r.hm);
+            let phibar = 0.5 * (l.phi + r.phi);
+            let capacity = fr_edge.tan_delta * ph.reduced * g * phibar * hbar * fr_edge.dist;
+            if (psr - psl).abs() <= capacity {
+                let rest_l = ph.reduced * 0.5 * g * l.phi * l.hm * l.hm;
+                let rest_r = ph.reduced * 0.5 * g * r.phi * r.hm * r.hm;
+                rec.corr_sol = [rest_l - rec.p_sol, rest_r - rec.p_sol];
+            }
+        }
         if ph.has_fluid {
             let fu = layer_flux(sl, sr, inv, hml, hmr, ul, ur, held);
             let phi_u = if fu[0] >= 0.0 { l.phi } else { r.phi };
@@ -1512,7 +1558,8 @@ impl UpdateCtx<'_> {
                         cl.eta_f,
                         tan_delta,
                     );
-                    phi_new = implicit_fraction(phi, k * gd, st.phi_ceq, dt);
+                    let phi_c = st.phi_ceq.max(self.params.min_critical_fraction);
+                    phi_new = implicit_fraction(phi, k * gd, phi_c, dt);
                     p_e_b = st.p_e_b;
                     tan_eff = st.tan_delta_eff;
                     rate = st.dilatancy;
@@ -1520,6 +1567,7 @@ impl UpdateCtx<'_> {
                 Dilatancy::B(law) => {
                     let phi_c =
                         critical_fraction_closure_b(&law, phi, ph.rho_s, ph.rho_f, ph.g_n, hm);
+                    let phi_c = phi_c.max(self.params.min_critical_fraction);
                     phi_new = implicit_fraction(phi, k * gd, phi_c, dt);
                     rate = k * gd * (phi - phi_c);
                     p_e_b = -excess * rate;
