@@ -12,11 +12,13 @@
 
 pub mod bench;
 pub mod boundary;
+pub mod checkpoint;
 pub mod closures;
 pub mod data;
 pub mod exact;
 pub mod flux;
 pub mod gmsh;
+pub mod guard;
 pub mod mesh;
 pub mod output;
 pub mod raster;

@@ -50,7 +50,7 @@ pub struct Gauge {
 /// A NetCDF `char` (the netcdf crate reads/writes NC_CHAR only through such a type).
 #[repr(transparent)]
 #[derive(Clone, Copy)]
-struct NcChar(u8);
+pub(crate) struct NcChar(pub(crate) u8);
 // SAFETY: `NcChar` is a transparent one-byte type, matching the one-byte NC_CHAR element.
 unsafe impl NcTypeDescriptor for NcChar {
     fn type_descriptor() -> NcVariableType {
@@ -79,6 +79,70 @@ pub struct GaugeRecorder {
 impl GaugeRecorder {
     /// Locate every gauge and write the (empty) output files.
     pub fn new(
+        ctx: &OutputContext,
+        gauges: Vec<Gauge>,
+        locator: &CellLocator,
+    ) -> Result<Self, OutputError> {
+        let rec = Self::build(ctx, gauges, locator)?;
+        rec.flush()?;
+        Ok(rec)
+    }
+
+    /// Continue the gauge files of a stopped run after their first `n_records` records (a
+    /// resumed run): the records are read back from `<name>_gauges.nc` (bit for bit), later
+    /// ones are dropped and both files are rewritten atomically. An error names the file when
+    /// it holds fewer records or other gauges.
+    pub fn resume(
+        ctx: &OutputContext,
+        gauges: Vec<Gauge>,
+        locator: &CellLocator,
+        n_records: usize,
+    ) -> Result<Self, OutputError> {
+        let mut rec = Self::build(ctx, gauges, locator)?;
+        let path = rec.netcdf_path();
+        let p = path.as_path();
+        let file = nc(netcdf::open(p), p, "opening the file to resume")?;
+        let ng = rec.gauges.len();
+        let have = file.dimension("time").map_or(0, |d| d.len());
+        let stations = file.dimension("station").map_or(0, |d| d.len());
+        if have < n_records || stations != ng {
+            return Err(OutputError::invalid(
+                p,
+                format!(
+                    "holds {have} records of {stations} gauges; the checkpoint expects at least {n_records} records of {ng} gauges"
+                ),
+            ));
+        }
+        if n_records > 0 {
+            let get = |name: &str, ext: netcdf::Extents| -> Result<Vec<f64>, OutputError> {
+                let v = file.variable(name).ok_or_else(|| {
+                    OutputError::invalid(p, format!("has no variable `{name}` to resume from"))
+                })?;
+                nc(v.get_values::<f64, _>(ext), p, &format!("reading {name}"))
+            };
+            rec.times = get("time", [netcdf::Extent::from(0..n_records)].into())?;
+            let nf = rec.fields.len();
+            rec.values = vec![0.0; n_records * ng * nf];
+            for (k, f) in rec.fields.clone().iter().enumerate() {
+                let series = get(
+                    f.name,
+                    [
+                        netcdf::Extent::from(0..n_records),
+                        netcdf::Extent::from(0..ng),
+                    ]
+                    .into(),
+                )?;
+                for (i, v) in series.into_iter().enumerate() {
+                    rec.values[i * nf + k] = v;
+                }
+            }
+        }
+        drop(file);
+        rec.flush()?;
+        Ok(rec)
+    }
+
+    fn build(
         ctx: &OutputContext,
         gauges: Vec<Gauge>,
         locator: &CellLocator,
@@ -142,7 +206,6 @@ impl GaugeRecorder {
             flush_every: None,
             since_flush: 0,
         };
-        rec.flush()?;
         Ok(rec)
     }
 

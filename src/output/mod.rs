@@ -62,7 +62,7 @@ mod vtk;
 pub use gauges::{Gauge, GaugeRecorder};
 pub use geotiff_write::{write_map_geotiffs, MapGrid, GEOTIFF_NODATA};
 pub use pvd::write_pvd;
-pub use ugrid::UgridNetcdf;
+pub use ugrid::{BalanceLayout, PhaseBalance, UgridNetcdf};
 pub use vtk::VtkSeries;
 
 /// Units of every time coordinate written (NetCDF `time` variables).

@@ -209,6 +209,40 @@ pub struct UgridNetcdf {
     n_cells: usize,
     n_records: usize,
     last_time: Option<f64>,
+    balance: Option<BalanceLayout>,
+}
+
+/// Layout of the optional mass-balance time series of a [`UgridNetcdf`] file: one set of
+/// variables per phase (names: ASCII letters, digits, `_`), each boundary tag a `boundary`
+/// coordinate value:
+///
+/// * `boundary_name(boundary, boundary_strlen)` — the boundary tags (char);
+/// * `volume_<phase>(time)` — volume of the phase in the domain (m³);
+/// * `boundary_inflow_<phase>(time, boundary)` — cumulative volume that entered through each
+///   boundary tag since t = 0, positive into the domain (m³);
+/// * `clipped_volume_<phase>(time)` — cumulative volume added by clipping round-off
+///   negative thicknesses (m³);
+/// * `balance_error_<phase>(time)` — (volume − initial − Σ inflow − clipped) / scale, with
+///   scale = max(initial volume, volume, Σ |inflow|) (1).
+#[derive(Debug, Clone, PartialEq)]
+pub struct BalanceLayout {
+    /// phase names (`water`, or `fluid` and `solid`)
+    pub phases: Vec<String>,
+    /// boundary tags, in the order of every inflow array
+    pub boundary_tags: Vec<String>,
+}
+
+/// The mass balance of one phase at one output time (see [`BalanceLayout`]).
+#[derive(Debug, Clone, PartialEq)]
+pub struct PhaseBalance {
+    /// volume in the domain (m³)
+    pub volume: f64,
+    /// cumulative volume through each boundary tag, positive into the domain (m³)
+    pub boundary_inflow: Vec<f64>,
+    /// cumulative clipping volume (m³)
+    pub clipped_volume: f64,
+    /// relative balance error (1)
+    pub balance_error: f64,
 }
 
 impl std::fmt::Debug for UgridNetcdf {
@@ -228,15 +262,297 @@ impl UgridNetcdf {
     /// Create `<dir>/<name>.nc` (removing an older one), define everything and write the mesh
     /// and the bed.
     pub fn new(ctx: &OutputContext) -> Result<Self, OutputError> {
+        Self::create(ctx, None)
+    }
+
+    /// As [`UgridNetcdf::new`], with the mass-balance time series of `balance` when given.
+    pub fn create(
+        ctx: &OutputContext,
+        balance: Option<&BalanceLayout>,
+    ) -> Result<Self, OutputError> {
         let path = ctx.dir.join(format!("{}.nc", ctx.name));
         check_context(ctx, &path, RESERVED)?;
+        check_balance(balance, ctx, &path)?;
         ensure_dir(ctx.dir)?;
         match fs::remove_file(&path) {
             Ok(()) => {}
             Err(e) if e.kind() == std::io::ErrorKind::NotFound => {}
             Err(e) => return Err(OutputError::io(&path, "remove the older file", e)),
         }
+        let file = define_file(ctx, balance, &path)?;
+        Ok(Self {
+            path,
+            file: Some(file),
+            fields: ctx.fields.to_vec(),
+            n_cells: ctx.mesh.n_cells(),
+            n_records: 0,
+            last_time: None,
+            balance: balance.cloned(),
+        })
+    }
+
+    /// Continue an existing `<dir>/<name>.nc` after its first `n_records` records (a resumed
+    /// run): the file is rewritten atomically (`.tmp` + rename) with the mesh, the bed and
+    /// exactly those records, every later record is dropped, and new records are appended.
+    /// An error names the file when it has fewer records than asked for, or another mesh or
+    /// field layout.
+    pub fn resume(
+        ctx: &OutputContext,
+        balance: Option<&BalanceLayout>,
+        n_records: usize,
+    ) -> Result<Self, OutputError> {
+        let path = ctx.dir.join(format!("{}.nc", ctx.name));
+        check_context(ctx, &path, RESERVED)?;
+        check_balance(balance, ctx, &path)?;
         let p = path.as_path();
+        let old = nc(netcdf::open(p), p, "opening the file to resume")?;
+        let dim = |name: &str| old.dimension(name).map(|d| d.len());
+        let have = dim("time").unwrap_or(0);
+        if have < n_records {
+            return Err(OutputError::invalid(
+                p,
+                format!("holds {have} records; the checkpoint expects at least {n_records}"),
+            ));
+        }
+        if dim("mesh2d_nFaces") != Some(ctx.mesh.n_cells()) {
+            return Err(OutputError::invalid(
+                p,
+                format!(
+                    "was written for {:?} faces; the mesh has {}",
+                    dim("mesh2d_nFaces"),
+                    ctx.mesh.n_cells()
+                ),
+            ));
+        }
+        let get =
+            |name: &str, ext: &dyn Fn() -> netcdf::Extents| -> Result<Vec<f64>, OutputError> {
+                let v = old.variable(name).ok_or_else(|| {
+                    OutputError::invalid(p, format!("has no variable `{name}` to resume from"))
+                })?;
+                nc(v.get_values::<f64, _>(ext()), p, &format!("reading {name}"))
+            };
+        let tmp = super::tmp_path(&path);
+        let result = (|| {
+            let _ = fs::remove_file(&tmp);
+            let file = define_file(ctx, balance, &tmp)?;
+            let mut w = Self {
+                path: tmp.clone(),
+                file: Some(file),
+                fields: ctx.fields.to_vec(),
+                n_cells: ctx.mesh.n_cells(),
+                n_records: 0,
+                last_time: None,
+                balance: balance.cloned(),
+            };
+            let n = ctx.mesh.n_cells();
+            let nt = balance.map_or(0, |b| b.boundary_tags.len());
+            for r in 0..n_records {
+                let time = get("time", &|| (r..r + 1).into())?[0];
+                let mut vals = Vec::with_capacity(ctx.fields.len());
+                for f in ctx.fields {
+                    vals.push(get(f.name, &|| {
+                        [netcdf::Extent::from(r..r + 1), netcdf::Extent::from(0..n)].into()
+                    })?);
+                }
+                let bal = match balance {
+                    None => None,
+                    Some(b) => {
+                        let mut out = Vec::new();
+                        for ph in &b.phases {
+                            out.push(PhaseBalance {
+                                volume: get(&format!("volume_{ph}"), &|| (r..r + 1).into())?[0],
+                                boundary_inflow: if nt > 0 {
+                                    get(&format!("boundary_inflow_{ph}"), &|| {
+                                        [
+                                            netcdf::Extent::from(r..r + 1),
+                                            netcdf::Extent::from(0..nt),
+                                        ]
+                                        .into()
+                                    })?
+                                } else {
+                                    Vec::new()
+                                },
+                                clipped_volume: get(&format!("clipped_volume_{ph}"), &|| {
+                                    (r..r + 1).into()
+                                })?[0],
+                                balance_error: get(&format!("balance_error_{ph}"), &|| {
+                                    (r..r + 1).into()
+                                })?[0],
+                            });
+                        }
+                        Some(out)
+                    }
+                };
+                let refs: Vec<&[f64]> = vals.iter().map(|v| v.as_slice()).collect();
+                w.write_record(
+                    &Snapshot {
+                        time,
+                        step: 0,
+                        values: &refs,
+                    },
+                    bal.as_deref(),
+                )?;
+            }
+            if let Some(f) = w.file.take() {
+                nc(f.close(), &tmp, "closing")?;
+            }
+            Ok(w)
+        })();
+        drop(old);
+        let mut w = match result {
+            Ok(w) => w,
+            Err(e) => {
+                let _ = fs::remove_file(&tmp);
+                return Err(e);
+            }
+        };
+        super::commit_tmp(&tmp, &path)?;
+        w.file = Some(nc(netcdf::append(p), p, "reopening the file to append")?);
+        w.path = path;
+        Ok(w)
+    }
+
+    /// Write one record with the mass balance of every phase of the layout given at creation
+    /// (`balance` must be given exactly when the file has a layout).
+    pub fn snapshot_with_balance(
+        &mut self,
+        snap: &Snapshot,
+        balance: Option<&[PhaseBalance]>,
+    ) -> Result<(), OutputError> {
+        self.write_record(snap, balance)
+    }
+
+    fn write_record(
+        &mut self,
+        snap: &Snapshot,
+        balance: Option<&[PhaseBalance]>,
+    ) -> Result<(), OutputError> {
+        check_values(snap.values, &self.fields, self.n_cells, &self.path)?;
+        check_time(snap.time, &self.path)?;
+        if let Some(previous) = self.last_time {
+            if snap.time <= previous {
+                return Err(OutputError::TimeNotIncreasing {
+                    target: self.path.display().to_string(),
+                    time: snap.time,
+                    previous,
+                });
+            }
+        }
+        match (&self.balance, balance) {
+            (None, None) => {}
+            (Some(l), Some(b))
+                if b.len() == l.phases.len()
+                    && b.iter()
+                        .all(|p| p.boundary_inflow.len() == l.boundary_tags.len()) => {}
+            _ => {
+                return Err(OutputError::invalid(
+                    &self.path,
+                    "the mass balance given does not match the layout the file was created with",
+                ))
+            }
+        }
+        let rec = self.n_records;
+        let path = self.path.clone();
+        let p = path.as_path();
+        let fields = self.fields.clone();
+        let layout = self.balance.clone();
+        let file = self.open_file()?;
+        for (f, v) in fields.iter().zip(snap.values) {
+            let mut var = file
+                .variable_mut(f.name)
+                .ok_or_else(|| OutputError::invalid(p, format!("variable {} vanished", f.name)))?;
+            nc(
+                var.put_values(v, (rec, ..)),
+                p,
+                &format!("writing {} record {rec}", f.name),
+            )?;
+        }
+        if let (Some(l), Some(b)) = (&layout, balance) {
+            for (ph, pb) in l.phases.iter().zip(b) {
+                for (name, x) in [
+                    (format!("volume_{ph}"), pb.volume),
+                    (format!("clipped_volume_{ph}"), pb.clipped_volume),
+                    (format!("balance_error_{ph}"), pb.balance_error),
+                ] {
+                    let mut var = file.variable_mut(&name).ok_or_else(|| {
+                        OutputError::invalid(p, format!("variable {name} vanished"))
+                    })?;
+                    nc(
+                        var.put_value(x, [rec]),
+                        p,
+                        &format!("writing {name} record {rec}"),
+                    )?;
+                }
+                if !l.boundary_tags.is_empty() {
+                    let name = format!("boundary_inflow_{ph}");
+                    let mut var = file.variable_mut(&name).ok_or_else(|| {
+                        OutputError::invalid(p, format!("variable {name} vanished"))
+                    })?;
+                    nc(
+                        var.put_values(&pb.boundary_inflow, (rec, ..)),
+                        p,
+                        &format!("writing {name} record {rec}"),
+                    )?;
+                }
+            }
+        }
+        let mut tv = file
+            .variable_mut("time")
+            .ok_or_else(|| OutputError::invalid(p, "variable time vanished"))?;
+        nc(
+            tv.put_value(snap.time, [rec]),
+            p,
+            &format!("writing time record {rec}"),
+        )?;
+        nc(file.sync(), p, "syncing")?;
+        self.n_records += 1;
+        self.last_time = Some(snap.time);
+        Ok(())
+    }
+}
+
+/// Check a balance layout: phase names usable in variable names, one inflow per boundary tag.
+fn check_balance(
+    balance: Option<&BalanceLayout>,
+    ctx: &OutputContext,
+    path: &Path,
+) -> Result<(), OutputError> {
+    let Some(b) = balance else { return Ok(()) };
+    if b.phases.is_empty() {
+        return Err(OutputError::invalid(
+            path,
+            "a mass-balance layout needs at least one phase",
+        ));
+    }
+    for ph in &b.phases {
+        let ok = ph.chars().next().is_some_and(|c| c.is_ascii_alphabetic())
+            && ph.chars().all(|c| c.is_ascii_alphanumeric() || c == '_');
+        if !ok {
+            return Err(OutputError::invalid(
+                path,
+                format!("phase name `{ph}` must start with a letter and contain only ASCII letters, digits and `_`"),
+            ));
+        }
+        let taken =
+            |n: String| ctx.fields.iter().any(|f| f.name == n) || RESERVED.contains(&n.as_str());
+        if taken(format!("volume_{ph}")) || taken(format!("boundary_inflow_{ph}")) {
+            return Err(OutputError::invalid(
+                path,
+                format!("the mass-balance variables of phase `{ph}` clash with a field name"),
+            ));
+        }
+    }
+    Ok(())
+}
+
+/// Create a UGRID file at `p`, define everything (fields, maps, optional balance) and write
+/// the mesh and the bed.
+fn define_file(
+    ctx: &OutputContext,
+    balance: Option<&BalanceLayout>,
+    p: &Path,
+) -> Result<FileMut, OutputError> {
+    {
         let mesh = ctx.mesh;
         let mut file = nc(
             netcdf::create_with(p, Options::_64BIT_OFFSET),
@@ -431,7 +747,31 @@ impl UgridNetcdf {
             }
             put_attrs(&mut v, a, p)?;
         }
+        if let Some(b) = balance {
+            define_balance(&mut file, b, p)?;
+        }
         nc(file.enddef(), p, "leaving define mode")?;
+        if let Some(b) = balance {
+            if !b.boundary_tags.is_empty() {
+                let strlen = b
+                    .boundary_tags
+                    .iter()
+                    .map(|t| t.len())
+                    .max()
+                    .unwrap_or(1)
+                    .max(1);
+                let mut names = vec![0u8; b.boundary_tags.len() * strlen];
+                for (k, t) in b.boundary_tags.iter().enumerate() {
+                    names[k * strlen..k * strlen + t.len()].copy_from_slice(t.as_bytes());
+                }
+                let mut v = file
+                    .variable_mut("boundary_name")
+                    .ok_or_else(|| OutputError::invalid(p, "variable boundary_name vanished"))?;
+                let chars: Vec<super::gauges::NcChar> =
+                    names.into_iter().map(super::gauges::NcChar).collect();
+                nc(v.put_values(&chars, ..), p, "writing boundary_name")?;
+            }
+        }
 
         // static data
         let nodes_x: Vec<f64> = mesh.nodes.iter().map(|&q| mesh.to_world(q)[0]).collect();
@@ -479,16 +819,11 @@ impl UgridNetcdf {
             }
         }
         nc(file.sync(), p, "syncing")?;
-        Ok(Self {
-            path,
-            file: Some(file),
-            fields: ctx.fields.to_vec(),
-            n_cells: mesh.n_cells(),
-            n_records: 0,
-            last_time: None,
-        })
+        Ok(file)
     }
+}
 
+impl UgridNetcdf {
     /// Path of the file.
     pub fn path(&self) -> &Path {
         &self.path
@@ -508,45 +843,10 @@ impl UgridNetcdf {
 }
 
 impl Observer for UgridNetcdf {
+    /// Write one record. A file created with a mass-balance layout needs
+    /// [`UgridNetcdf::snapshot_with_balance`] instead.
     fn snapshot(&mut self, snap: &Snapshot) -> Result<(), OutputError> {
-        check_values(snap.values, &self.fields, self.n_cells, &self.path)?;
-        check_time(snap.time, &self.path)?;
-        if let Some(previous) = self.last_time {
-            if snap.time <= previous {
-                return Err(OutputError::TimeNotIncreasing {
-                    target: self.path.display().to_string(),
-                    time: snap.time,
-                    previous,
-                });
-            }
-        }
-        let rec = self.n_records;
-        let path = self.path.clone();
-        let p = path.as_path();
-        let fields = self.fields.clone();
-        let file = self.open_file()?;
-        for (f, v) in fields.iter().zip(snap.values) {
-            let mut var = file
-                .variable_mut(f.name)
-                .ok_or_else(|| OutputError::invalid(p, format!("variable {} vanished", f.name)))?;
-            nc(
-                var.put_values(v, (rec, ..)),
-                p,
-                &format!("writing {} record {rec}", f.name),
-            )?;
-        }
-        let mut tv = file
-            .variable_mut("time")
-            .ok_or_else(|| OutputError::invalid(p, "variable time vanished"))?;
-        nc(
-            tv.put_value(snap.time, [rec]),
-            p,
-            &format!("writing time record {rec}"),
-        )?;
-        nc(file.sync(), p, "syncing")?;
-        self.n_records += 1;
-        self.last_time = Some(snap.time);
-        Ok(())
+        self.write_record(snap, None)
     }
 
     fn finish(&mut self, maps: &MaxMaps) -> Result<(), OutputError> {
@@ -589,4 +889,83 @@ impl Observer for UgridNetcdf {
         }
         Ok(())
     }
+}
+
+/// Define the mass-balance dimensions and variables of `b` (in define mode).
+fn define_balance(file: &mut FileMut, b: &BalanceLayout, p: &Path) -> Result<(), OutputError> {
+    let nt = b.boundary_tags.len();
+    if nt > 0 {
+        let strlen = b
+            .boundary_tags
+            .iter()
+            .map(|t| t.len())
+            .max()
+            .unwrap_or(1)
+            .max(1);
+        nc(
+            file.add_dimension("boundary", nt),
+            p,
+            "defining dimension boundary",
+        )?;
+        nc(
+            file.add_dimension("boundary_strlen", strlen),
+            p,
+            "defining dimension boundary_strlen",
+        )?;
+        let mut v = nc(
+            file.add_variable::<super::gauges::NcChar>(
+                "boundary_name",
+                &["boundary", "boundary_strlen"],
+            ),
+            p,
+            "defining boundary_name",
+        )?;
+        put_attrs(
+            &mut v,
+            vec![(
+                "long_name",
+                "boundary tag (physical group of the mesh lines)".into(),
+            )],
+            p,
+        )?;
+    }
+    for ph in &b.phases {
+        for (name, long, units) in [
+            (format!("volume_{ph}"), format!("volume of the {ph} phase in the domain"), "m3"),
+            (
+                format!("clipped_volume_{ph}"),
+                format!("cumulative {ph} volume added by clipping round-off negative thicknesses"),
+                "m3",
+            ),
+            (
+                format!("balance_error_{ph}"),
+                format!("relative {ph} volume balance error: (volume - initial - inflow - clipped) / max(initial, volume, sum |inflow|)"),
+                "1",
+            ),
+        ] {
+            let mut v = nc(file.add_variable::<f64>(&name, &["time"]), p, &format!("defining {name}"))?;
+            put_attrs(&mut v, vec![("long_name", long.into()), ("units", units.into())], p)?;
+        }
+        if nt > 0 {
+            let name = format!("boundary_inflow_{ph}");
+            let mut v = nc(
+                file.add_variable::<f64>(&name, &["time", "boundary"]),
+                p,
+                &format!("defining {name}"),
+            )?;
+            put_attrs(
+                &mut v,
+                vec![
+                    (
+                        "long_name",
+                        format!("cumulative {ph} volume that entered through each boundary tag since t = 0 (negative: left)").into(),
+                    ),
+                    ("units", "m3".into()),
+                    ("coordinates", "boundary_name".into()),
+                ],
+                p,
+            )?;
+        }
+    }
+    Ok(())
 }

@@ -48,6 +48,14 @@ impl VtkSeries {
     /// Prepare the series: create the folder and write an empty `<name>.pvd` (so an
     /// unwritable folder is reported now, not at the first snapshot).
     pub fn new(ctx: &OutputContext) -> Result<Self, OutputError> {
+        Self::resume(ctx, &[])
+    }
+
+    /// Continue the series of a stopped run whose first `times.len()` snapshots (at `times`)
+    /// are kept: their `.vtu` files must exist; later snapshots of the series are removed and
+    /// the `.pvd` is rewritten to list exactly the kept ones. With no times this is
+    /// [`VtkSeries::new`] (older snapshots of the same name are removed as well).
+    pub fn resume(ctx: &OutputContext, times: &[f64]) -> Result<Self, OutputError> {
         let pvd = ctx.dir.join(format!("{}.pvd", ctx.name));
         check_context(ctx, &pvd, &["bed"])?;
         ensure_dir(ctx.dir)?;
@@ -88,8 +96,59 @@ impl VtkSeries {
             bed_node,
             entries: Vec::new(),
         };
+        let mut series = series;
+        for (k, &t) in times.iter().enumerate() {
+            let file = series.snapshot_name(k);
+            let path = series.dir.join(&file);
+            if !path.is_file() {
+                return Err(OutputError::invalid(
+                    &path,
+                    format!("snapshot {k} of the run being resumed is missing"),
+                ));
+            }
+            series.entries.push((t, file));
+        }
+        series.remove_snapshots_from(times.len())?;
         write_pvd(&series.pvd_path(), &series.entries)?;
         Ok(series)
+    }
+
+    /// File name of snapshot `k`.
+    fn snapshot_name(&self, k: usize) -> String {
+        format!("{}_{k:04}.vtu", self.name)
+    }
+
+    /// Remove the snapshot files `k ≥ first` of this series (and leftover `.tmp` files).
+    fn remove_snapshots_from(&self, first: usize) -> Result<(), OutputError> {
+        let prefix = format!("{}_", self.name);
+        let Ok(rd) = std::fs::read_dir(&self.dir) else {
+            return Ok(());
+        };
+        for e in rd.flatten() {
+            let fname = e.file_name();
+            let Some(f) = fname.to_str() else { continue };
+            let Some(rest) = f.strip_prefix(&prefix) else {
+                continue;
+            };
+            let num = rest
+                .strip_suffix(".vtu")
+                .or_else(|| rest.strip_suffix(".vtu.tmp"));
+            let Some(num) = num else { continue };
+            if num.len() >= 4 && num.bytes().all(|b| b.is_ascii_digit()) {
+                let k: usize = num.parse().unwrap_or(usize::MAX);
+                if k >= first || f.ends_with(".tmp") {
+                    std::fs::remove_file(e.path()).map_err(|err| {
+                        OutputError::io(&e.path(), "remove the later snapshot", err)
+                    })?;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Number of snapshots written (or kept from a resumed run).
+    pub fn n_snapshots(&self) -> usize {
+        self.entries.len()
     }
 
     /// Path of the `.pvd` collection.
@@ -145,7 +204,7 @@ impl VtkSeries {
 
 impl Observer for VtkSeries {
     fn snapshot(&mut self, snap: &Snapshot) -> Result<(), OutputError> {
-        let file = format!("{}_{:04}.vtu", self.name, self.entries.len());
+        let file = self.snapshot_name(self.entries.len());
         let path = self.dir.join(&file);
         check_values(snap.values, &self.fields, self.n_cells, &path)?;
         check_time(snap.time, &path)?;

@@ -248,6 +248,7 @@ struct Prim {
 #[derive(Debug, thiserror::Error)]
 pub enum StepError {
     /// The state holds a non-finite value or a negative depth that halving dt did not cure.
+    /// The solver's `state` is left at the last good state (the start of the failed step).
     #[error("cell {cell} at ({x:.3}, {y:.3}): {what} (h = {h:e}, hu = {hu:e}, hv = {hv:e}) at t = {time} s, step {step}")]
     Invalid {
         /// cell index
@@ -283,6 +284,10 @@ pub enum StepError {
 
 /// The shallow-water solver: composes mesh, static fields, boundary conditions, numerical
 /// flux and time integrator. Owns its work arrays (no allocation inside a step).
+///
+/// The evolving state of a run is entirely in the public fields `state`, `time`, `steps`,
+/// `boundary_inflow`, `clipped_volume` and `rejected_steps` (the work arrays are recomputed
+/// at every step): setting them from a checkpoint continues a run bit for bit.
 pub struct ShallowWaterSolver<'m> {
     mesh: &'m Mesh,
     /// static fields
@@ -417,18 +422,27 @@ impl<'m> ShallowWaterSolver<'m> {
                             let p = self.mesh.centroid_world(cell);
                             (p[0], p[1])
                         };
-                        return Err(StepError::Invalid {
+                        let (h, hu, hv) =
+                            (self.state.h[cell], self.state.hu[cell], self.state.hv[cell]);
+                        let err = StepError::Invalid {
                             cell,
                             x,
                             y,
-                            what: "negative or non-finite state after retrying with smaller dt"
-                                .into(),
-                            h: self.state.h[cell],
-                            hu: self.state.hu[cell],
-                            hv: self.state.hv[cell],
+                            what: format!(
+                                "{} after {rejections} attempts with dt halved down to {dt:e} s",
+                                describe_invalid(h, hu, hv)
+                            ),
+                            h,
+                            hu,
+                            hv,
                             time: self.time,
                             step: self.steps,
-                        });
+                        };
+                        // leave the last good state (the start of the step) in `state`
+                        self.state.h.copy_from_slice(&self.q0.h);
+                        self.state.hu.copy_from_slice(&self.q0.hu);
+                        self.state.hv.copy_from_slice(&self.q0.hv);
+                        return Err(err);
                     }
                     dt *= 0.5;
                     self.state.h.copy_from_slice(&self.q0.h);
@@ -758,6 +772,21 @@ impl<'m> ShallowWaterSolver<'m> {
                 (res.h[c], res.hu[c], res.hv[c]) = (r[0], r[1], r[2]);
             }
         }
+    }
+}
+
+/// Which variables of a rejected cell state are bad: `"non-finite h, hu"`,
+/// `"negative depth h"`, ...
+pub fn describe_invalid(h: f64, hu: f64, hv: f64) -> String {
+    let non_finite: Vec<&str> = [("h", h), ("hu", hu), ("hv", hv)]
+        .iter()
+        .filter(|(_, v)| !v.is_finite())
+        .map(|(n, _)| *n)
+        .collect();
+    if non_finite.is_empty() {
+        "negative depth h beyond round-off".to_string()
+    } else {
+        format!("non-finite {}", non_finite.join(", "))
     }
 }
 
