@@ -72,7 +72,7 @@ pub fn signal_name(signal: i32) -> String {
 pub enum RunStopped {
     /// A stop was requested (SIGINT/SIGTERM): the step was finished, a checkpoint written
     /// and the outputs flushed.
-    #[error("interrupted by {signal_name} at t = {time} s (step {step}); checkpoint written to {checkpoint}; outputs flushed up to it. Resume with: lahar run {scene} --resume", signal_name = signal_name(*.signal), checkpoint = .checkpoint.display(), scene = .scene.display())]
+    #[error("interrupted by {signal_name} at t = {time} s (step {step}); checkpoint written to {checkpoint}; outputs flushed up to it. Resume with: {resume_command}", signal_name = signal_name(*.signal), checkpoint = .checkpoint.display())]
     Interrupted {
         /// signal number
         signal: i32,
@@ -82,8 +82,8 @@ pub enum RunStopped {
         step: u64,
         /// checkpoint written
         checkpoint: PathBuf,
-        /// scene file (for the resume command)
-        scene: PathBuf,
+        /// the command line that resumes the run
+        resume_command: String,
     },
     /// A state value became non-finite (or a depth negative beyond round-off).
     #[error("the state became invalid: {detail}. Nothing non-finite was written; the last good state (t = {last_good_time} s, step {last_good_step}) is in {snapshot}")]

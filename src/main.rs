@@ -24,6 +24,10 @@ enum Command {
         /// no progress bar, no log on stderr
         #[arg(long)]
         quiet: bool,
+        /// continue a stopped run from the newest valid checkpoint in the output folder
+        /// (outputs are truncated to the checkpoint and appended to)
+        #[arg(long)]
+        resume: bool,
     },
     /// Print counts, area and angle statistics and the boundary tags of a gmsh mesh.
     MeshInfo {
@@ -40,25 +44,26 @@ enum Command {
 fn main() -> ExitCode {
     let cli = Cli::parse();
     let result = match cli.command {
-        Command::Run { scene, out, quiet } => lahar::run::run_scene(
-            &scene,
-            &lahar::run::RunOptions {
-                out_dir: out,
-                quiet,
-            },
-        )
-        .map(|s| {
-            if !quiet {
-                eprintln!(
-                    "finished: {} steps to t = {} s in {:.2} s on {} cells; outputs in {}",
-                    s.steps,
-                    s.time,
-                    s.wall_seconds,
-                    s.n_cells,
-                    s.out_dir.display()
-                );
+        Command::Run {
+            scene,
+            out,
+            quiet,
+            resume,
+        } => {
+            // a file-size limit makes the write fail with an error instead of killing us
+            // SAFETY: setting a signal's disposition to "ignore" has no preconditions.
+            unsafe {
+                libc::signal(libc::SIGXFSZ, libc::SIG_IGN);
             }
-        }),
+            let stop = match lahar::guard::StopFlag::install() {
+                Ok(f) => Some(f),
+                Err(e) => {
+                    eprintln!("warning: cannot install the SIGINT/SIGTERM handler: {e}");
+                    None
+                }
+            };
+            run_command(scene, out, quiet, resume, stop)
+        }
         Command::MeshInfo { file } => lahar::gmsh::load_mesh(&file)
             .map(|(m, r)| print!("{}", lahar::gmsh::mesh_info(&m, &r)))
             .map_err(Into::into),
@@ -69,7 +74,40 @@ fn main() -> ExitCode {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
             eprintln!("error: {e:#}");
-            ExitCode::FAILURE
+            match e.downcast_ref::<lahar::guard::RunStopped>() {
+                Some(stopped) => ExitCode::from(stopped.exit_code()),
+                None => ExitCode::FAILURE,
+            }
         }
     }
+}
+
+fn run_command(
+    scene: PathBuf,
+    out: Option<PathBuf>,
+    quiet: bool,
+    resume: bool,
+    stop: Option<lahar::guard::StopFlag>,
+) -> anyhow::Result<()> {
+    lahar::run::run_scene(
+        &scene,
+        &lahar::run::RunOptions {
+            out_dir: out,
+            quiet,
+            resume,
+            stop,
+        },
+    )
+    .map(|s| {
+            if !quiet {
+                eprintln!(
+                    "finished: {} steps to t = {} s in {:.2} s on {} cells; outputs in {}",
+                    s.steps,
+                    s.time,
+                    s.wall_seconds,
+                    s.n_cells,
+                    s.out_dir.display()
+                );
+            }
+        })
 }

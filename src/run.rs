@@ -2,24 +2,38 @@
 //! simulated time, a progress bar and a run log with the mass balance at each snapshot.
 //!
 //! All input is read and checked **before** the output folder is touched, so bad input
-//! leaves no output file behind.
+//! leaves no output file behind. Then the memory and output size are estimated and the
+//! output folder is proved writable (a full or unwritable folder stops the run at once).
+//!
+//! Robustness (see docs/robustness.md): checkpoints (`[checkpoint]` keys; the last two are
+//! kept) hold the whole evolving state, so `--resume` continues bit for bit and truncates
+//! every output to the records the checkpoint saw; a stop request (SIGINT/SIGTERM) finishes
+//! the step, checkpoints and flushes; every value written is checked finite, and a solver
+//! failure writes the last good state to `<name>_last_good_step<N>.vtu`. The NetCDF file
+//! carries the mass balance per phase and boundary tag as time series.
 
 use std::fmt::Write as _;
 use std::io::Write as _;
 use std::path::{Path, PathBuf};
 use std::time::Instant;
 
-use anyhow::{anyhow, bail, Context, Result};
+use anyhow::{bail, Context, Result};
 
 use crate::boundary::{BoundaryCondition, TimeSeries};
+use crate::checkpoint::{Checkpoint, CheckpointSet, Fnv};
 use crate::gmsh::load_mesh;
+use crate::guard::{
+    check_finite, estimate, free_space, human_bytes, probe_output_folder, RunSize, RunStopped,
+    StopFlag,
+};
 use crate::mesh::{CellLocator, Mesh};
 use crate::output::{
-    write_map_geotiffs, FieldMeta, Gauge, GaugeRecorder, MaxMaps, Observer, OutputContext,
-    Snapshot, UgridNetcdf, VtkSeries,
+    write_map_geotiffs, BalanceLayout, FieldMeta, Gauge, GaugeRecorder, MaxMaps, Observer,
+    OutputContext, PhaseBalance, Snapshot, UgridNetcdf, VtkSeries,
 };
 use crate::raster::{crs_disagreement, Crs, Raster};
 use crate::scene::{BoundarySpec, FieldSpec, Scene, SimpleBoundary};
+use crate::solver::shallow_water::StepError;
 use crate::solver::{Friction, SchemeOptions, ShallowWaterSolver, StaticFields, SwState};
 
 /// Options from the command line.
@@ -29,6 +43,11 @@ pub struct RunOptions {
     pub out_dir: Option<PathBuf>,
     /// no progress bar, no log on stderr
     pub quiet: bool,
+    /// continue from the newest valid checkpoint in the output folder
+    pub resume: bool,
+    /// a stop request (e.g. from SIGINT/SIGTERM): the run finishes its step, writes a
+    /// checkpoint, flushes its outputs and returns [`RunStopped::Interrupted`]
+    pub stop: Option<StopFlag>,
 }
 
 /// What a finished run reports.
@@ -42,7 +61,8 @@ pub struct RunSummary {
     pub wall_seconds: f64,
     /// cells
     pub n_cells: usize,
-    /// relative volume balance error at the end: (V − V0 − boundary inflow)/V0
+    /// relative volume balance error at the end: (V − V0 − boundary inflow − clipping) /
+    /// max(V0, V, Σ_tags |boundary inflow|)
     pub mass_error: f64,
     /// output folder
     pub out_dir: PathBuf,
@@ -399,6 +419,10 @@ impl RunLog {
             }
         }
     }
+    fn flush(&mut self) {
+        let _ = self.file.flush();
+        let _ = self.file.sync_data();
+    }
 }
 
 /// Run a scene end to end.
@@ -409,6 +433,70 @@ pub fn run_scene(scene_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
         .num_threads(threads)
         .build()?;
     pool.install(|| run_prepared(prep, opts))
+}
+
+/// Phase names of the shallow-water member in the mass balance.
+pub const SW_PHASES: [&str; 1] = ["water"];
+
+/// Fingerprint of what a checkpoint must be resumed with: mesh nodes, triangles, boundary
+/// tags and bed, bit for bit.
+fn run_fingerprint(mesh: &Mesh, bed: &[f64]) -> u64 {
+    let mut h = Fnv::new();
+    h.update_f64(&mesh.origin);
+    for p in &mesh.nodes {
+        h.update_f64(p);
+    }
+    for t in &mesh.triangles {
+        for k in t {
+            h.update(&k.to_le_bytes());
+        }
+    }
+    for tag in &mesh.boundary_tags {
+        h.update(tag.as_bytes());
+        h.update(&[0]);
+    }
+    h.update_f64(bed);
+    h.0
+}
+
+/// The mass balance of the shallow-water solver, relative to
+/// `scale = max(V0, V, Σ_tags |inflow_tag|)` so that it is meaningful in open domains too.
+fn sw_balance(s: &ShallowWaterSolver, v0: f64) -> PhaseBalance {
+    let v = s.volume();
+    let inflow: f64 = s.boundary_inflow.iter().sum();
+    let through: f64 = s.boundary_inflow.iter().map(|x| x.abs()).sum();
+    let scale = v0.max(v).max(through).max(f64::MIN_POSITIVE);
+    PhaseBalance {
+        volume: v,
+        boundary_inflow: s.boundary_inflow.clone(),
+        clipped_volume: s.clipped_volume,
+        balance_error: (v - v0 - inflow - s.clipped_volume) / scale,
+    }
+}
+
+/// Checkpoint entry names (documented in docs/robustness.md).
+mod ck {
+    pub const FINGERPRINT: &str = "run/fingerprint";
+    pub const SCENE_HASH: &str = "run/scene_hash";
+    pub const N_CELLS: &str = "run/n_cells";
+    pub const TIME: &str = "solver/time";
+    pub const STEPS: &str = "solver/steps";
+    pub const REJECTED: &str = "solver/rejected_steps";
+    pub const CLIPPED: &str = "solver/clipped_volume";
+    pub const INFLOW: &str = "solver/boundary_inflow";
+    pub const H: &str = "state/h";
+    pub const HU: &str = "state/hu";
+    pub const HV: &str = "state/hv";
+    pub const V0: &str = "balance/initial_volume";
+    pub const MAX_DEPTH: &str = "maps/max_depth";
+    pub const MAX_SPEED: &str = "maps/max_speed";
+    pub const ARRIVAL: &str = "maps/arrival_time";
+    pub const SNAP_TIMES: &str = "driver/snapshot_times";
+    pub const NEXT_GAUGE: &str = "driver/next_gauge";
+    pub const WALL: &str = "driver/wall_seconds";
+    pub const REC_NETCDF: &str = "records/netcdf";
+    pub const REC_VTK: &str = "records/vtk";
+    pub const REC_GAUGES: &str = "records/gauges";
 }
 
 /// Run prepared inputs (in the current rayon pool).
@@ -451,13 +539,111 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
             );
         }
     }
+    let n = mesh.n_cells();
+    let t_end = scene.time.end;
+    let interval = scene.snapshot_interval();
+    let gauge_dt = scene.output.gauge_interval;
+    let fingerprint = run_fingerprint(&mesh, &bed);
+    let scene_hash = {
+        let mut h = Fnv::new();
+        h.update(&std::fs::read(&scene.path).unwrap_or_default());
+        h.0
+    };
 
-    // outputs
-    std::fs::create_dir_all(&out_dir)
-        .with_context(|| format!("cannot create the output folder {}", out_dir.display()))?;
+    // size estimate, then prove the output folder writable (creating it)
+    let opts_s = SchemeOptions {
+        flux: scene.numerics.flux,
+        order: scene.numerics.order(),
+        cfl: scene.numerics.cfl,
+        limiter: scene.numerics.limiter,
+        dry_depth: scene.numerics.dry_depth,
+        g: scene.model.gravity,
+        parallel: rayon::current_num_threads() > 1,
+    };
+    let n_snapshots = (t_end / interval).ceil() as u64 + 1;
+    let steps_guess = {
+        // a rough step count from the initial wave speeds (used for gauges every step)
+        let g = scene.model.gravity;
+        let c = (0..n)
+            .map(|c| {
+                let v = state.velocity(c, opts_s.dry_depth);
+                v[0].hypot(v[1]) + (g * state.h[c].max(1.0)).sqrt()
+            })
+            .fold(0.0, f64::max);
+        let h = (0..n)
+            .map(|c| mesh.cell_length_scale(c))
+            .fold(f64::INFINITY, f64::min);
+        ((t_end * c / (opts_s.cfl * h / 3.0).max(1e-300)).ceil() as u64).min(u64::MAX / 2)
+    };
+    let gauge_records = if gauges.is_empty() {
+        0
+    } else if gauge_dt > 0.0 {
+        (t_end / gauge_dt).ceil() as u64 + 1
+    } else {
+        steps_guess
+    };
+    let map_res = scene.output.map_resolution.or(dem_cell).filter(|r| *r > 0.0);
+    let map_pixels = map_res.map_or(0, |r| {
+        let b = mesh.bbox_world();
+        (((b[2] - b[0]) / r).ceil() * ((b[3] - b[1]) / r).ceil()) as u64
+    });
+    let ckpt_on = scene.checkpoint.interval.is_some() || scene.checkpoint.wall_minutes > 0.0;
+    let est = estimate(&RunSize {
+        cells: n,
+        nodes: mesh.n_nodes(),
+        edges: mesh.n_edges(),
+        fields: SW_FIELDS.len(),
+        snapshots: n_snapshots,
+        gauge_records,
+        gauges: gauges.len(),
+        netcdf: scene.output.netcdf,
+        vtk: scene.output.vtk,
+        checkpoints: ckpt_on,
+        map_pixels,
+    });
+    probe_output_folder(&out_dir, est.output_total())?;
+    let free = free_space(&out_dir);
+
+    // checkpoints: a fresh run starts clean, a resumed one reads the newest valid one
+    let ckpts = CheckpointSet::new(&out_dir, &name);
+    let mut skipped_ckpts = Vec::new();
+    let resume_from = if opts.resume {
+        let (ck, skipped) = ckpts.newest_valid();
+        skipped_ckpts = skipped;
+        let Some(ck) = ck else {
+            let mut msg = format!(
+                "--resume: no valid checkpoint `{name}_step*.ckpt` in {}; run the scene without --resume to start it from t = 0",
+                out_dir.display()
+            );
+            for s in &skipped_ckpts {
+                let _ = write!(msg, "\n  skipped {s}");
+            }
+            bail!(msg);
+        };
+        if ck.count(ck::N_CELLS)? != n as u64 || ck.count(ck::FINGERPRINT)? != fingerprint {
+            bail!(
+                "--resume: {} was written for another mesh or bed than the scene {} now gives; run without --resume",
+                ck.path.display(),
+                scene.path.display()
+            );
+        }
+        Some(ck)
+    } else {
+        ckpts.remove_all()?;
+        None
+    };
+
+    // the run log: appended to when resuming
     let log_path = out_dir.join(format!("{name}.log"));
-    let file = std::fs::File::create(&log_path)
-        .with_context(|| format!("cannot write {}", log_path.display()))?;
+    let file = if resume_from.is_some() {
+        std::fs::OpenOptions::new()
+            .create(true)
+            .append(true)
+            .open(&log_path)
+    } else {
+        std::fs::File::create(&log_path)
+    }
+    .with_context(|| format!("cannot write {}", log_path.display()))?;
     let mut log = RunLog {
         file,
         quiet: opts.quiet,
@@ -472,15 +658,6 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
     for l in &prep_log {
         log.line(l);
     }
-    let opts_s = SchemeOptions {
-        flux: scene.numerics.flux,
-        order: scene.numerics.order(),
-        cfl: scene.numerics.cfl,
-        limiter: scene.numerics.limiter,
-        dry_depth: scene.numerics.dry_depth,
-        g: scene.model.gravity,
-        parallel: rayon::current_num_threads() > 1,
-    };
     log.line(&format!(
         "model: shallow-water (φ ≡ 0 member of the hierarchy, paper §4.6): the scene asks for pure water, so the cheapest member is used; flux {}, order {}, CFL {}, {} thread(s)",
         opts_s.flux.name(),
@@ -493,6 +670,31 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
         crs.epsg
             .map_or("unknown".to_string(), |e| format!("EPSG:{e}"))
     ));
+    log.line(&format!(
+        "estimate: memory ≈ {}; outputs ≈ {} (NetCDF {}, VTK ≤ {}, gauges {}, checkpoints {}, maps {}); free space in {}: {}",
+        human_bytes(est.memory),
+        human_bytes(est.output_total()),
+        human_bytes(est.netcdf),
+        human_bytes(est.vtk),
+        human_bytes(est.gauges),
+        human_bytes(est.checkpoints),
+        human_bytes(est.maps),
+        out_dir.display(),
+        free.map_or("unknown".to_string(), human_bytes)
+    ));
+    if let Some(f) = free {
+        if f < est.output_total() {
+            log.line(&format!(
+                "warning: the outputs may not fit: about {} needed, {} free in {}",
+                human_bytes(est.output_total()),
+                human_bytes(f),
+                out_dir.display()
+            ));
+        }
+    }
+    for s in &skipped_ckpts {
+        log.line(&format!("warning: skipped a damaged checkpoint: {s}"));
+    }
 
     let ctx = OutputContext {
         mesh: &mesh,
@@ -502,20 +704,10 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
         dir: &out_dir,
         fields: &SW_FIELDS,
     };
-    let mut observers: Vec<Box<dyn Observer>> = Vec::new();
-    if scene.output.vtk {
-        observers.push(Box::new(VtkSeries::new(&ctx)?));
-    }
-    if scene.output.netcdf {
-        observers.push(Box::new(UgridNetcdf::new(&ctx)?));
-    }
-    let mut gauge_rec = if gauges.is_empty() {
-        None
-    } else {
-        Some(GaugeRecorder::new(&ctx, gauges.clone(), &locator)?)
+    let layout = BalanceLayout {
+        phases: SW_PHASES.iter().map(|s| s.to_string()).collect(),
+        boundary_tags: mesh.boundary_tags.clone(),
     };
-    let mut maps = MaxMaps::new(mesh.n_cells(), scene.output.arrival_threshold);
-
     let mut solver = ShallowWaterSolver::new(
         &mesh,
         StaticFields {
@@ -526,8 +718,102 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
         opts_s,
         state,
     );
-    let v0 = solver.volume();
-    let n = mesh.n_cells();
+    let mut maps = MaxMaps::new(n, scene.output.arrival_threshold);
+    let mut v0 = solver.volume();
+    let mut snap_times: Vec<f64> = Vec::new();
+    let mut next_gauge = 0.0;
+    let mut wall_before = 0.0;
+    let (mut netcdf, mut vtk, mut gauge_rec) = match &resume_from {
+        None => (
+            if scene.output.netcdf {
+                Some(UgridNetcdf::create(&ctx, Some(&layout))?)
+            } else {
+                None
+            },
+            if scene.output.vtk {
+                Some(VtkSeries::new(&ctx)?)
+            } else {
+                None
+            },
+            if gauges.is_empty() {
+                None
+            } else {
+                Some(GaugeRecorder::new(&ctx, gauges.clone(), &locator)?)
+            },
+        ),
+        Some(ck) => {
+            let nt = mesh.boundary_tags.len();
+            solver.time = ck.scalar(ck::TIME)?;
+            solver.steps = ck.count(ck::STEPS)?;
+            solver.rejected_steps = ck.count(ck::REJECTED)?;
+            solver.clipped_volume = ck.scalar(ck::CLIPPED)?;
+            solver
+                .boundary_inflow
+                .copy_from_slice(ck.f64s(ck::INFLOW, Some(nt))?);
+            solver.state.h.copy_from_slice(ck.f64s(ck::H, Some(n))?);
+            solver.state.hu.copy_from_slice(ck.f64s(ck::HU, Some(n))?);
+            solver.state.hv.copy_from_slice(ck.f64s(ck::HV, Some(n))?);
+            v0 = ck.scalar(ck::V0)?;
+            maps.max_depth
+                .copy_from_slice(ck.f64s(ck::MAX_DEPTH, Some(n))?);
+            maps.max_speed
+                .copy_from_slice(ck.f64s(ck::MAX_SPEED, Some(n))?);
+            maps.arrival_time
+                .copy_from_slice(ck.f64s(ck::ARRIVAL, Some(n))?);
+            snap_times = ck.f64s(ck::SNAP_TIMES, None)?.to_vec();
+            next_gauge = ck.scalar(ck::NEXT_GAUGE)?;
+            wall_before = ck.scalar(ck::WALL)?;
+            if ck.count(ck::SCENE_HASH)? != scene_hash {
+                log.line(&format!(
+                    "warning: the scene file {} changed since {} was written; resuming with the scene as it is now",
+                    scene.path.display(),
+                    ck.path.display()
+                ));
+            }
+            let nc_rec = ck.count(ck::REC_NETCDF)? as usize;
+            let vtk_rec = ck.count(ck::REC_VTK)? as usize;
+            let g_rec = ck.count(ck::REC_GAUGES)? as usize;
+            log.line(&format!(
+                "resumed from {} at t = {} s, step {}: kept {} NetCDF record(s), {} VTK snapshot(s), {} gauge record(s); anything written after the checkpoint is dropped",
+                ck.path.display(),
+                solver.time,
+                solver.steps,
+                nc_rec,
+                vtk_rec,
+                g_rec
+            ));
+            if vtk_rec > snap_times.len() {
+                bail!(
+                    "{}: records {vtk_rec} VTK snapshots but only {} snapshot times",
+                    ck.path.display(),
+                    snap_times.len()
+                );
+            }
+            (
+                if scene.output.netcdf {
+                    Some(UgridNetcdf::resume(&ctx, Some(&layout), nc_rec)?)
+                } else {
+                    None
+                },
+                if scene.output.vtk {
+                    Some(VtkSeries::resume(&ctx, &snap_times[..vtk_rec])?)
+                } else {
+                    None
+                },
+                if gauges.is_empty() {
+                    None
+                } else {
+                    Some(GaugeRecorder::resume(
+                        &ctx,
+                        gauges.clone(),
+                        &locator,
+                        g_rec,
+                    )?)
+                },
+            )
+        }
+    };
+
     let mut fields: Vec<Vec<f64>> = vec![vec![0.0; n]; SW_FIELDS.len()];
     let fill = |s: &ShallowWaterSolver, f: &mut Vec<Vec<f64>>| {
         let dry = s.opts.dry_depth;
@@ -541,13 +827,27 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
             f[4][c] = v[0].hypot(v[1]);
         }
     };
-    let t_end = scene.time.end;
-    let interval = scene.snapshot_interval();
+    let field_names: Vec<&str> = SW_FIELDS.iter().map(|f| f.name).collect();
+    let centroid = |c: usize| mesh.centroid_world(c);
     let max_dt = scene.time.max_dt.unwrap_or(f64::INFINITY);
-    let gauge_dt = scene.output.gauge_interval;
-    let mut next_snap = 0.0;
-    let mut snap_index = 0u64;
-    let mut next_gauge = 0.0;
+    let mut snap_index = snap_times.len() as u64;
+    let mut next_snap = if snap_index == 0 {
+        0.0
+    } else {
+        (snap_index as f64 * interval).min(t_end)
+    };
+    let ck_interval = scene.checkpoint.interval;
+    let ck_wall = scene.checkpoint.wall_minutes * 60.0;
+    let next_ck_after = |t: f64| ck_interval.map(|i| ((t / i).floor() + 1.0) * i);
+    let mut next_ck_time = next_ck_after(solver.time);
+    let resume_command = {
+        let mut c = format!("lahar run {}", scene.path.display());
+        if let Some(o) = &opts.out_dir {
+            let _ = write!(c, " --out {}", o.display());
+        }
+        c.push_str(" --resume");
+        c
+    };
 
     let bar = if opts.quiet {
         None
@@ -560,35 +860,47 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
         Some(b)
     };
     log.bar = bar.clone();
+    let clear_bar = |log: &mut RunLog| {
+        if let Some(b) = &bar {
+            b.finish_and_clear();
+        }
+        log.bar = None;
+    };
     let mut speed = vec![0.0; n];
     let wall0 = Instant::now();
     let mut last_bar = Instant::now();
+    let mut last_ck_wall = Instant::now();
+    let steps0 = solver.steps;
     loop {
         let t = solver.time;
         if t >= next_snap - 1e-12 * t_end.max(1.0) {
             fill(&solver, &mut fields);
             let vals: Vec<&[f64]> = fields.iter().map(|v| v.as_slice()).collect();
+            check_finite("output field", &field_names, &vals, t, centroid)?;
+            let bal = sw_balance(&solver, v0);
             let snap = Snapshot {
                 time: t,
                 step: solver.steps,
                 values: &vals,
             };
-            for o in observers.iter_mut() {
+            if let Some(o) = vtk.as_mut() {
                 o.snapshot(&snap)?;
             }
+            if let Some(o) = netcdf.as_mut() {
+                o.snapshot_with_balance(&snap, Some(std::slice::from_ref(&bal)))?;
+            }
+            snap_times.push(t);
             let inflow: f64 = solver.boundary_inflow.iter().sum();
-            let v = solver.volume();
-            let err = (v - v0 - inflow - solver.clipped_volume) / v0.max(f64::MIN_POSITIVE);
             let mut line = format!(
-                "snapshot {snap_index} t = {t:.6} s, step {}: volume {v:.12e} m³ (initial {v0:.12e}, boundary net inflow {inflow:+.6e}",
-                solver.steps
+                "snapshot {snap_index} t = {t:.6} s, step {}: water volume {:.12e} m³ (initial {v0:.12e}, boundary net inflow {inflow:+.6e}",
+                solver.steps, bal.volume
             );
             for (tag, f) in mesh.boundary_tags.iter().zip(&solver.boundary_inflow) {
                 if *f != 0.0 {
                     let _ = write!(line, "; {tag} {f:+.6e}");
                 }
             }
-            let _ = write!(line, "), balance error {err:.3e} relative");
+            let _ = write!(line, "), balance error {:.3e} relative", bal.balance_error);
             if solver.clipped_volume != 0.0 {
                 let _ = write!(
                     line,
@@ -607,14 +919,48 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
             if t >= next_gauge - 1e-12 {
                 fill(&solver, &mut fields);
                 let vals: Vec<&[f64]> = fields.iter().map(|v| v.as_slice()).collect();
+                check_finite("gauge value", &field_names, &vals, t, centroid)?;
                 g.record(t, &vals)?;
                 next_gauge = if gauge_dt > 0.0 { t + gauge_dt } else { t };
             }
         }
         let dt_max = (next_snap - t).min(max_dt);
-        solver
-            .step(dt_max)
-            .map_err(|e| anyhow!("the run stopped: {e}"))?;
+        if let Err(e) = solver.step(dt_max) {
+            // the solver left the last good state in `solver.state`
+            clear_bar(&mut log);
+            let detail = e.to_string();
+            log.line(&format!("error: {detail}"));
+            fill(&solver, &mut fields);
+            let mut cols: Vec<(&str, &[f64])> = field_names
+                .iter()
+                .zip(&fields)
+                .map(|(a, b)| (*a, b.as_slice()))
+                .collect();
+            let mut flag = vec![0.0; n];
+            if let StepError::Invalid { cell, .. } = &e {
+                flag[*cell] = 1.0;
+            }
+            cols.push(("failed_cell", &flag));
+            let diag = format!("{name}_last_good_step{}.vtu", solver.steps);
+            let snapshot = VtkSeries::write_single(&ctx, &diag, &cols)?;
+            if let Some(g) = gauge_rec.as_mut() {
+                g.flush()?;
+            }
+            log.line(&format!(
+                "wrote the last good state (t = {} s, step {}) to {}",
+                solver.time,
+                solver.steps,
+                snapshot.display()
+            ));
+            log.flush();
+            return Err(RunStopped::NonFinite {
+                detail,
+                last_good_time: solver.time,
+                last_good_step: solver.steps,
+                snapshot,
+            }
+            .into());
+        }
         // maxima every step
         {
             let dry = solver.opts.dry_depth;
@@ -634,41 +980,113 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
                     "{:.3}/{t_end} s, dt {:.2e} s, {:.0} steps/s",
                     solver.time,
                     solver.time - t,
-                    solver.steps as f64 / el.max(1e-9)
+                    (solver.steps - steps0) as f64 / el.max(1e-9)
                 ));
             }
         }
+        // checkpoints: by simulated time, by wall time, or on a stop request
+        let stop = opts.stop.as_ref().and_then(|s| s.requested());
+        let due_time = next_ck_time.is_some_and(|tc| solver.time >= tc);
+        let due_wall = ck_wall > 0.0 && last_ck_wall.elapsed().as_secs_f64() >= ck_wall;
+        if due_time || due_wall || stop.is_some() {
+            if let Some(g) = gauge_rec.as_mut() {
+                g.flush()?;
+            }
+            let mut c = Checkpoint::new();
+            c.put_count(ck::FINGERPRINT, fingerprint);
+            c.put_count(ck::SCENE_HASH, scene_hash);
+            c.put_count(ck::N_CELLS, n as u64);
+            c.put_scalar(ck::TIME, solver.time);
+            c.put_count(ck::STEPS, solver.steps);
+            c.put_count(ck::REJECTED, solver.rejected_steps);
+            c.put_scalar(ck::CLIPPED, solver.clipped_volume);
+            c.put_f64(ck::INFLOW, &solver.boundary_inflow);
+            c.put_f64(ck::H, &solver.state.h);
+            c.put_f64(ck::HU, &solver.state.hu);
+            c.put_f64(ck::HV, &solver.state.hv);
+            c.put_scalar(ck::V0, v0);
+            c.put_f64(ck::MAX_DEPTH, &maps.max_depth);
+            c.put_f64(ck::MAX_SPEED, &maps.max_speed);
+            c.put_f64(ck::ARRIVAL, &maps.arrival_time);
+            c.put_f64(ck::SNAP_TIMES, &snap_times);
+            c.put_scalar(ck::NEXT_GAUGE, next_gauge);
+            c.put_scalar(ck::WALL, wall_before + wall0.elapsed().as_secs_f64());
+            c.put_count(
+                ck::REC_NETCDF,
+                netcdf.as_ref().map_or(0, |o| o.n_records() as u64),
+            );
+            c.put_count(ck::REC_VTK, vtk.as_ref().map_or(0, |o| o.n_snapshots() as u64));
+            c.put_count(
+                ck::REC_GAUGES,
+                gauge_rec.as_ref().map_or(0, |o| o.n_records() as u64),
+            );
+            let path = ckpts.write(solver.steps, &c)?;
+            log.line(&format!(
+                "checkpoint t = {:.6} s, step {}: {} ({})",
+                solver.time,
+                solver.steps,
+                path.display(),
+                human_bytes(c.file_size())
+            ));
+            next_ck_time = next_ck_after(solver.time);
+            last_ck_wall = Instant::now();
+            if let Some(sig) = stop {
+                clear_bar(&mut log);
+                let err = RunStopped::Interrupted {
+                    signal: sig,
+                    time: solver.time,
+                    step: solver.steps,
+                    checkpoint: path,
+                    resume_command: resume_command.clone(),
+                };
+                log.line(&format!("stopped: {err}"));
+                log.flush();
+                return Err(err.into());
+            }
+        }
     }
-    if let Some(b) = &bar {
-        b.finish_and_clear();
-    }
-    log.bar = None;
+    clear_bar(&mut log);
     let wall = wall0.elapsed().as_secs_f64();
-    for o in observers.iter_mut() {
+    if let Some(o) = vtk.as_mut() {
+        o.finish(&maps)?;
+    }
+    if let Some(o) = netcdf.as_mut() {
         o.finish(&maps)?;
     }
     if let Some(g) = gauge_rec.as_mut() {
         g.finish(&maps)?;
     }
-    let res = scene.output.map_resolution.or(dem_cell);
-    if let Some(r) = res {
-        if r > 0.0 {
-            write_map_geotiffs(&ctx, &maps, r)?;
-            log.line(&format!(
-                "maps: GeoTIFF max_depth, max_speed, arrival_time at {r} m"
-            ));
-        }
+    if let Some(r) = map_res {
+        write_map_geotiffs(&ctx, &maps, r)?;
+        log.line(&format!(
+            "maps: GeoTIFF max_depth, max_speed, arrival_time at {r} m"
+        ));
     }
-    let inflow: f64 = solver.boundary_inflow.iter().sum();
-    let mass_error =
-        (solver.volume() - v0 - inflow - solver.clipped_volume) / v0.max(f64::MIN_POSITIVE);
+    let bal = sw_balance(&solver, v0);
+    let mass_error = bal.balance_error;
+    let mut tl = String::from("mass balance (water):");
+    let _ = write!(
+        tl,
+        " initial {v0:.12e} m³, final {:.12e} m³",
+        bal.volume
+    );
+    for (tag, f) in mesh.boundary_tags.iter().zip(&bal.boundary_inflow) {
+        let _ = write!(tl, ", {tag} {f:+.12e} m³");
+    }
+    let _ = write!(
+        tl,
+        ", clipping {:+.3e} m³; error {:.3e} relative to max(initial, final, Σ|boundary|)",
+        bal.clipped_volume, mass_error
+    );
+    log.line(&tl);
+    let steps_run = solver.steps - steps0;
     log.line(&format!(
         "done: {} steps ({} rejected and retried), t = {:.6} s, wall {:.3} s, {:.3e} cell-updates/s, balance error {:.3e}",
         solver.steps,
         solver.rejected_steps,
         solver.time,
         wall,
-        (n as f64 * solver.steps as f64) / wall.max(1e-9),
+        (n as f64 * steps_run as f64) / wall.max(1e-9),
         mass_error
     ));
     let total: f64 = solver.timers.total.iter().map(|d| d.as_secs_f64()).sum();
@@ -685,6 +1103,7 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
         );
     }
     log.line(&tl);
+    log.flush();
     Ok(RunSummary {
         steps: solver.steps,
         time: solver.time,

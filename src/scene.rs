@@ -91,6 +91,9 @@ pub struct Scene {
     /// Outputs.
     #[serde(default)]
     pub output: OutputSection,
+    /// Checkpoints (restart files).
+    #[serde(default)]
+    pub checkpoint: CheckpointSection,
     /// Folder of the scene file (for resolving relative paths). Not a key.
     #[serde(skip)]
     pub folder: PathBuf,
@@ -381,6 +384,33 @@ impl Default for OutputSection {
     }
 }
 
+/// `[checkpoint]`: when to write restart files `<output dir>/<name>_step<N>.ckpt` (the last
+/// two are kept; `lahar run SCENE --resume` continues from the newest valid one). A
+/// checkpoint is also written when a run is stopped by SIGINT/SIGTERM.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CheckpointSection {
+    /// simulated seconds between checkpoints (default: none)
+    #[serde(default)]
+    pub interval: Option<f64>,
+    /// wall-clock minutes between checkpoints (default 30; 0 = none)
+    #[serde(default = "default_wall_minutes")]
+    pub wall_minutes: f64,
+}
+
+fn default_wall_minutes() -> f64 {
+    30.0
+}
+
+impl Default for CheckpointSection {
+    fn default() -> Self {
+        Self {
+            interval: None,
+            wall_minutes: default_wall_minutes(),
+        }
+    }
+}
+
 /// A gauge in the scene.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
@@ -528,6 +558,19 @@ impl Scene {
                 return Err(format!("[output] interval = {i}: expected > 0"));
             }
         }
+        if let Some(i) = self.checkpoint.interval {
+            if !(i > 0.0 && i.is_finite()) {
+                return Err(format!(
+                    "[checkpoint] interval = {i}: expected a positive number of simulated seconds"
+                ));
+            }
+        }
+        let w = self.checkpoint.wall_minutes;
+        if !(w >= 0.0 && w.is_finite()) {
+            return Err(format!(
+                "[checkpoint] wall_minutes = {w}: expected ≥ 0 minutes (0 = no wall-clock checkpoints)"
+            ));
+        }
         for (tag, b) in &self.boundary {
             if let BoundarySpec::Table(t) = b {
                 let ok = match t.kind.as_str() {
@@ -593,6 +636,24 @@ mod tests {
         }
         let bad = format!("{BASE}[boundary]\neast = {{ kind = \"stage\" }}\n");
         assert!(Scene::from_str(&bad, Path::new("s.toml")).is_err());
+    }
+
+    #[test]
+    fn checkpoint_keys() {
+        let s = Scene::from_str(BASE, Path::new("s.toml")).unwrap();
+        assert_eq!(s.checkpoint.interval, None);
+        assert_eq!(s.checkpoint.wall_minutes, 30.0);
+        let text = format!("{BASE}[checkpoint]\ninterval = 5.0\nwall_minutes = 0\n");
+        let s = Scene::from_str(&text, Path::new("s.toml")).unwrap();
+        assert_eq!(s.checkpoint.interval, Some(5.0));
+        assert_eq!(s.checkpoint.wall_minutes, 0.0);
+        for bad in ["interval = -1.0", "interval = 0.0", "wall_minutes = -2.0", "every = 3"] {
+            let text = format!("{BASE}[checkpoint]\n{bad}\n");
+            let e = Scene::from_str(&text, Path::new("s.toml"))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("checkpoint") || e.contains("every"), "{bad}: {e}");
+        }
     }
 
     #[test]

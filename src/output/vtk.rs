@@ -59,6 +59,13 @@ impl VtkSeries {
         let pvd = ctx.dir.join(format!("{}.pvd", ctx.name));
         check_context(ctx, &pvd, &["bed"])?;
         ensure_dir(ctx.dir)?;
+        let mut series = Self::build(ctx);
+        series.resume_entries(times)?;
+        Ok(series)
+    }
+
+    /// The series' static data, without touching any file.
+    fn build(ctx: &OutputContext) -> Self {
         let mesh = ctx.mesh;
         let mut points = Vec::with_capacity(3 * mesh.n_nodes());
         for &p in &mesh.nodes {
@@ -84,7 +91,7 @@ impl VtkSeries {
             .zip(&weight)
             .map(|(s, w)| if *w > 0.0 { s / w } else { f64::NAN })
             .collect();
-        let series = Self {
+        Self {
             dir: ctx.dir.to_path_buf(),
             name: ctx.name.to_string(),
             fields: ctx.fields.to_vec(),
@@ -95,8 +102,11 @@ impl VtkSeries {
             bed: ctx.bed.to_vec(),
             bed_node,
             entries: Vec::new(),
-        };
-        let mut series = series;
+        }
+    }
+
+    fn resume_entries(&mut self, times: &[f64]) -> Result<(), OutputError> {
+        let series = self;
         for (k, &t) in times.iter().enumerate() {
             let file = series.snapshot_name(k);
             let path = series.dir.join(&file);
@@ -109,8 +119,35 @@ impl VtkSeries {
             series.entries.push((t, file));
         }
         series.remove_snapshots_from(times.len())?;
-        write_pvd(&series.pvd_path(), &series.entries)?;
-        Ok(series)
+        write_pvd(&series.pvd_path(), &series.entries)
+    }
+
+    /// Write one stand-alone `<dir>/<file_name>` (not part of the series, not listed in the
+    /// `.pvd`) with the given cell fields plus `bed`, e.g. a diagnostic snapshot.
+    pub fn write_single(
+        ctx: &OutputContext,
+        file_name: &str,
+        fields: &[(&str, &[f64])],
+    ) -> Result<PathBuf, OutputError> {
+        let path = ctx.dir.join(file_name);
+        check_context(ctx, &path, &["bed"])?;
+        ensure_dir(ctx.dir)?;
+        let series = Self::build(ctx);
+        let mut cell_fields: Vec<(String, Vec<f64>)> = Vec::with_capacity(fields.len() + 1);
+        for (name, v) in fields {
+            if v.len() != series.n_cells {
+                return Err(OutputError::Shape {
+                    target: path.display().to_string(),
+                    what: format!("field `{name}`"),
+                    expected: series.n_cells,
+                    got: v.len(),
+                });
+            }
+            cell_fields.push((name.to_string(), v.to_vec()));
+        }
+        cell_fields.push(("bed".into(), series.bed.clone()));
+        series.write_vtu(&path, cell_fields)?;
+        Ok(path)
     }
 
     /// File name of snapshot `k`.
