@@ -99,15 +99,15 @@ fn run_command(
         },
     )
     .map(|s| {
-            if !quiet {
-                eprintln!(
-                    "finished: {} steps to t = {} s in {:.2} s on {} cells; outputs in {}",
-                    s.steps,
-                    s.time,
-                    s.wall_seconds,
-                    s.n_cells,
-                    s.out_dir.display()
-                );
-            }
-        })
+        if !quiet {
+            eprintln!(
+                "finished: {} steps to t = {} s in {:.2} s on {} cells; outputs in {}",
+                s.steps,
+                s.time,
+                s.wall_seconds,
+                s.n_cells,
+                s.out_dir.display()
+            );
+        }
+    })
 }

@@ -582,7 +582,11 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
     } else {
         steps_guess
     };
-    let map_res = scene.output.map_resolution.or(dem_cell).filter(|r| *r > 0.0);
+    let map_res = scene
+        .output
+        .map_resolution
+        .or(dem_cell)
+        .filter(|r| *r > 0.0);
     let map_pixels = map_res.map_or(0, |r| {
         let b = mesh.bbox_world();
         (((b[2] - b[0]) / r).ceil() * ((b[3] - b[1]) / r).ceil()) as u64
@@ -1015,7 +1019,10 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
                 ck::REC_NETCDF,
                 netcdf.as_ref().map_or(0, |o| o.n_records() as u64),
             );
-            c.put_count(ck::REC_VTK, vtk.as_ref().map_or(0, |o| o.n_snapshots() as u64));
+            c.put_count(
+                ck::REC_VTK,
+                vtk.as_ref().map_or(0, |o| o.n_snapshots() as u64),
+            );
             c.put_count(
                 ck::REC_GAUGES,
                 gauge_rec.as_ref().map_or(0, |o| o.n_records() as u64),
@@ -1065,11 +1072,7 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
     let bal = sw_balance(&solver, v0);
     let mass_error = bal.balance_error;
     let mut tl = String::from("mass balance (water):");
-    let _ = write!(
-        tl,
-        " initial {v0:.12e} m³, final {:.12e} m³",
-        bal.volume
-    );
+    let _ = write!(tl, " initial {v0:.12e} m³, final {:.12e} m³", bal.volume);
     for (tag, f) in mesh.boundary_tags.iter().zip(&bal.boundary_inflow) {
         let _ = write!(tl, ", {tag} {f:+.12e} m³");
     }

@@ -647,12 +647,20 @@ mod tests {
         let s = Scene::from_str(&text, Path::new("s.toml")).unwrap();
         assert_eq!(s.checkpoint.interval, Some(5.0));
         assert_eq!(s.checkpoint.wall_minutes, 0.0);
-        for bad in ["interval = -1.0", "interval = 0.0", "wall_minutes = -2.0", "every = 3"] {
+        for bad in [
+            "interval = -1.0",
+            "interval = 0.0",
+            "wall_minutes = -2.0",
+            "every = 3",
+        ] {
             let text = format!("{BASE}[checkpoint]\n{bad}\n");
             let e = Scene::from_str(&text, Path::new("s.toml"))
                 .unwrap_err()
                 .to_string();
-            assert!(e.contains("checkpoint") || e.contains("every"), "{bad}: {e}");
+            assert!(
+                e.contains("checkpoint") || e.contains("every"),
+                "{bad}: {e}"
+            );
         }
     }
 
