@@ -73,7 +73,7 @@ fn main() -> ExitCode {
     match result {
         Ok(()) => ExitCode::SUCCESS,
         Err(e) => {
-            eprintln!("error: {e:#}");
+            eprintln!("error: {}", error_chain(&e));
             match e.downcast_ref::<lahar::guard::RunStopped>() {
                 Some(stopped) => ExitCode::from(stopped.exit_code()),
                 None => ExitCode::FAILURE,
@@ -110,4 +110,20 @@ fn run_command(
             );
         }
     })
+}
+
+/// The error and its causes, `: `-separated, leaving out a cause whose text the message
+/// already contains (many errors here quote their cause).
+fn error_chain(e: &anyhow::Error) -> String {
+    let mut msg = String::new();
+    for cause in e.chain() {
+        let c = cause.to_string();
+        if msg.is_empty() {
+            msg = c;
+        } else if !msg.contains(&c) {
+            msg.push_str(": ");
+            msg.push_str(&c);
+        }
+    }
+    msg
 }
