@@ -185,8 +185,10 @@ pub fn parse_asc(name: &str, text: &str) -> Result<Raster, RasterError> {
 
     // Values. Track per data line counts so that a "one row per line" file with a short or
     // long row is reported at that line.
-    let mut data = Vec::with_capacity(n);
-    let mut line_counts: Vec<(usize, usize)> = Vec::with_capacity(nrows); // (line, count)
+    // every value takes at least two bytes of text: never reserve more than the text holds
+    // (a header claiming 10¹¹ cells is an error below, not an abort; found by fuzzing)
+    let mut data = Vec::with_capacity(n.min(text.len() / 2 + 1));
+    let mut line_counts: Vec<(usize, usize)> = Vec::with_capacity(nrows.min(text.len() / 2 + 1)); // (line, count)
     let mut last_line = header_end_line;
     for (i, line) in lines {
         let lineno = i + 1;

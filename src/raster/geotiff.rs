@@ -37,9 +37,20 @@ pub fn read_geotiff(path: &Path) -> Result<Raster, RasterError> {
         msg,
     };
     let file = File::open(path).map_err(|e| fail(format!("cannot open the GeoTIFF: {e}")))?;
+    // Bound every buffer by what the file can hold: no compression the decoder knows expands
+    // data more than ~2700 times, so a header claiming a larger image is an error, not an
+    // allocation of terabytes (found by fuzzing).
+    let file_len = file
+        .metadata()
+        .map(|m| m.len() as usize)
+        .unwrap_or(usize::MAX);
+    let mut limits = Limits::unlimited();
+    limits.decoding_buffer_size = file_len.saturating_mul(4096).max(64 << 20);
+    limits.ifd_value_size = file_len.saturating_add(1 << 20);
+    limits.intermediate_buffer_size = file_len.saturating_add(1 << 20);
     let mut dec = Decoder::new(BufReader::new(file))
         .map_err(|e| fail(format!("not a readable TIFF file: {e}")))?
-        .with_limits(Limits::unlimited());
+        .with_limits(limits);
     let (w, h) = dec
         .dimensions()
         .map_err(|e| fail(format!("cannot read the image size: {e}")))?;
