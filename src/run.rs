@@ -875,7 +875,7 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
     let mut last_bar = Instant::now();
     let mut last_ck_wall = Instant::now();
     let steps0 = solver.steps;
-    loop {
+    let looped: Result<()> = (|| loop {
         let t = solver.time;
         if t >= next_snap - 1e-12 * t_end.max(1.0) {
             fill(&solver, &mut fields);
@@ -916,7 +916,7 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
             snap_index += 1;
             next_snap = (snap_index as f64 * interval).min(t_end);
             if t >= t_end - 1e-12 * t_end.max(1.0) {
-                break;
+                return Ok(());
             }
         }
         if let Some(g) = gauge_rec.as_mut() {
@@ -1051,6 +1051,18 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
                 return Err(err.into());
             }
         }
+    })();
+    if let Err(e) = looped {
+        // keep what can be kept: the gauge records in memory, the reason in the log
+        clear_bar(&mut log);
+        if let Some(g) = gauge_rec.as_mut() {
+            let _ = g.flush();
+        }
+        if e.downcast_ref::<RunStopped>().is_none() {
+            log.line(&format!("error: {e:#}"));
+        }
+        log.flush();
+        return Err(e);
     }
     clear_bar(&mut log);
     let wall = wall0.elapsed().as_secs_f64();

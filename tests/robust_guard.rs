@@ -174,3 +174,44 @@ fn mass_balance_closes_with_inflow_hydrograph_and_open_outflow() {
     assert!((west - 23.75).abs() < 0.01 * 23.75, "{west}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn a_write_that_fails_is_a_clean_error_leaving_nothing_corrupt() {
+    // a 200 KiB file-size limit (ulimit -f) makes the NetCDF file hit EFBIG at its third
+    // record, as a full disk would; lahar ignores SIGXFSZ so the write returns an error
+    let dir = tmpdir("full");
+    let scene = channel_scene(&dir, 5.0, 1.0, 0.002, "[checkpoint]\nwall_minutes = 0\n");
+    let out = std::process::Command::new("bash")
+        .arg("-c")
+        .arg(format!(
+            "ulimit -f 200; exec '{}' run '{}' --quiet",
+            env!("CARGO_BIN_EXE_lahar"),
+            scene.display()
+        ))
+        .output()
+        .unwrap();
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    assert_eq!(out.status.code(), Some(1), "{stderr}");
+    assert!(
+        stderr.contains("ch.nc") && stderr.contains("File too large"),
+        "{stderr}"
+    );
+    let out_dir = dir.join("out");
+    let names = files(&out_dir);
+    assert!(!names.iter().any(|f| f.ends_with(".tmp")), "{names:?}");
+    // the NetCDF holds complete, finite records only and stays readable
+    let nc = nc_numbers(&out_dir.join("ch.nc"));
+    let nrec = nc["time"].len();
+    assert!(nrec >= 1 && nrec < 6, "{nrec}");
+    assert_eq!(nc["depth"].len(), nrec * nc["mesh2d_face_area"].len());
+    assert!(nc["depth"].iter().all(|x| x.is_finite()));
+    // the gauge records gathered so far were flushed, and the log says what failed
+    let g = nc_numbers(&out_dir.join("ch_gauges.nc"));
+    assert!(g["time"].len() >= 10, "{}", g["time"].len());
+    let log = std::fs::read_to_string(out_dir.join("ch.log")).unwrap();
+    assert!(
+        log.contains("error: ") && log.contains("File too large"),
+        "{log}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
