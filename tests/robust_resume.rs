@@ -268,3 +268,56 @@ fn resume_without_checkpoint_is_a_clear_error() {
     );
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+#[test]
+fn wall_clock_checkpoints_keep_the_last_two() {
+    let dir = tmpdir("wall");
+    // every 0.03 s of wall time
+    let scene = channel_scene(
+        &dir,
+        2.0,
+        0.5,
+        MAX_DT,
+        "[checkpoint]\nwall_minutes = 0.0005\n",
+    );
+    let out = lahar()
+        .arg("run")
+        .arg(&scene)
+        .arg("--quiet")
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let out_dir = dir.join("out");
+    let log = std::fs::read_to_string(out_dir.join("ch.log")).unwrap();
+    let written = log
+        .lines()
+        .filter(|l| l.starts_with("checkpoint t = "))
+        .count();
+    let (found, tmps) = CheckpointSet::new(&out_dir, "ch").list();
+    eprintln!(
+        "{written} wall-clock checkpoints written, {} kept",
+        found.len()
+    );
+    assert!(written >= 3, "{log}");
+    assert_eq!(found.len(), 2);
+    assert!(tmps.is_empty());
+    assert!(found[0].0 > found[1].0);
+    for (_, p) in &found {
+        Checkpoint::read(p).unwrap();
+    }
+    // a fresh run (here without checkpoints) removes the checkpoints of the previous one
+    let scene = channel_scene(&dir, 2.0, 0.5, MAX_DT, "[checkpoint]\nwall_minutes = 0\n");
+    let out = lahar()
+        .arg("run")
+        .arg(&scene)
+        .arg("--quiet")
+        .output()
+        .unwrap();
+    assert!(out.status.success());
+    assert!(CheckpointSet::new(&out_dir, "ch").list().0.is_empty());
+    let _ = std::fs::remove_dir_all(&dir);
+}
