@@ -202,7 +202,7 @@ fn a_write_that_fails_is_a_clean_error_leaving_nothing_corrupt() {
     // the NetCDF holds complete, finite records only and stays readable
     let nc = nc_numbers(&out_dir.join("ch.nc"));
     let nrec = nc["time"].len();
-    assert!(nrec >= 1 && nrec < 6, "{nrec}");
+    assert!((1..6).contains(&nrec), "{nrec}");
     assert_eq!(nc["depth"].len(), nrec * nc["mesh2d_face_area"].len());
     assert!(nc["depth"].iter().all(|x| x.is_finite()));
     // the gauge records gathered so far were flushed, and the log says what failed
