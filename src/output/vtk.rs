@@ -48,9 +48,24 @@ impl VtkSeries {
     /// Prepare the series: create the folder and write an empty `<name>.pvd` (so an
     /// unwritable folder is reported now, not at the first snapshot).
     pub fn new(ctx: &OutputContext) -> Result<Self, OutputError> {
+        Self::resume(ctx, &[])
+    }
+
+    /// Continue the series of a stopped run whose first `times.len()` snapshots (at `times`)
+    /// are kept: their `.vtu` files must exist; later snapshots of the series are removed and
+    /// the `.pvd` is rewritten to list exactly the kept ones. With no times this is
+    /// [`VtkSeries::new`] (older snapshots of the same name are removed as well).
+    pub fn resume(ctx: &OutputContext, times: &[f64]) -> Result<Self, OutputError> {
         let pvd = ctx.dir.join(format!("{}.pvd", ctx.name));
         check_context(ctx, &pvd, &["bed"])?;
         ensure_dir(ctx.dir)?;
+        let mut series = Self::build(ctx);
+        series.resume_entries(times)?;
+        Ok(series)
+    }
+
+    /// The series' static data, without touching any file.
+    fn build(ctx: &OutputContext) -> Self {
         let mesh = ctx.mesh;
         let mut points = Vec::with_capacity(3 * mesh.n_nodes());
         for &p in &mesh.nodes {
@@ -76,7 +91,7 @@ impl VtkSeries {
             .zip(&weight)
             .map(|(s, w)| if *w > 0.0 { s / w } else { f64::NAN })
             .collect();
-        let series = Self {
+        Self {
             dir: ctx.dir.to_path_buf(),
             name: ctx.name.to_string(),
             fields: ctx.fields.to_vec(),
@@ -87,9 +102,90 @@ impl VtkSeries {
             bed: ctx.bed.to_vec(),
             bed_node,
             entries: Vec::new(),
+        }
+    }
+
+    fn resume_entries(&mut self, times: &[f64]) -> Result<(), OutputError> {
+        let series = self;
+        for (k, &t) in times.iter().enumerate() {
+            let file = series.snapshot_name(k);
+            let path = series.dir.join(&file);
+            if !path.is_file() {
+                return Err(OutputError::invalid(
+                    &path,
+                    format!("snapshot {k} of the run being resumed is missing"),
+                ));
+            }
+            series.entries.push((t, file));
+        }
+        series.remove_snapshots_from(times.len())?;
+        write_pvd(&series.pvd_path(), &series.entries)
+    }
+
+    /// Write one stand-alone `<dir>/<file_name>` (not part of the series, not listed in the
+    /// `.pvd`) with the given cell fields plus `bed`, e.g. a diagnostic snapshot.
+    pub fn write_single(
+        ctx: &OutputContext,
+        file_name: &str,
+        fields: &[(&str, &[f64])],
+    ) -> Result<PathBuf, OutputError> {
+        let path = ctx.dir.join(file_name);
+        check_context(ctx, &path, &["bed"])?;
+        ensure_dir(ctx.dir)?;
+        let series = Self::build(ctx);
+        let mut cell_fields: Vec<(String, Vec<f64>)> = Vec::with_capacity(fields.len() + 1);
+        for (name, v) in fields {
+            if v.len() != series.n_cells {
+                return Err(OutputError::Shape {
+                    target: path.display().to_string(),
+                    what: format!("field `{name}`"),
+                    expected: series.n_cells,
+                    got: v.len(),
+                });
+            }
+            cell_fields.push((name.to_string(), v.to_vec()));
+        }
+        cell_fields.push(("bed".into(), series.bed.clone()));
+        series.write_vtu(&path, cell_fields)?;
+        Ok(path)
+    }
+
+    /// File name of snapshot `k`.
+    fn snapshot_name(&self, k: usize) -> String {
+        format!("{}_{k:04}.vtu", self.name)
+    }
+
+    /// Remove the snapshot files `k ≥ first` of this series (and leftover `.tmp` files).
+    fn remove_snapshots_from(&self, first: usize) -> Result<(), OutputError> {
+        let prefix = format!("{}_", self.name);
+        let Ok(rd) = std::fs::read_dir(&self.dir) else {
+            return Ok(());
         };
-        write_pvd(&series.pvd_path(), &series.entries)?;
-        Ok(series)
+        for e in rd.flatten() {
+            let fname = e.file_name();
+            let Some(f) = fname.to_str() else { continue };
+            let Some(rest) = f.strip_prefix(&prefix) else {
+                continue;
+            };
+            let num = rest
+                .strip_suffix(".vtu")
+                .or_else(|| rest.strip_suffix(".vtu.tmp"));
+            let Some(num) = num else { continue };
+            if num.len() >= 4 && num.bytes().all(|b| b.is_ascii_digit()) {
+                let k: usize = num.parse().unwrap_or(usize::MAX);
+                if k >= first || f.ends_with(".tmp") {
+                    std::fs::remove_file(e.path()).map_err(|err| {
+                        OutputError::io(&e.path(), "remove the later snapshot", err)
+                    })?;
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// Number of snapshots written (or kept from a resumed run).
+    pub fn n_snapshots(&self) -> usize {
+        self.entries.len()
     }
 
     /// Path of the `.pvd` collection.
@@ -145,7 +241,7 @@ impl VtkSeries {
 
 impl Observer for VtkSeries {
     fn snapshot(&mut self, snap: &Snapshot) -> Result<(), OutputError> {
-        let file = format!("{}_{:04}.vtu", self.name, self.entries.len());
+        let file = self.snapshot_name(self.entries.len());
         let path = self.dir.join(&file);
         check_values(snap.values, &self.fields, self.n_cells, &path)?;
         check_time(snap.time, &path)?;
