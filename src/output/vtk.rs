@@ -8,7 +8,7 @@
 //! `<dir>/<name>.pvd` lists the snapshots with their times and is rewritten (atomically)
 //! after every snapshot; it exists, empty, from the creation of the series. At
 //! [`Observer::finish`], `<dir>/<name>_max.vtu` holds `max_depth`, `max_speed`,
-//! `arrival_time` (NaN where never reached) and `bed` (not listed in the `.pvd`).
+//! `arrival_time` (−9999, the map fill value, where never reached) and `bed` (not listed in the `.pvd`).
 
 use std::path::{Path, PathBuf};
 
@@ -287,7 +287,11 @@ impl Observer for VtkSeries {
             vec![
                 ("max_depth".into(), maps.max_depth.clone()),
                 ("max_speed".into(), maps.max_speed.clone()),
-                ("arrival_time".into(), maps.arrival_time.clone()),
+                // never-reached cells carry the map fill value, never NaN
+                (
+                    "arrival_time".into(),
+                    maps.arrival_time.iter().map(|&t| if t.is_finite() { t } else { super::MAP_FILL_VALUE }).collect(),
+                ),
                 ("bed".into(), self.bed.clone()),
             ],
         )
