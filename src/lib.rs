@@ -13,6 +13,7 @@
 pub mod bench;
 pub mod boundary;
 pub mod closures;
+pub mod convergence;
 pub mod data;
 pub mod exact;
 pub mod flux;

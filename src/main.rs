@@ -35,6 +35,8 @@ enum Command {
     /// Spatially uniform immersed flows of the paper's §5 (no mesh): proposed,
     /// Pailha–Pouliquen and Iverson–George models.
     Uniform(lahar::uniform::UniformArgs),
+    /// Mesh-convergence study of a scene: observed order, Richardson extrapolate and GCI.
+    Convergence(lahar::convergence::ConvergenceArgs),
 }
 
 fn main() -> ExitCode {
@@ -64,6 +66,7 @@ fn main() -> ExitCode {
             .map_err(Into::into),
         Command::Bench(args) => lahar::bench::run(&args),
         Command::Uniform(args) => lahar::uniform::run(&args),
+        Command::Convergence(args) => lahar::convergence::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
