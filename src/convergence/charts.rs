@@ -187,7 +187,11 @@ fn draw_scalar(
         .background_style(WHITE.mix(0.85))
         .border_style(BLACK)
         .label_font(("sans-serif", 13))
-        .position(SeriesLabelPosition::UpperRight)
+        .position(if values.last() > values.first() {
+            SeriesLabelPosition::LowerRight
+        } else {
+            SeriesLabelPosition::UpperRight
+        })
         .draw()
         .map_err(err)?;
     root.present().map_err(err)?;
@@ -235,45 +239,54 @@ fn draw_field(
         root.present().map_err(err)?;
         return Ok(());
     }
-    let (hl, hh) = pts.iter().fold((f64::INFINITY, 0.0f64), |(l, u), p| {
-        (l.min(p.0), u.max(p.0))
-    });
-    let (dl, dh) = pts.iter().fold((f64::INFINITY, 0.0f64), |(l, u), p| {
-        (l.min(p.1), u.max(p.1))
-    });
+    // log–log, drawn as a linear chart of log10 values (labels show the values themselves)
+    let lg: Vec<(f64, f64)> = pts.iter().map(|(x, y)| (x.log10(), y.log10())).collect();
+    let (xl, xh) = lg
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, u), p| {
+            (l.min(p.0), u.max(p.0))
+        });
+    let (yl, yh) = lg
+        .iter()
+        .fold((f64::INFINITY, f64::NEG_INFINITY), |(l, u), p| {
+            (l.min(p.1), u.max(p.1))
+        });
+    let pad = |l: f64, u: f64| {
+        let m = 0.5 * (l + u);
+        let half = (0.5 * (u - l)).max(0.25) * 1.2;
+        (m - half, m + half)
+    };
+    let (xl, xh) = pad(xl, xh);
+    let (yl, yh) = pad(yl, yh);
     let mut chart = ChartBuilder::on(&root)
         .caption(format!("{title}: {}", order_text(a)), ("sans-serif", 20))
         .margin(12)
         .x_label_area_size(40)
         .y_label_area_size(90)
-        .build_cartesian_2d(
-            (hl / 1.5..hh * 1.5).log_scale(),
-            (dl / 2.0..dh * 2.0).log_scale(),
-        )
+        .build_cartesian_2d(xl..xh, yl..yh)
         .map_err(err)?;
     chart
         .configure_mesh()
-        .x_desc("h of the finer mesh of the pair (m)")
-        .y_desc(format!("L1 difference of successive meshes ({unit})"))
-        .x_label_formatter(&|x| format!("{x:.3e}"))
-        .y_label_formatter(&|y| format!("{y:.2e}"))
+        .x_desc("h of the finer mesh of the pair (m), log scale")
+        .y_desc(format!(
+            "L1 difference of successive meshes ({unit}), log scale"
+        ))
+        .x_label_formatter(&|x| format!("{:.3e}", 10f64.powf(*x)))
+        .y_label_formatter(&|y| format!("{:.2e}", 10f64.powf(*y)))
         .label_style(("sans-serif", 14))
         .draw()
         .map_err(err)?;
     chart
-        .draw_series(LineSeries::new(pts.clone(), BLUE.stroke_width(2)))
+        .draw_series(LineSeries::new(lg.clone(), BLUE.stroke_width(2)))
         .map_err(err)?
         .label("‖f_k − f_k+1‖₁ on the coarsest mesh")
         .legend(|(x, y)| PathElement::new(vec![(x, y), (x + 20, y)], BLUE.stroke_width(2)));
     chart
-        .draw_series(pts.iter().map(|p| Circle::new(*p, 5, BLUE.filled())))
+        .draw_series(lg.iter().map(|p| Circle::new(*p, 5, BLUE.filled())))
         .map_err(err)?;
     if let Some(p) = a.order {
-        let (x0, y0) = pts[0];
-        let line: Vec<(f64, f64)> = [hl / 1.3, hh * 1.3]
-            .iter()
-            .map(|&x| (x, y0 * (x / x0).powf(p)))
-            .collect();
+        let (x0, y0) = lg[0];
+        let line: Vec<(f64, f64)> = [xl, xh].iter().map(|&x| (x, y0 + p * (x - x0))).collect();
         chart
             .draw_series(DashedLineSeries::new(line, 6, 4, GREY.stroke_width(1)))
             .map_err(err)?

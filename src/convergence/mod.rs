@@ -683,37 +683,57 @@ pub fn compute_quantities(
     let thr = defs.threshold;
     let h: Vec<f64> = meshes.iter().map(|m| m.h).collect();
     let formal = scene.numerics.order as f64;
+    // natural scales of the quantities (round-off thresholds)
+    let coarse = &meshes[meshes.len() - 1].mesh;
+    let bbox = coarse.bbox_world();
+    let length = (bbox[2] - bbox[0]).hypot(bbox[3] - bbox[1]);
+    let area = coarse.total_area();
+    let depth = records
+        .iter()
+        .flat_map(|r| r.max_depth.iter().chain(&r.initial_depth))
+        .cloned()
+        .fold(thr, f64::max);
+    let speed = (scene.model.gravity * depth).sqrt();
+    let volume = meshes
+        .iter()
+        .zip(records)
+        .map(|(m, r)| quantities::volume(&m.mesh, &r.initial_depth))
+        .fold(depth * area, f64::max);
+    let time = scene.time.end;
     let mut out = Vec::new();
-    let mut scalar =
-        |key: String, name: String, unit: &str, values: Vec<std::result::Result<f64, String>>| {
-            let (hh, ff): (Vec<f64>, Vec<f64>) = h
-                .iter()
-                .zip(&values)
-                .filter_map(|(h, v)| v.as_ref().ok().map(|v| (*h, *v)))
-                .unzip();
-            let mut analysis = analyse_scalar(&hh, &ff, formal);
-            let missing: Vec<String> = meshes
-                .iter()
-                .zip(&values)
-                .filter_map(|(m, v)| v.as_ref().err().map(|e| format!("{}: {e}", m.label)))
-                .collect();
-            if !missing.is_empty() {
-                analysis.note = format!(
-                    "not defined on every mesh ({}); analysed on the {} meshes with a value. {}",
-                    missing.join("; "),
-                    ff.len(),
-                    analysis.note
-                );
-            }
-            out.push(QuantityResult {
-                key,
-                name,
-                unit: unit.to_string(),
-                values: QuantityValues::Scalar(values),
-                analysis,
-                chart: None,
-            });
-        };
+    let mut scalar = |key: String,
+                      name: String,
+                      unit: &str,
+                      scale: f64,
+                      values: Vec<std::result::Result<f64, String>>| {
+        let (hh, ff): (Vec<f64>, Vec<f64>) = h
+            .iter()
+            .zip(&values)
+            .filter_map(|(h, v)| v.as_ref().ok().map(|v| (*h, *v)))
+            .unzip();
+        let mut analysis = analyse_scalar(&hh, &ff, formal, scale);
+        let missing: Vec<String> = meshes
+            .iter()
+            .zip(&values)
+            .filter_map(|(m, v)| v.as_ref().err().map(|e| format!("{}: {e}", m.label)))
+            .collect();
+        if !missing.is_empty() {
+            analysis.note = format!(
+                "not defined on every mesh ({}); analysed on the {} meshes with a value. {}",
+                missing.join("; "),
+                ff.len(),
+                analysis.note
+            );
+        }
+        out.push(QuantityResult {
+            key,
+            name,
+            unit: unit.to_string(),
+            values: QuantityValues::Scalar(values),
+            analysis,
+            chart: None,
+        });
+    };
     let per_mesh = |f: &dyn Fn(&Mesh, &RunRecord) -> std::result::Result<f64, String>| {
         meshes
             .iter()
@@ -725,30 +745,35 @@ pub fn compute_quantities(
         "runout".into(),
         "runout distance".into(),
         "m",
+        length,
         per_mesh(&|m, r| quantities::runout(m, r, defs)),
     );
     scalar(
         "inundated_area".into(),
         "inundated area (maximum extent)".into(),
         "m²",
+        area,
         per_mesh(&|m, r| Ok(quantities::inundated_area(m, r, thr))),
     );
     scalar(
         "deposit_area".into(),
         "deposit area at the end".into(),
         "m²",
+        area,
         per_mesh(&|m, r| Ok(quantities::deposit(m, r, thr).0)),
     );
     scalar(
         "deposit_volume".into(),
         "deposit volume at the end".into(),
         "m³",
+        volume,
         per_mesh(&|m, r| Ok(quantities::deposit(m, r, thr).1)),
     );
     scalar(
         "total_volume".into(),
         "total volume at the end (water)".into(),
         "m³",
+        volume,
         per_mesh(&|m, r| Ok(quantities::volume(m, &r.final_depth))),
     );
     for g in &scene.output.gauges {
@@ -775,23 +800,25 @@ pub fn compute_quantities(
             format!("gauge_{slug}_max_depth"),
             format!("maximum depth at gauge {}", g.name),
             "m",
+            depth,
             vals.iter().map(|v| v.max_depth.clone()).collect(),
         );
         scalar(
             format!("gauge_{slug}_max_speed"),
             format!("maximum speed at gauge {}", g.name),
             "m/s",
+            speed,
             vals.iter().map(|v| v.max_speed.clone()).collect(),
         );
         scalar(
             format!("gauge_{slug}_arrival"),
             format!("arrival time at gauge {}", g.name),
             "s",
+            time,
             vals.iter().map(|v| v.arrival.clone()).collect(),
         );
     }
     // maps on the coarsest mesh
-    let coarse = &meshes[meshes.len() - 1].mesh;
     let locator = CellLocator::new(coarse);
     let transfers: Vec<Transfer> = meshes
         .iter()
@@ -826,7 +853,7 @@ pub fn compute_quantities(
             .map(|w| quantities::l1_difference(coarse, &w[0], &w[1]))
             .collect();
         let norm = quantities::l1_norm(coarse, &maps[0]);
-        let analysis = analyse_field(&h, &d, norm, formal);
+        let analysis = analyse_field(&h, &d, norm, formal, depth);
         out.push(QuantityResult {
             key: key.into(),
             name: name.into(),

@@ -18,7 +18,9 @@
 //! * −1 < R < 0: **oscillatory convergence**; R ≤ −1: oscillatory divergence; R ≥ 1:
 //!   monotone divergence. No order and no extrapolate are given; the uncertainty is bounded by
 //!   half the range of the three values, U = (max − min)/2 (Stern et al. 2001).
-//! * ε₂₁ = 0 (to round-off, 10⁻¹⁰ of the largest |f|): converged on the finest pair, GCI = 0.
+//! * ε₂₁ = 0 (to round-off: 10⁻¹⁰ of the largest |f| or of the natural scale of the quantity
+//!   given by the caller, e.g. the domain size for a length): converged on the finest pair,
+//!   GCI = 0.
 //! * Two meshes: the order cannot be observed; the formal order of the scheme is assumed and
 //!   F_s = 3 (Roache's two-mesh recommendation).
 //!
@@ -184,8 +186,10 @@ pub fn solve_order(rho: f64, r21: f64, r32: f64) -> Result<f64, String> {
 }
 
 /// Analyse a scalar quantity: `h` and `f` ordered from the finest mesh, same length, sizes
-/// strictly increasing. `formal_order` is assumed when only two meshes are given.
-pub fn analyse_scalar(h: &[f64], f: &[f64], formal_order: f64) -> Analysis {
+/// strictly increasing. `formal_order` is assumed when only two meshes are given; `scale` is
+/// the natural size of the quantity (differences below [`ROUND_OFF`] × max(scale, max |f|)
+/// are round-off).
+pub fn analyse_scalar(h: &[f64], f: &[f64], formal_order: f64, scale: f64) -> Analysis {
     assert_eq!(h.len(), f.len());
     let n = f.len();
     if n < 2 {
@@ -194,8 +198,8 @@ pub fn analyse_scalar(h: &[f64], f: &[f64], formal_order: f64) -> Analysis {
             "a value on fewer than two meshes: nothing to compare",
         );
     }
-    let scale = f.iter().fold(0.0f64, |m, v| m.max(v.abs()));
-    let tol = ROUND_OFF * scale;
+    let biggest = f.iter().fold(0.0f64, |m, v| m.max(v.abs()));
+    let tol = ROUND_OFF * biggest.max(scale.abs());
     let rel = |gci: f64, v: f64| (v.abs() > tol && v != 0.0).then(|| gci / v.abs());
     let e21 = f[1] - f[0];
     let r21 = h[1] / h[0];
@@ -335,8 +339,15 @@ fn triple(h: &[f64], f: &[f64], tol: f64) -> Result<f64, String> {
 
 /// Analyse a field through its L1 differences between successive meshes:
 /// `h` (finest first, n ≥ 2), `d[k]` = ‖f_k − f_{k+1}‖ (n − 1 values), `norm_fine` = ‖f₁‖
-/// (for the relative GCI). The extrapolate stays `None`.
-pub fn analyse_field(h: &[f64], d: &[f64], norm_fine: f64, formal_order: f64) -> Analysis {
+/// (for the relative GCI), `scale` the natural size of the field values (round-off
+/// threshold as for scalars). The extrapolate stays `None`.
+pub fn analyse_field(
+    h: &[f64],
+    d: &[f64],
+    norm_fine: f64,
+    formal_order: f64,
+    scale: f64,
+) -> Analysis {
     let n = h.len();
     assert_eq!(d.len() + 1, n);
     if n < 2 {
@@ -345,9 +356,8 @@ pub fn analyse_field(h: &[f64], d: &[f64], norm_fine: f64, formal_order: f64) ->
             "fewer than two meshes: nothing to compare",
         );
     }
-    let scale = norm_fine.abs();
-    let tol = ROUND_OFF * scale;
-    let rel = |g: f64| (scale > 0.0).then(|| g / scale);
+    let tol = ROUND_OFF * norm_fine.abs().max(scale.abs());
+    let rel = |g: f64| (norm_fine.abs() > 0.0).then(|| g / norm_fine.abs());
     let r21 = h[1] / h[0];
     if d[0] <= tol {
         let mut a = Analysis::empty(
@@ -425,7 +435,7 @@ mod tests {
         // f = 3 + 0.7 h^1.6 on h = 1, 2, 4 (finest first)
         let h = [1.0, 2.0, 4.0];
         let f: Vec<f64> = h.iter().map(|h: &f64| 3.0 + 0.7 * h.powf(1.6)).collect();
-        let a = analyse_scalar(&h, &f, 2.0);
+        let a = analyse_scalar(&h, &f, 2.0, 0.0);
         assert_eq!(a.behaviour, Behaviour::MonotoneConvergence);
         assert!((a.order.unwrap() - 1.6).abs() < 1e-10);
         assert!((a.extrapolate.unwrap() - 3.0).abs() < 1e-10);
@@ -440,12 +450,12 @@ mod tests {
         // h = 10, 13, 20 (ratios 1.3 and ≈1.54), f = -2 + 5 h^0.9
         let h = [10.0, 13.0, 20.0];
         let f: Vec<f64> = h.iter().map(|h: &f64| -2.0 + 5.0 * h.powf(0.9)).collect();
-        let a = analyse_scalar(&h, &f, 1.0);
+        let a = analyse_scalar(&h, &f, 1.0, 0.0);
         assert!((a.order.unwrap() - 0.9).abs() < 1e-9, "{a:?}");
         assert!((a.extrapolate.unwrap() + 2.0).abs() < 1e-7, "{a:?}");
         // decreasing towards the limit from below works the same
         let g: Vec<f64> = h.iter().map(|h: &f64| 1.0 - 0.1 * h.powf(2.0)).collect();
-        let b = analyse_scalar(&h, &g, 1.0);
+        let b = analyse_scalar(&h, &g, 1.0, 0.0);
         assert!((b.order.unwrap() - 2.0).abs() < 1e-9);
         assert!((b.extrapolate.unwrap() - 1.0).abs() < 1e-9);
     }
@@ -453,21 +463,24 @@ mod tests {
     #[test]
     fn oscillation_divergence_and_round_off_are_named_never_nan() {
         let h = [1.0, 2.0, 4.0];
-        let osc = analyse_scalar(&h, &[1.0, 1.1, 0.8], 1.0);
+        let osc = analyse_scalar(&h, &[1.0, 1.1, 0.8], 1.0, 0.0);
         assert_eq!(osc.behaviour, Behaviour::OscillatoryConvergence);
         assert!(osc.order.is_none() && osc.extrapolate.is_none());
         assert!((osc.oscillation_band.unwrap() - 0.15).abs() < 1e-12);
-        let osd = analyse_scalar(&h, &[1.0, 1.3, 1.1], 1.0);
+        let osd = analyse_scalar(&h, &[1.0, 1.3, 1.1], 1.0, 0.0);
         assert_eq!(osd.behaviour, Behaviour::OscillatoryDivergence);
-        let div = analyse_scalar(&h, &[1.0, 1.5, 1.7], 1.0);
+        let div = analyse_scalar(&h, &[1.0, 1.5, 1.7], 1.0, 0.0);
         assert_eq!(div.behaviour, Behaviour::MonotoneDivergence);
-        let same = analyse_scalar(&h, &[2.0, 2.0, 2.0], 1.0);
+        let same = analyse_scalar(&h, &[2.0, 2.0, 2.0], 1.0, 0.0);
         assert_eq!(same.behaviour, Behaviour::Converged);
         assert_eq!(same.gci_fine, Some(0.0));
-        let zero = analyse_scalar(&h, &[0.0, 0.0, 0.0], 1.0);
+        let zero = analyse_scalar(&h, &[0.0, 0.0, 0.0], 1.0, 0.0);
+        // round-off noise around zero is converged at the quantity's scale
+        let noise = analyse_scalar(&h, &[1e-16, -3e-16, 2e-17], 1.0, 3.0);
+        assert_eq!(noise.behaviour, Behaviour::Converged);
         assert_eq!(zero.behaviour, Behaviour::Converged);
         assert_eq!(zero.gci_fine_relative, Some(0.0));
-        let coarse_same = analyse_scalar(&h, &[1.0, 2.0, 2.0], 1.0);
+        let coarse_same = analyse_scalar(&h, &[1.0, 2.0, 2.0], 1.0, 0.0);
         assert_eq!(coarse_same.behaviour, Behaviour::MonotoneDivergence);
         for a in [&osc, &osd, &div, &same, &zero, &coarse_same] {
             for v in [
@@ -489,7 +502,7 @@ mod tests {
 
     #[test]
     fn two_meshes_assume_the_formal_order() {
-        let a = analyse_scalar(&[1.0, 2.0], &[1.0, 1.3], 1.0);
+        let a = analyse_scalar(&[1.0, 2.0], &[1.0, 1.3], 1.0, 0.0);
         assert_eq!(a.behaviour, Behaviour::TwoMeshes);
         assert!(a.order_assumed);
         assert!((a.extrapolate.unwrap() - 0.7).abs() < 1e-12);
@@ -500,7 +513,7 @@ mod tests {
     fn four_meshes_give_triple_orders() {
         let h = [1.0, 2.0, 4.0, 8.0];
         let f: Vec<f64> = h.iter().map(|h: &f64| 1.0 + h + 0.01 * h * h).collect();
-        let a = analyse_scalar(&h, &f, 1.0);
+        let a = analyse_scalar(&h, &f, 1.0, 0.0);
         assert_eq!(a.triple_orders.len(), 2);
         let (p1, p2) = (a.triple_orders[0].unwrap(), a.triple_orders[1].unwrap());
         assert!(p1 > 1.0 && p2 > p1, "{p1} {p2}");
@@ -515,11 +528,11 @@ mod tests {
             .iter()
             .map(|h: &f64| 0.3 * h.powf(0.8) * (2f64.powf(0.8) - 1.0))
             .collect();
-        let a = analyse_field(&h, &d, 1.0, 1.0);
+        let a = analyse_field(&h, &d, 1.0, 1.0, 0.0);
         assert!((a.order.unwrap() - 0.8).abs() < 1e-10);
         // estimated finest error = 0.3 * 0.5^0.8
         assert!((a.gci_fine.unwrap() / 1.25 - 0.3 * 0.5f64.powf(0.8)).abs() < 1e-12);
-        let b = analyse_field(&h, &[0.2, 0.1], 1.0, 1.0);
+        let b = analyse_field(&h, &[0.2, 0.1], 1.0, 1.0, 0.0);
         assert_eq!(b.behaviour, Behaviour::MonotoneDivergence);
     }
 }
