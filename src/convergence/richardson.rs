@@ -70,7 +70,7 @@ impl Behaviour {
             Behaviour::MonotoneDivergence => "monotone divergence",
             Behaviour::Converged => "converged (finest two agree to round-off)",
             Behaviour::TwoMeshes => "two meshes (order assumed)",
-            Behaviour::TooFewMeshes => "fewer than two meshes",
+            Behaviour::TooFewMeshes => "fewer than two meshes with a value",
         }
     }
     /// Short machine-readable name (CSV).
@@ -304,7 +304,7 @@ pub fn analyse_scalar(h: &[f64], f: &[f64], formal_order: f64, scale: f64) -> An
                     let gc = FS_THREE * e32.abs() / d32;
                     let mut a = Analysis::empty(
                         Behaviour::MonotoneConvergence,
-                        format!("R = ε21/ε32 = {r:.3}"),
+                        format!("R = ε21/ε32 = {r:.3}{}", far_from_formal(p, formal_order)),
                     );
                     a.order = Some(p);
                     a.extrapolate = Some(f[0] - e21 / d21);
@@ -322,6 +322,18 @@ pub fn analyse_scalar(h: &[f64], f: &[f64], formal_order: f64, scale: f64) -> An
     };
     a.triple_orders = triple_orders;
     a
+}
+
+/// A warning when the observed order is outside [0.5, 2 × the scheme's order]: the meshes are
+/// then probably not in the asymptotic range (or a noise-driven difference dominates).
+fn far_from_formal(p: f64, formal: f64) -> String {
+    if p < 0.5 || p > 2.0 * formal {
+        format!(
+            "; the observed order {p:.2} is far from the scheme's order {formal}: the meshes are probably not in the asymptotic range, treat the extrapolate and the GCI with caution"
+        )
+    } else {
+        String::new()
+    }
 }
 
 /// Observed order of one monotone triple (finest first), or why there is none.
@@ -411,7 +423,10 @@ pub fn analyse_field(
                 let gc = FS_THREE * d[1] / (r32.powf(p) - 1.0);
                 let mut a = Analysis::empty(
                     Behaviour::MonotoneConvergence,
-                    "order from the L1 differences of successive meshes",
+                    format!(
+                        "order from the L1 differences of successive meshes{}",
+                        far_from_formal(p, formal_order)
+                    ),
                 );
                 a.order = Some(p);
                 a.gci_fine = Some(g);
