@@ -63,7 +63,7 @@ dir = \"out\"
 vtk = false
 netcdf = false
 map_resolution = 0.0
-gauges = [ {{ name = \"upper\", x = 644695.0, y = 2157470.0 }}, {{ name = \"lower\", x = 644650.0, y = 2156730.0 }} ]
+gauges = [ {{ name = \"upper\", x = 644290.0, y = 2157610.0 }}, {{ name = \"lower\", x = 643640.0, y = 2156900.0 }} ]
 ",
             dem.display(),
             pts.join(", ")

@@ -218,7 +218,8 @@ impl Study {
 fn hash_file(h: &mut Fnv64, path: &Path, what: &str) -> Result<()> {
     let bytes = std::fs::read(path)
         .with_context(|| format!("cannot read the {what} {}", path.display()))?;
-    h.field(path.display().to_string().as_bytes()).field(&bytes);
+    // the content only: the same scene named by another path keeps its cache
+    h.field(what.as_bytes()).field(&bytes);
     Ok(())
 }
 
@@ -546,48 +547,39 @@ pub fn study(args: &ConvergenceArgs) -> Result<Study> {
     }
     let queue = Mutex::new(todo.iter().copied().collect::<VecDeque<usize>>());
     let results: Mutex<Vec<(usize, Result<RunRecord>)>> = Mutex::new(Vec::new());
+    let pools = (0..schedule.jobs.min(todo.len()))
+        .map(|_| {
+            rayon::ThreadPoolBuilder::new()
+                .num_threads(schedule.threads_per_run)
+                .build()
+                .context("cannot start the worker threads")
+        })
+        .collect::<Result<Vec<_>>>()?;
     std::thread::scope(|s| {
-        for _ in 0..schedule.jobs.min(todo.len()) {
-            s.spawn(|| {
-                let pool = match rayon::ThreadPoolBuilder::new()
-                    .num_threads(schedule.threads_per_run)
-                    .build()
-                {
-                    Ok(p) => p,
-                    Err(e) => {
-                        if let Some(i) = queue.lock().expect("queue").pop_front() {
-                            results
-                                .lock()
-                                .expect("results")
-                                .push((i, Err(anyhow::anyhow!("cannot start threads: {e}"))));
-                        }
-                        return;
-                    }
+        for pool in &pools {
+            s.spawn(|| loop {
+                let Some(i) = queue.lock().expect("queue").pop_front() else {
+                    break;
                 };
-                loop {
-                    let Some(i) = queue.lock().expect("queue").pop_front() else {
-                        break;
-                    };
-                    let m = &meshes[i];
+                let m = &meshes[i];
+                log(&format!(
+                    "mesh {} ({} cells, h = {:.4} m): running",
+                    m.label,
+                    m.mesh.n_cells(),
+                    m.h
+                ));
+                let t0 = Instant::now();
+                let run_dir = out_dir.join("runs").join(m.label.replace([' ', '/'], "_"));
+                let r = pool.install(|| run_one(&scene, m, &run_dir, args.keep_outputs));
+                if let Ok(rec) = &r {
                     log(&format!(
-                        "mesh {} ({} cells, h = {:.4} m): running",
+                        "mesh {}: {} steps in {:.1} s",
                         m.label,
-                        m.mesh.n_cells(),
-                        m.h
+                        rec.steps,
+                        t0.elapsed().as_secs_f64()
                     ));
-                    let t0 = Instant::now();
-                    let run_dir = out_dir.join("runs").join(m.label.replace([' ', '/'], "_"));
-                    let r = pool.install(|| run_one(&scene, m, &run_dir, args.keep_outputs));
-                    if let Ok(rec) = &r {
-                        log(&format!(
-                            "mesh {}: {} steps in {:.1} s",
-                            m.label,
-                            rec.steps,
-                            t0.elapsed().as_secs_f64()
-                        ));
-                    }
-                    results.lock().expect("results").push((i, r));
                 }
+                results.lock().expect("results").push((i, r));
             });
         }
     });

@@ -99,7 +99,9 @@ pub fn draw_charts(st: &mut Study) {
 
 fn verdict(a: &Analysis) -> String {
     match a.asymptotic_ratio {
-        Some(x) if (x - 1.0).abs() <= 0.1 => format!("{} (≈ 1: in the asymptotic range)", num(x)),
+        Some(x) if (x - 1.0).abs() <= 0.1 => {
+            format!("{} (≈ 1: consistent with the asymptotic range)", num(x))
+        }
         Some(x) => format!("{} (not ≈ 1: outside the asymptotic range)", num(x)),
         None => "—".into(),
     }
@@ -143,8 +145,8 @@ pub fn summary_table(st: &Study) -> String {
         let a = &q.analysis;
         let finest = match &q.values {
             QuantityValues::Scalar(v) => v
-                .iter()
-                .find_map(|x| x.as_ref().ok())
+                .first()
+                .and_then(|x| x.as_ref().ok())
                 .map_or("—".into(), |x| num(*x)),
             QuantityValues::Field { differences, .. } => {
                 format!("Δ {}", differences.first().map_or("—".into(), |d| num(*d)))
@@ -254,8 +256,8 @@ pub fn markdown(st: &Study) -> String {
         let a = &q.analysis;
         let finest = match &q.values {
             QuantityValues::Scalar(v) => v
-                .iter()
-                .find_map(|x| x.as_ref().ok())
+                .first()
+                .and_then(|x| x.as_ref().ok())
                 .map_or("—".into(), |x| num(*x)),
             QuantityValues::Field { differences, .. } => format!(
                 "‖Δ‖₁ = {}",
@@ -337,7 +339,13 @@ pub fn markdown(st: &Study) -> String {
         if let Some(g) = a.gci_coarse {
             let _ = writeln!(s, "- GCI of the second mesh: {}", num(g));
         }
-        let _ = writeln!(s, "- asymptotic range, GCI₂₃/(r₂₁ᵖ GCI₁₂): {}", verdict(a));
+        if matches!(q.values, QuantityValues::Scalar(_)) {
+            let _ = writeln!(
+                s,
+                "- asymptotic range, GCI₂₃/(r₂₁ᵖ GCI₁₂) (Roache; equals |f₁/f₂| when p is observed on the same three meshes): {}",
+                verdict(a)
+            );
+        }
         if a.triple_orders.len() > 1 {
             let t: Vec<String> = a
                 .triple_orders

@@ -27,7 +27,8 @@
 //! For a field compared through L1 differences between successive meshes, d₁ = ‖f₁ − f₂‖,
 //! d₂ = ‖f₂ − f₃‖, the same order equation holds with ε₂₁ → d₁, ε₃₂ → d₂ (norms are positive,
 //! so only monotone convergence or divergence can be seen); the estimated L1 error of the
-//! finest field is d₁/(r₂₁ᵖ − 1) and its GCI is F_s times that.
+//! finest field is d₁/(r₂₁ᵖ − 1) and its GCI is F_s times that. The asymptotic ratio is
+//! identically 1 there and is not reported.
 //!
 //! No value here is ever NaN: anything that cannot be computed is `None` with the reason in
 //! [`Analysis::note`].
@@ -432,7 +433,8 @@ pub fn analyse_field(
                 a.gci_fine = Some(g);
                 a.gci_fine_relative = rel(g);
                 a.gci_coarse = Some(gc);
-                a.asymptotic_ratio = Some(gc / (r21.powf(p) * g));
+                // GCI₂₃/(r₂₁ᵖ GCI₁₂) is identically 1 for a norm with p observed from the same
+                // three meshes: not reported (the triple orders are the check for four or more)
                 a
             }
         }
