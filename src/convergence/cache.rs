@@ -298,7 +298,7 @@ mod tests {
         let rec = sample();
         let path = write(&dir, 0xabc, &rec).unwrap();
         let back = read(&dir, 0xabc).unwrap().unwrap();
-        assert_eq!(back.arrival_time[2].is_nan(), true);
+        assert!(back.arrival_time[2].is_nan());
         assert_eq!(back.gauges, rec.gauges);
         assert_eq!(back.final_depth, rec.final_depth);
         assert_eq!(back.steps, 17);

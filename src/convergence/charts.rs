@@ -50,7 +50,7 @@ fn order_text(a: &Analysis) -> String {
 
 fn tick(v: f64, span: f64) -> String {
     let m = v.abs();
-    if m != 0.0 && (m >= 1e5 || m < 1e-3) || span < 1e-3 * m.max(1e-300) {
+    if m != 0.0 && !(1e-3..1e5).contains(&m) || span < 1e-3 * m.max(1e-300) {
         format!("{v:.4e}")
     } else if span >= 10.0 {
         format!("{v:.1}")

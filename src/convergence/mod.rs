@@ -48,36 +48,36 @@ pub struct ConvergenceArgs {
     pub scene: PathBuf,
     /// Number of meshes: the scene's mesh and its N−1 successive uniform refinements (each
     /// triangle split into four; the cost grows about 8× per level).
-    #[arg(long)]
+    #[arg(long, value_name = "N")]
     pub refine: Option<usize>,
     /// A gmsh .geo domain, meshed at each of --sizes (the .geo may use the variable `size`).
-    #[arg(long)]
+    #[arg(long, value_name = "DOMAIN.geo")]
     pub geo: Option<PathBuf>,
     /// Mesh sizes (m) for --geo, comma-separated.
-    #[arg(long, value_delimiter = ',')]
+    #[arg(long, value_delimiter = ',', value_name = "S1,S2,…")]
     pub sizes: Vec<f64>,
     /// Given meshes, comma-separated (any order: they are sorted by size).
-    #[arg(long, value_delimiter = ',')]
+    #[arg(long, value_delimiter = ',', value_name = "A.msh,B.msh,…")]
     pub meshes: Vec<PathBuf>,
     /// Output folder (default: `<scene [output] dir>/convergence`).
-    #[arg(long)]
+    #[arg(long, value_name = "DIR")]
     pub out: Option<PathBuf>,
     /// Flow direction for the runout, in degrees anticlockwise from east (default: from the
     /// initial mass centroid to the centroid of the area reached, on the finest mesh).
-    #[arg(long, allow_hyphen_values = true)]
+    #[arg(long, allow_hyphen_values = true, value_name = "DEG")]
     pub direction: Option<f64>,
     /// Depth threshold (m) for wet, reached and deposit (default: the scene's
     /// `[output] arrival_threshold`).
-    #[arg(long)]
+    #[arg(long, value_name = "METRES")]
     pub threshold: Option<f64>,
     /// Threads in all (default: the scene's `[numerics] threads`; 0 = all cores).
-    #[arg(long)]
+    #[arg(long, value_name = "T")]
     pub threads: Option<usize>,
     /// Runs at the same time (default: automatic, see the documentation).
-    #[arg(long)]
+    #[arg(long, value_name = "J")]
     pub jobs: Option<usize>,
     /// Cache folder (default: `<out>/cache`).
-    #[arg(long)]
+    #[arg(long, value_name = "DIR")]
     pub cache: Option<PathBuf>,
     /// Rerun every mesh (the cache is still refreshed).
     #[arg(long)]

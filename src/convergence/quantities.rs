@@ -444,8 +444,8 @@ mod tests {
         let f = |p: [f64; 2]| 3.0 * p[0] - p[1];
         let v1: Vec<f64> = (0..m1.n_cells()).map(|c| f(m1.centroid_world(c))).collect();
         let on0 = t.apply(&v1);
-        for c in 0..m0.n_cells() {
-            assert!((on0[c].unwrap() - f(m0.centroid_world(c))).abs() < 1e-12);
+        for (c, v) in on0.iter().enumerate() {
+            assert!((v.unwrap() - f(m0.centroid_world(c))).abs() < 1e-12);
         }
         let v0: Vec<Option<f64>> = (0..m0.n_cells())
             .map(|c| Some(f(m0.centroid_world(c))))
