@@ -14,6 +14,7 @@ pub mod bench;
 pub mod boundary;
 pub mod checkpoint;
 pub mod closures;
+pub mod convergence;
 pub mod data;
 pub mod exact;
 pub mod flux;

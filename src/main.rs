@@ -41,6 +41,8 @@ enum Command {
     Uniform(lahar::uniform::UniformArgs),
     /// Run the adversarial scene suite for every scheme option and print the survival table.
     Stress(lahar::stress::StressArgs),
+    /// Mesh-convergence study of a scene: observed order, Richardson extrapolate and GCI.
+    Convergence(lahar::convergence::ConvergenceArgs),
 }
 
 fn main() -> ExitCode {
@@ -72,6 +74,7 @@ fn main() -> ExitCode {
         Command::Bench(args) => lahar::bench::run(&args),
         Command::Uniform(args) => lahar::uniform::run(&args),
         Command::Stress(args) => lahar::stress::run(&args),
+        Command::Convergence(args) => lahar::convergence::run(&args),
     };
     match result {
         Ok(()) => ExitCode::SUCCESS,
