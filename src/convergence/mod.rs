@@ -434,6 +434,7 @@ fn run_one(scene: &Scene, m: &StudyMesh, run_dir: &Path, keep_outputs: bool) -> 
         &RunOptions {
             out_dir: Some(run_dir.to_path_buf()),
             quiet: true,
+            ..Default::default()
         },
     )
     .with_context(|| format!("running mesh {} ({})", m.label, m.source))?;
