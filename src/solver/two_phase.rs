@@ -35,10 +35,16 @@
 //!   top   : −g' hf ∇η
 //! ```
 //!
-//! The three `−g' X ∇η` products sum to the column term `−g' H ∇η = −g'[∇(H²/2) + H∇b]`. It is
-//! discretised **once per cell** by the hydrostatic reconstruction of Audusse et al. (2004) on
-//! the column (H over b: interface value H* = max(0, η − max(b_L, b_R)), pressure g'H*²/2 and the
-//! side correction g'(H² − H*²)/2) and the resulting cell force is shared among the three
+//! The three `−g' X ∇η` products, with the slope gravity −g sinθ X = −g' X ∇b̃ of each share
+//! (b̃ = x tanθ, (4.40)), sum to the column term `−g' H ∇(η + b̃) = −g'[∇(H²/2) + H∇(b + b̃)]`.
+//! It is discretised **once per cell** by the hydrostatic reconstruction of Audusse et al.
+//! (2004) on the column over the tilted bed b + b̃ (interface value H* = max(0, η + b̃ −
+//! max(b_L + b̃_L, b_R + b̃_R)), pressure g'H*²/2 and the side correction g'(H² − H*²)/2), so
+//! that a level free surface on the inclined plane (the §5 immersed configuration, a lake at
+//! rest on the plane) is exactly at rest; the top fluid's mass flux is reconstructed over
+//! b + b̃ + h_m for the same reason (the mixture's over b). Limitation: where a fluid column is
+//! thinner than the bed step dx·tanθ of the plane, the hydrostatic reconstruction under-drives
+//! it (as for any steep DEM). The resulting cell force is shared among the three
 //! phases in proportion to their volumes X/H. The reduced solid pressure r'g'φh_m²/2 over b is
 //! reconstructed the same way on h_m (h_m* = max(0, h_m + b − b*)). Consequences:
 //! * on a flat bed both pressure parts are conservative, so total momentum (4.17) is conserved
@@ -86,7 +92,9 @@
 //!
 //! # Sources (per cell, after the flux update)
 //!
-//! 1. explicit: slope gravity −g sinθ (1,0) on every phase; the excess-pore-pressure force
+//! 1. explicit: the reduced slope gravity −(1−ρ_f/ρ_s) g sinθ (1,0) on the solid (the rest of
+//!    the slope gravity, −g sinθ on every phase's buoyant share, is the b̃ = x tanθ part (4.40)
+//!    of the column pressure term, see below); the excess-pore-pressure force
 //!    ±(1−φ)(∇(h_m p̄_e) + p_e|b ∇b) (4.14) from the previous step's p_e, added to the solid and
 //!    removed from the pore fluid (exact cancellation of momentum); the interface momentum
 //!    transfer ∓ρ_f V_f (u + u_f)/2 (numerics §1) with the discrete V_f of this step.
@@ -99,6 +107,8 @@
 //!    K₁η_f γ̇ (5.4b) and Coulomb friction with (tan δ_eff)₊(p_s|b)₊ (4.10b), (4.50): one
 //!    backward-Euler solve per cell (numerics §4), set-valued Coulomb (v = 0 exactly when the
 //!    driving impulse is below the threshold). No time-step restriction from β, k or K₁.
+//!    The threshold τ depends on the new speed through γ̇ (dilatancy closure and p_e|b (4.15)):
+//!    a stiff feedback, solved at the end-of-step speed (scalar Illinois root in |v|).
 //!
 //! Excess pore pressure: case (I) (4.15) only; case (II) (4.16) needs an implicit elliptic
 //! solve and is not implemented (it would replace [`PorePressure`]).
@@ -281,6 +291,12 @@ pub enum TwoPhaseBoundary {
     Wall,
     /// Transmissive: the ghost state equals the inside state.
     Open,
+    /// Laterally uniform flow on the inclined reference plane (the immersed configuration of
+    /// §5): the ghost is the inside state translated to the mirror point of the centroid, with
+    /// the top-fluid thickness changed so that the free surface b + b̃ + h_m + h_f (b̃ = x tanθ,
+    /// (4.40)) stays level. For a state independent of x this is the periodic condition with the
+    /// linear h_f trend imposed.
+    LaterallyUniform,
 }
 
 /// Static fields: bed and spatially varying material parameters, per cell.
@@ -552,6 +568,8 @@ struct CellDiag {
 struct Physics {
     g_n: f64,
     g_t: f64,
+    /// tanθ of the reference plane (b̃ = x tanθ, (4.40))
+    tan_theta: f64,
     rho_s: f64,
     rho_f: f64,
     /// ρ_f/ρ_s
@@ -599,6 +617,8 @@ pub struct TwoPhaseSolver<'m> {
     out: Vec<[f64; 9]>,
     q0: TwoPhaseState,
     grad_b: Vec<[f64; 2]>,
+    /// b̃ = x tanθ per cell (mesh-local x)
+    tilt: Vec<f64>,
     cell_rate: Vec<f64>,
 }
 
@@ -687,6 +707,7 @@ impl<'m> TwoPhaseSolver<'m> {
         let phys = Physics {
             g_n: params.g * theta.cos(),
             g_t: params.g * theta.sin(),
+            tan_theta: theta.tan(),
             rho_s: c.rho_s,
             rho_f,
             rho_ratio: rho_f / c.rho_s,
@@ -742,6 +763,9 @@ impl<'m> TwoPhaseSolver<'m> {
             new_diag: vec![CellDiag::default(); n],
             out: vec![[0.0; 9]; n],
             grad_b,
+            tilt: (0..n)
+                .map(|c| phys.tan_theta * mesh.cell_centroid[c][0])
+                .collect(),
             cell_rate: vec![0.0; n],
         })
     }
@@ -940,6 +964,7 @@ impl<'m> TwoPhaseSolver<'m> {
     fn edge_fluxes(&mut self) {
         let m = self.mesh;
         let (prim, bed, tan_d) = (&self.prim, &self.statics.bed, &self.statics.tan_delta);
+        let tilt = &self.tilt;
         let ph = self.phys;
         let f = |(e, out): (usize, &mut EdgeRec)| {
             let [a, b] = m.edge_cells[e];
@@ -957,9 +982,9 @@ impl<'m> TwoPhaseSolver<'m> {
                 &ph,
                 m.edge_normal[e],
                 &prim[a],
-                bed[a],
+                (bed[a], tilt[a]),
                 &prim[b],
-                bed[b],
+                (bed[b], tilt[b]),
                 fr,
             );
         };
@@ -978,8 +1003,20 @@ impl<'m> TwoPhaseSolver<'m> {
             let c = m.edge_cells[e][0] as usize;
             let n = m.edge_normal[e];
             let inside = self.prim[c];
+            let (cc, mid) = (m.cell_centroid[c], m.edge_midpoint[e]);
+            let tilt_c = self.tilt[c];
+            let mut tilt_g = tilt_c;
             let ghost = match self.statics.boundaries[m.boundary_tag_of(e)] {
                 TwoPhaseBoundary::Open => inside,
+                TwoPhaseBoundary::LaterallyUniform => {
+                    // the inside state at the mirror point of the centroid, on the plane, with
+                    // the free surface b + b̃ + h_m + h_f kept level
+                    tilt_g = self.phys.tan_theta * (2.0 * mid[0] - cc[0]);
+                    Prim {
+                        hf: (inside.hf + tilt_c - tilt_g).max(0.0),
+                        ..inside
+                    }
+                }
                 TwoPhaseBoundary::Wall => {
                     let mirror = |w: [f64; 2]| {
                         let un = w[0] * n[0] + w[1] * n[1];
@@ -994,7 +1031,6 @@ impl<'m> TwoPhaseSolver<'m> {
                 }
             };
             let b = self.statics.bed[c];
-            let (cc, mid) = (m.cell_centroid[c], m.edge_midpoint[e]);
             let fr = EdgeFriction {
                 tan_delta: if ph.coulomb {
                     self.statics.tan_delta[c].max(0.0)
@@ -1003,7 +1039,7 @@ impl<'m> TwoPhaseSolver<'m> {
                 },
                 dist: 2.0 * (cc[0] - mid[0]).hypot(cc[1] - mid[1]),
             };
-            self.edge[e] = edge_flux(&ph, n, &inside, b, &ghost, b, fr);
+            self.edge[e] = edge_flux(&ph, n, &inside, (b, tilt_c), &ghost, (b, tilt_g), fr);
         }
     }
 
@@ -1250,27 +1286,32 @@ struct EdgeFriction {
 }
 
 #[inline(always)]
+#[allow(clippy::too_many_arguments)]
 fn edge_flux(
     ph: &Physics,
     n: [f64; 2],
     l: &Prim,
-    bl: f64,
+    (bl, tl): (f64, f64),
     r: &Prim,
-    br: f64,
+    (br, tr): (f64, f64),
     fr_edge: EdgeFriction,
 ) -> EdgeRec {
     let friction = fr_edge.tan_delta > 0.0;
     let g = ph.g_n;
     let bstar = bl.max(br);
-    // column over b
+    // column over b (wave speeds) and over b + b̃ (pressure, well-balanced on the plane)
     let (col_l, col_r) = (l.hm + l.hf, r.hm + r.hf);
-    let hcl = (col_l + bl - bstar).max(0.0);
-    let hcr = (col_r + br - bstar).max(0.0);
+    let hcl0 = (col_l + bl - bstar).max(0.0);
+    let hcr0 = (col_r + br - bstar).max(0.0);
+    let (btl, btr) = (bl + tl, br + tr);
+    let btstar = btl.max(btr);
+    let hcl = (col_l + btl - btstar).max(0.0);
+    let hcr = (col_r + btr - btstar).max(0.0);
     // mixture over b
     let hml = (l.hm + bl - bstar).max(0.0);
     let hmr = (r.hm + br - bstar).max(0.0);
-    // top fluid over b + h_m
-    let (bfl, bfr) = (bl + l.hm, br + r.hm);
+    // top fluid over b + b̃ + h_m
+    let (bfl, bfr) = (btl + l.hm, btr + r.hm);
     let bfs = bfl.max(bfr);
     let hfl = (l.hf + bfl - bfs).max(0.0);
     let hfr = (r.hf + bfr - bfs).max(0.0);
@@ -1289,7 +1330,7 @@ fn edge_flux(
         ],
         ..Default::default()
     };
-    if hcl <= 0.0 && hcr <= 0.0 {
+    if hcl0 <= 0.0 && hcr0 <= 0.0 {
         return rec;
     }
     let mixture = l.hm > 0.0 || r.hm > 0.0;
@@ -1298,12 +1339,12 @@ fn edge_flux(
     let mut bound = |a: f64, b: f64| {
         let (x, y) = wave_speeds(
             &Sw1d {
-                h: hcl,
+                h: hcl0,
                 un: a,
                 ut: 0.0,
             },
             &Sw1d {
-                h: hcr,
+                h: hcr0,
                 un: b,
                 ut: 0.0,
             },
@@ -1395,7 +1436,84 @@ struct UpdateCtx<'a> {
     dt: f64,
 }
 
+/// Basal state of the mixture for the friction: (p_fm^e)|b, tan δ_eff, p_s|b.
+#[derive(Debug, Clone, Copy)]
+struct BedClosure {
+    p_e_b: f64,
+    tan_eff: f64,
+    p_s_b: f64,
+}
+
 impl UpdateCtx<'_> {
+    /// The basal closure of cell `c` with volumes (sol, mw) at shear rate γ̇ (case (I)).
+    fn bed_closure(&self, c: usize, sol: f64, mw: f64, gd: f64) -> BedClosure {
+        let ph = &self.ph;
+        let cl = &self.params.closures;
+        let hm = sol + mw;
+        let phi = if hm > 0.0 { sol / hm } else { 0.0 };
+        let tan_delta = self.statics.tan_delta[c];
+        let p_hydro = phi * (ph.rho_s - ph.rho_f) * ph.g_n * hm;
+        let pore = ph.has_fluid && mw > 1e-12 * hm && sol > 1e-12 * hm;
+        let beta = if ph.drag && pore {
+            let kappa = self.statics.permeability_factor[c] * cl.permeability(phi);
+            ((1.0 - phi) * (1.0 - phi) * cl.eta_f / kappa).min(f64::MAX)
+        } else {
+            0.0
+        };
+        let excess = if beta > 0.0 {
+            bed_excess_pressure_factor(beta, phi, hm)
+        } else {
+            0.0
+        };
+        let k = cl.dilatancy_k;
+        let (p_e_b, tan_eff) = match ph.dilatancy {
+            Dilatancy::Off => (0.0, tan_delta),
+            Dilatancy::A => {
+                let st = crate::closures::closure_a_bed_state(
+                    p_hydro,
+                    excess,
+                    k,
+                    gd,
+                    phi,
+                    cl.phi_c_stat,
+                    cl.k2,
+                    cl.eta_f,
+                    tan_delta,
+                );
+                (st.p_e_b, st.tan_delta_eff)
+            }
+            Dilatancy::B(law) => {
+                let phi_c = critical_fraction_closure_b(&law, phi, ph.rho_s, ph.rho_f, ph.g_n, hm)
+                    .max(self.params.min_critical_fraction);
+                let rate = k * gd * (phi - phi_c);
+                (-excess * rate, tan_delta + k * (phi - phi_c))
+            }
+            Dilatancy::C { law, k_p } => {
+                if gd > 0.0 {
+                    let rate = dilatancy_rate_closure_c(
+                        k_p,
+                        gd,
+                        law.pressure(phi),
+                        0.5 * p_hydro,
+                        beta,
+                        phi,
+                        hm,
+                        0.0,
+                        0.0,
+                    );
+                    (-excess * rate, tan_delta + rate / gd)
+                } else {
+                    (0.0, tan_delta)
+                }
+            }
+        };
+        BedClosure {
+            p_e_b,
+            tan_eff,
+            p_s_b: p_hydro - p_e_b,
+        }
+    }
+
     /// New conserved values of cell `c` and its diagnostics.
     fn cell(&self, c: usize) -> ([f64; 9], CellDiag) {
         let m = self.m;
@@ -1487,11 +1605,9 @@ impl UpdateCtx<'_> {
         let has_mixture = hm_new > self.dry || hm0 > self.dry;
         if !has_mixture {
             // shallow-water path (no closure, no friction on the top layer)
-            if ph.g_t != 0.0 {
-                fu[0] -= dt * ph.g_t * h0;
-                sv[0] -= dt * ph.g_t * s0;
-                wu[0] -= dt * ph.g_t * w0;
-            }
+            // the slope gravity of the column is in the pressure (bed b + b̃); the solid's
+            // reduced part −(1−ρ_f/ρ_s) g sinθ stays explicit
+            sv[0] -= dt * ph.reduced * ph.g_t * s0;
             diag.v_f = -div_rel;
             diag.limited = limited;
             return (
@@ -1500,9 +1616,7 @@ impl UpdateCtx<'_> {
             );
         }
         // --- explicit sources: slope gravity and the excess-pore-pressure force (4.14)
-        for (q, x) in [(&mut sv, s0), (&mut wu, w0), (&mut fu, h0)] {
-            q[0] -= dt * ph.g_t * x;
-        }
+        sv[0] -= dt * ph.reduced * ph.g_t * s0;
         if ph.has_fluid {
             let od = &self.old_diag[c];
             let fluid = 1.0 - p0.phi;
@@ -1641,12 +1755,81 @@ impl UpdateCtx<'_> {
                 fu[k] += t;
             }
         }
-        // --- implicit drag, fluid frictions, viscous and Coulomb friction
-        let p_s_b = phi * (ph.rho_s - ph.rho_f) * ph.g_n * hm - p_e_b;
-        let tau = if ph.coulomb {
-            tan_eff.max(0.0) * p_s_b.max(0.0)
+        // --- implicit drag, fluid frictions, viscous and Coulomb friction. The Coulomb
+        // threshold τ(|v|) = (tan δ_eff)₊ (p_s|b)₊ depends on the new solid speed through γ̇ in
+        // the dilatancy closure and the excess pore pressure (4.15): that feedback is stiff
+        // (its rate ~ tanδ K γ̇' βh_m/(ρ_sφ(1−φ)²) reaches 10⁴ s⁻¹ in the §5 data), so it is
+        // evaluated at the end-of-step speed (backward Euler, scalar root in |v|).
+        let bed_at = |speed: f64| {
+            let gd = if hm > self.dry && sol > 0.0 {
+                cl.shear_rate(speed, hm)
+            } else {
+                0.0
+            };
+            self.bed_closure(c, sol, mw, gd)
+        };
+        let friction_of = |b: &BedClosure| {
+            if ph.coulomb {
+                b.tan_eff.max(0.0) * b.p_s_b.max(0.0)
+            } else {
+                0.0
+            }
+        };
+        let mut bed = if ph.coulomb && sol > 0.0 {
+            bed_at(0.0)
         } else {
-            0.0
+            BedClosure {
+                p_e_b,
+                tan_eff,
+                p_s_b: phi * (ph.rho_s - ph.rho_f) * ph.g_n * hm - p_e_b,
+            }
+        };
+        let velocity_dependent = ph.coulomb && sol > 0.0 && ph.dilatancy != Dilatancy::Off;
+        let tau = friction_of(&bed);
+        // the solid velocity of momentum p, mass mm, with the friction impulse at the new speed
+        let mut solve_v = |p: [f64; 2], mm: f64| -> [f64; 2] {
+            if !velocity_dependent {
+                return coulomb(p, mm, dt * tau);
+            }
+            let pn = p[0].hypot(p[1]);
+            if !(mm > 0.0) || pn <= dt * tau {
+                return [0.0, 0.0];
+            }
+            let f = |s: f64| {
+                let b = bed_at(s);
+                (mm * s + dt * friction_of(&b) - pn, b)
+            };
+            let (mut lo, mut hi) = (0.0, pn / mm);
+            let (mut f_lo, mut f_hi) = (dt * tau - pn, f(hi).0);
+            let mut s_new = hi;
+            if f_hi > 0.0 {
+                // Illinois regula falsi on the bracket [lo, hi]
+                let mut side = 0;
+                for _ in 0..100 {
+                    s_new = (lo * f_hi - hi * f_lo) / (f_hi - f_lo);
+                    let fs = f(s_new).0;
+                    if fs.abs() <= 1e-13 * pn || hi - lo <= 1e-14 * hi {
+                        break;
+                    }
+                    if fs < 0.0 {
+                        lo = s_new;
+                        f_lo = fs;
+                        if side == -1 {
+                            f_hi *= 0.5;
+                        }
+                        side = -1;
+                    } else {
+                        hi = s_new;
+                        f_hi = fs;
+                        if side == 1 {
+                            f_lo *= 0.5;
+                        }
+                        side = 1;
+                    }
+                }
+            }
+            bed = f(s_new).1;
+            [p[0] / pn * s_new, p[1] / pn * s_new]
         };
         let (ms, mwm, mf) = (ph.rho_s * sol, ph.rho_f * mw, ph.rho_f * hf);
         let a = dt * beta * hm;
@@ -1694,7 +1877,7 @@ impl UpdateCtx<'_> {
                 ps_star[0] + pw_star[0] + kappa * uf_star(0),
                 ps_star[1] + pw_star[1] + kappa * uf_star(1),
             ];
-            v = coulomb(p, mm, dt * tau);
+            v = solve_v(p, mm);
             u = v;
         } else if ms > 0.0 {
             let dd = mwm + a + kappa + kb;
@@ -1710,7 +1893,7 @@ impl UpdateCtx<'_> {
                 (0.0, [0.0, 0.0])
             };
             let mm = ms + gain + cv;
-            v = coulomb([ps_star[0] + pw[0], ps_star[1] + pw[1]], mm, dt * tau);
+            v = solve_v([ps_star[0] + pw[0], ps_star[1] + pw[1]], mm);
             if dd > 0.0 {
                 for k in 0..2 {
                     u[k] = (pw_star[k] + kappa * uf_star(k) + a * v[k]) / dd;
@@ -1754,10 +1937,10 @@ impl UpdateCtx<'_> {
             sv = [sol * v[0], sol * v[1]];
         }
         diag = CellDiag {
-            p_e_b,
-            p_e_mean: 2.0 / 3.0 * p_e_b,
-            p_s_b,
-            tan_delta_eff: tan_eff,
+            p_e_b: bed.p_e_b,
+            p_e_mean: 2.0 / 3.0 * bed.p_e_b,
+            p_s_b: bed.p_s_b,
+            tan_delta_eff: bed.tan_eff,
             v_f,
             dilatancy: if rate != 0.0 { rate } else { dil_rate },
             limited,
