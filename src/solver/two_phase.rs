@@ -560,6 +560,8 @@ struct CellDiag {
     tan_delta_eff: f64,
     v_f: f64,
     dilatancy: f64,
+    /// h_m Φ as applied by the implicit dilatancy step (pore volume change / dt, m/s)
+    hm_phi: f64,
     limited: bool,
 }
 
@@ -886,6 +888,91 @@ impl<'m> TwoPhaseSolver<'m> {
     pub fn dilatancy_rate(&self) -> Vec<f64> {
         self.diag.iter().map(|d| d.dilatancy).collect()
     }
+    /// Domain integral of the right-hand side R of the energy balance (4.41), written without
+    /// e_c^eq (the energy of [`Self::energy`]; (4.41) minus (C 7)), from the current state and
+    /// the closures of the last step (W):
+    ///
+    /// R = ½(ρ_s−ρ_f)φ g cosθ h_m² Φ + R_e − β h_m |u−v|² − |v| (tan δ_eff)₊ (p_s|b)₊
+    ///     − k_i |u_f−u|² − k_b |u|² − K₁η_f γ̇ |v|,
+    /// R_e = h_m p̄_e ∇·((1−φ)(u−v)) − (1−φ) p_e|b (u−v)·∇b  (4.42),
+    ///
+    /// with h_mΦ as applied by the implicit dilatancy step, the divergence by Green–Gauss with
+    /// edge averages (walls: zero normal relative velocity). Returned per term, in the order
+    /// [dilatancy, R_e, drag, Coulomb, k_i, k_b, viscous]; the sum is R.
+    pub fn energy_rate_terms(&self) -> [f64; 7] {
+        let m = self.mesh;
+        let ph = &self.phys;
+        let cl = &self.params.closures;
+        let dry = self.opts.dry_depth;
+        let n = m.n_cells();
+        let prim: Vec<Prim> = (0..n).map(|i| primitive(&self.state, i, dry)).collect();
+        let rel = |p: &Prim| -> [f64; 2] {
+            let w = 1.0 - p.phi;
+            [w * (p.u[0] - p.v[0]), w * (p.u[1] - p.v[1])]
+        };
+        let mut r = [0.0; 7];
+        for c in 0..n {
+            let p = &prim[c];
+            let d = &self.diag[c];
+            let a = m.cell_area[c];
+            if p.hm <= dry {
+                continue;
+            }
+            let sq = |w: [f64; 2]| w[0] * w[0] + w[1] * w[1];
+            let speed = sq(p.v).sqrt();
+            r[0] += 0.5 * ph.reduced * ph.rho_s * p.phi * ph.g_n * p.hm * d.hm_phi * a;
+            let rc = rel(p);
+            if ph.has_fluid && (rc[0] != 0.0 || rc[1] != 0.0 || d.p_e_b != 0.0) {
+                let mut div = 0.0;
+                for &e in &m.cell_edges[c] {
+                    let e = e as usize;
+                    let nrm = m.edge_normal[e];
+                    let re = match m.neighbour(c, e) {
+                        Some(nb) => {
+                            let rn = rel(&prim[nb]);
+                            [0.5 * (rc[0] + rn[0]), 0.5 * (rc[1] + rn[1])]
+                        }
+                        None => [0.0, 0.0],
+                    };
+                    div +=
+                        m.normal_sign(c, e) * m.edge_length[e] * (re[0] * nrm[0] + re[1] * nrm[1]);
+                }
+                div /= a;
+                let gb = self.grad_b[c];
+                r[1] += (p.hm * d.p_e_mean * div - d.p_e_b * (rc[0] * gb[0] + rc[1] * gb[1])) * a;
+            }
+            let sol = self.state.sol[c];
+            let mw = self.state.mw[c];
+            if ph.drag && ph.has_fluid && mw > 1e-12 * p.hm && sol > 1e-12 * p.hm {
+                let kappa = self.statics.permeability_factor[c] * cl.permeability(p.phi);
+                let beta = (1.0 - p.phi) * (1.0 - p.phi) * cl.eta_f / kappa;
+                let du = [p.u[0] - p.v[0], p.u[1] - p.v[1]];
+                r[2] -= beta * p.hm * sq(du) * a;
+            }
+            if ph.coulomb && sol > 0.0 {
+                r[3] -= speed * d.tan_delta_eff.max(0.0) * d.p_s_b.max(0.0) * a;
+            }
+            if ph.has_fluid {
+                let slip = [p.uf[0] - p.u[0], p.uf[1] - p.u[1]];
+                if p.hf > dry {
+                    let ki = self.params.k_i.coefficient(ph.rho_f, sq(slip).sqrt());
+                    r[4] -= ki * sq(slip) * a;
+                }
+                let kb = self.params.k_b.coefficient(ph.rho_f, sq(p.u).sqrt());
+                r[5] -= kb * sq(p.u) * a;
+            }
+            if ph.viscous && sol > 0.0 {
+                r[6] -= cl.k1 * cl.eta_f * cl.shear_rate(speed, p.hm) * speed * a;
+            }
+        }
+        r
+    }
+
+    /// Sum of [`Self::energy_rate_terms`]: R of (4.41) integrated over the domain (W).
+    pub fn energy_rate(&self) -> f64 {
+        self.energy_rate_terms().iter().sum()
+    }
+
     /// 1 where the exchange was limited in the last step because the top layer ran dry, else 0.
     pub fn exchange_limited(&self) -> Vec<f64> {
         self.diag.iter().map(|d| d.limited as u8 as f64).collect()
@@ -1943,6 +2030,7 @@ impl UpdateCtx<'_> {
             tan_delta_eff: bed.tan_eff,
             v_f,
             dilatancy: if rate != 0.0 { rate } else { dil_rate },
+            hm_phi: dmw / dt,
             limited,
         };
         (
