@@ -10,6 +10,7 @@
 //! [`scene`] and drives the [`output`] observers.
 #![warn(missing_docs)]
 
+pub mod advise;
 pub mod bench;
 pub mod boundary;
 pub mod closures;
