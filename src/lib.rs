@@ -18,6 +18,7 @@ pub mod exact;
 pub mod flux;
 pub mod gmsh;
 pub mod mesh;
+pub mod mesh_order;
 pub mod output;
 pub mod raster;
 pub mod run;

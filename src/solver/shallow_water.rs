@@ -214,35 +214,74 @@ impl PhaseTimers {
     }
 }
 
-/// Per-edge record written by the edge loop (each flux computed once).
+/// Per-edge record written by the edge loop (each flux computed once), already multiplied
+/// by the edge length: what the first cell loses and what the second cell gains.
 #[derive(Debug, Clone, Copy, Default)]
 struct EdgeFlux {
+    /// l · mass flux (out of the first cell)
     mass: f64,
-    mx: f64,
-    my: f64,
-    /// hydrostatic pressure correction g/2 (h² − h*²) of the first and second cell
-    corr_l: f64,
-    corr_r: f64,
-    speed: f64,
+    /// l · (momentum flux + g/2 (h² − h*²) n) seen by the first cell
+    mom_first: [f64; 2],
+    /// l · (momentum flux + g/2 (h² − h*²) n) seen by the second cell
+    mom_second: [f64; 2],
+    /// l · fastest signal speed (for the time step)
+    rate: f64,
 }
 
-/// Limited cell gradients of η, h, u, v (zero in first order and at the shoreline).
+/// Index of η, h, u, v in a [`Prim`].
+const ETA: usize = 0;
+const H: usize = 1;
+const U: usize = 2;
+const V: usize = 3;
+
+/// Primitive cell values used by the reconstruction: `[η, h, u, v]`.
+type Prim = [f64; 4];
+
+/// Reconstructed values of one cell at one edge midpoint: `[h, b, u, v]`
+/// (b = η − h, the bed seen by the hydrostatic reconstruction).
+type SideValue = [f64; 4];
+
+/// Per-cell geometry of the reconstruction, precomputed once (structure of small arrays
+/// indexed by the local edge k = 0, 1, 2 of the cell, in `mesh.cell_edges` order).
 #[derive(Debug, Clone, Copy, Default)]
-struct CellGrad {
-    eta: [f64; 2],
-    h: [f64; 2],
-    u: [f64; 2],
-    v: [f64; 2],
+struct CellGeom {
+    /// least-squares weights: ∇q = Σ_k w_k (q_{nb_k} − q_c); zero across boundary edges
+    w: [[f64; 2]; 3],
+    /// edge midpoint minus cell centroid
+    d: [[f64; 2]; 3],
+    /// edge length times the normal pointing out of the cell
+    ln: [[f64; 2]; 3],
+    /// neighbour across the edge (the cell itself across a boundary edge)
+    nb: [u32; 3],
+    /// the least-squares system is regular (≥ 2 neighbours, well-conditioned)
+    lsq: bool,
 }
 
-/// Primitive cell values used by the reconstruction.
+/// Per-cell topology of the gather.
 #[derive(Debug, Clone, Copy, Default)]
-struct Prim {
-    h: f64,
-    eta: f64,
-    u: f64,
-    v: f64,
+struct CellLinks {
+    /// the three edges
+    edges: [u32; 3],
+    /// bit k set: the cell is the first cell of its local edge k (loses the edge flux)
+    first: u32,
 }
+
+/// Per-edge geometry of the flux loop.
+#[derive(Debug, Clone, Copy, Default)]
+struct EdgeGeom {
+    /// unit normal out of the first cell
+    n: [f64; 2],
+    /// length (m)
+    l: f64,
+    /// first and second cell (boundary edges: the cell twice)
+    cells: [u32; 2],
+    /// index 3·cell + local edge of both sides in the flattened side values
+    slots: [u32; 2],
+}
+
+/// Cells per chunk of the positivity pass: the clipped volume is summed per fixed chunk,
+/// then over chunks in order, so the serial and parallel sums are bitwise identical.
+const POSITIVITY_CHUNK: usize = 4096;
 
 /// Why a step failed.
 #[derive(Debug, thiserror::Error)]
@@ -305,10 +344,16 @@ pub struct ShallowWaterSolver<'m> {
     pub rejected_steps: u64,
     /// cumulative volume change from clipping round-off negative depths (m³)
     pub clipped_volume: f64,
+    // precomputed geometry
+    cell_geom: Vec<CellGeom>,
+    cell_links: Vec<CellLinks>,
+    edge_geom: Vec<EdgeGeom>,
     // work arrays
     prim: Vec<Prim>,
-    grad: Vec<CellGrad>,
+    side: Vec<[SideValue; 3]>,
+    src: Vec<[f64; 2]>,
     edge: Vec<EdgeFlux>,
+    max_rate: f64,
     res: SwState,
     res1: SwState,
     flux1: Vec<f64>,
@@ -316,7 +361,7 @@ pub struct ShallowWaterSolver<'m> {
     tag_length: Vec<f64>,
     stage_flux: Vec<f64>,
     step_flux: Vec<f64>,
-    cell_rate: Vec<f64>,
+    chunk_clip: Vec<(Option<usize>, f64)>,
 }
 
 impl<'m> ShallowWaterSolver<'m> {
@@ -341,6 +386,7 @@ impl<'m> ShallowWaterSolver<'m> {
         for e in mesh.n_interior..mesh.n_edges() {
             tag_length[mesh.boundary_tag_of(e)] += mesh.edge_length[e];
         }
+        let (cell_geom, cell_links, edge_geom) = precompute_geometry(mesh);
         Self {
             mesh,
             statics,
@@ -357,13 +403,18 @@ impl<'m> ShallowWaterSolver<'m> {
             boundary_inflow: vec![0.0; nt],
             clipped_volume: 0.0,
             rejected_steps: 0,
+            cell_geom,
+            cell_links,
+            edge_geom,
             prim: vec![Prim::default(); n],
-            grad: vec![CellGrad::default(); n],
+            side: vec![[SideValue::default(); 3]; n],
+            src: vec![[0.0; 2]; n],
             edge: vec![EdgeFlux::default(); mesh.n_edges()],
+            max_rate: 0.0,
             tag_length,
             stage_flux: vec![0.0; nt],
             step_flux: vec![0.0; nt],
-            cell_rate: vec![0.0; n],
+            chunk_clip: vec![(None, 0.0); n.div_ceil(POSITIVITY_CHUNK)],
         }
     }
 
@@ -392,6 +443,71 @@ impl<'m> ShallowWaterSolver<'m> {
             .collect()
     }
 
+    /// Benchmark hook: compute the primitive values and the reconstruction of the current
+    /// state (the inputs of the edge-flux loop), see [`Self::edge_flux_pass`].
+    pub fn prepare_edge_fluxes(&mut self) {
+        self.reconstruct();
+    }
+
+    /// Benchmark hook: one pass of the interior edge-flux loop alone (hydrostatic
+    /// reconstruction and numerical flux at every interior edge) on the values left by
+    /// [`Self::prepare_edge_fluxes`] or by the last step.
+    pub fn edge_flux_pass(&mut self) {
+        self.edge_fluxes();
+    }
+
+    /// Stages per step of the time integrator (1: forward Euler, 2: SSP-RK2).
+    pub fn stages(&self) -> usize {
+        match self.opts.order {
+            Order::First => 1,
+            Order::Second => 2,
+        }
+    }
+
+    /// Modelled memory traffic of one pass of the interior edge-flux loop (bytes): every
+    /// array it reads or writes streamed once (side values counted per edge side).
+    pub fn edge_flux_pass_bytes(&self) -> f64 {
+        let m = self.mesh;
+        let ni = m.n_interior as f64;
+        let side = if self.opts.order == Order::Second {
+            size_of::<SideValue>()
+        } else {
+            size_of::<Prim>() + size_of::<f64>()
+        } as f64;
+        ni * (size_of::<EdgeGeom>() as f64 + 2.0 * side + size_of::<EdgeFlux>() as f64)
+    }
+
+    /// Modelled memory traffic of one whole step (bytes): every pass of the pipeline
+    /// streams each array it reads or writes once (neighbour re-reads assumed cached).
+    /// The denominator of the "fraction of memory bandwidth" of `lahar bench`.
+    pub fn step_bytes(&self) -> f64 {
+        let n = self.mesh.n_cells() as f64;
+        let ne = self.mesh.n_edges() as f64;
+        let f = size_of::<f64>() as f64;
+        let state = 3.0 * f * n;
+        let second = self.opts.order == Order::Second;
+        // primitive values: state + bed in, prim out
+        let mut stage = state + f * n + size_of::<Prim>() as f64 * n;
+        if second {
+            // reconstruction: prim + geometry in, side values + source out
+            stage += n
+                * (size_of::<Prim>()
+                    + size_of::<CellGeom>()
+                    + size_of::<[SideValue; 3]>()
+                    + size_of::<[f64; 2]>()) as f64;
+        }
+        stage += self.edge_flux_pass_bytes();
+        // gather: links, edge records, source, area in, residual out
+        stage += n * (size_of::<CellLinks>() + size_of::<[f64; 2]>()) as f64
+            + ne * size_of::<EdgeFlux>() as f64
+            + f * n
+            + state;
+        let stages = self.stages() as f64;
+        // update (q0, r in, state out), positivity (state, q0 in, state out), copy of q0
+        let update = stages * 3.0 * state + 3.0 * state + 2.0 * state;
+        stages * stage + update
+    }
+
     /// Advance one step of at most `dt_max` (s). Returns the dt taken.
     pub fn step(&mut self, dt_max: f64) -> Result<f64, StepError> {
         self.q0.h.copy_from_slice(&self.state.h);
@@ -399,7 +515,7 @@ impl<'m> ShallowWaterSolver<'m> {
         self.q0.hv.copy_from_slice(&self.state.hv);
         // stage 1 residual at q0, and the stable dt
         self.residual(self.time);
-        let mut dt = (self.opts.cfl / self.max_rate()).min(dt_max);
+        let mut dt = (self.opts.cfl / self.max_rate).min(dt_max);
         if !(dt > 0.0) {
             dt = dt_max;
         }
@@ -471,63 +587,65 @@ impl<'m> ShallowWaterSolver<'m> {
         self.check_and_clean()
     }
 
-    fn max_rate(&mut self) -> f64 {
-        let m = self.mesh;
-        let edge = &self.edge;
-        let f = |c: usize| {
-            let mut r: f64 = 0.0;
-            for &e in &m.cell_edges[c] {
-                let e = e as usize;
-                r = r.max(m.edge_length[e] * edge[e].speed);
-            }
-            3.0 * r / m.cell_area[c]
-        };
-        if self.opts.parallel {
-            self.cell_rate
-                .par_iter_mut()
-                .enumerate()
-                .for_each(|(c, r)| *r = f(c));
-        } else {
-            self.cell_rate
-                .iter_mut()
-                .enumerate()
-                .for_each(|(c, r)| *r = f(c));
-        }
-        self.cell_rate.iter().cloned().fold(0.0, f64::max)
-    }
-
     /// Positivity: depths negative beyond round-off reject the step; round-off negatives
     /// are set to 0 (volume booked in `clipped_volume`); dry cells lose their velocity.
+    /// Runs on fixed chunks of cells (in parallel if enabled); the first offending cell and
+    /// the clipped volume do not depend on the thread count.
     fn check_and_clean(&mut self) -> Result<(), usize> {
         let t = Instant::now();
         let dry = self.opts.dry_depth;
-        let n = self.state.len();
-        let mut bad = None;
-        let mut clipped = 0.0;
-        for i in 0..n {
-            let (h, hu, hv) = (self.state.h[i], self.state.hu[i], self.state.hv[i]);
-            if !(h.is_finite() && hu.is_finite() && hv.is_finite()) {
-                bad = Some(i);
-                break;
-            }
-            if h < 0.0 {
-                // round-off relative to the depths around
-                let scale = self.q0.h[i].max(1e-3);
-                if h < -1e-10 * scale {
-                    bad = Some(i);
-                    break;
+        let area = &self.mesh.cell_area;
+        let q0h = &self.q0.h;
+        let st = &mut self.state;
+        let chunk = |(k, ((h, hu), hv)): (usize, ((&mut [f64], &mut [f64]), &mut [f64]))| {
+            let base = k * POSITIVITY_CHUNK;
+            let mut clipped = 0.0;
+            for i in 0..h.len() {
+                let c = base + i;
+                if !(h[i].is_finite() && hu[i].is_finite() && hv[i].is_finite()) {
+                    return (Some(c), clipped);
                 }
-                clipped -= h * self.mesh.cell_area[i];
-                self.state.h[i] = 0.0;
+                if h[i] < 0.0 {
+                    // round-off relative to the depths around
+                    let scale = q0h[c].max(1e-3);
+                    if h[i] < -1e-10 * scale {
+                        return (Some(c), clipped);
+                    }
+                    clipped -= h[i] * area[c];
+                    h[i] = 0.0;
+                }
+                if h[i] <= dry {
+                    hu[i] = 0.0;
+                    hv[i] = 0.0;
+                }
             }
-            if self.state.h[i] <= dry {
-                self.state.hu[i] = 0.0;
-                self.state.hv[i] = 0.0;
+            (None, clipped)
+        };
+        if self.opts.parallel {
+            st.h.par_chunks_mut(POSITIVITY_CHUNK)
+                .zip(st.hu.par_chunks_mut(POSITIVITY_CHUNK))
+                .zip(st.hv.par_chunks_mut(POSITIVITY_CHUNK))
+                .enumerate()
+                .map(chunk)
+                .collect_into_vec(&mut self.chunk_clip);
+        } else {
+            for (out, r) in self.chunk_clip.iter_mut().zip(
+                st.h.chunks_mut(POSITIVITY_CHUNK)
+                    .zip(st.hu.chunks_mut(POSITIVITY_CHUNK))
+                    .zip(st.hv.chunks_mut(POSITIVITY_CHUNK))
+                    .enumerate()
+                    .map(chunk),
+            ) {
+                *out = r;
             }
         }
         self.timers.add(Phase::Positivity, t);
-        if let Some(c) = bad {
-            return Err(c);
+        let mut clipped = 0.0;
+        for &(bad, c) in &self.chunk_clip {
+            if let Some(cell) = bad {
+                return Err(cell);
+            }
+            clipped += c;
         }
         self.clipped_volume += clipped;
         Ok(())
@@ -561,7 +679,10 @@ impl<'m> ShallowWaterSolver<'m> {
     }
 
     /// Compute the residual R(state) into `self.res` (dq/dt per cell) and the boundary
-    /// fluxes per tag into `stage_flux` (m³/s, positive into the domain).
+
+    /// Compute the residual R(state) into `self.res` (dq/dt per cell), the largest cell
+    /// rate 3 max_e l_e s_e / |T| into `self.max_rate`, and the boundary fluxes per tag into
+    /// `stage_flux` (m³/s, positive into the domain).
     fn residual(&mut self, time: f64) {
         let t = Instant::now();
         self.reconstruct();
@@ -574,6 +695,8 @@ impl<'m> ShallowWaterSolver<'m> {
         self.timers.add(Phase::Sources, t);
     }
 
+    /// Primitive values of every cell, then (second order) the limited reconstruction at
+    /// the three edge midpoints and the cell's bed-slope source.
     fn reconstruct(&mut self) {
         let (dry, par) = (self.opts.dry_depth, self.opts.parallel);
         let st = &self.state;
@@ -585,12 +708,7 @@ impl<'m> ShallowWaterSolver<'m> {
             } else {
                 (0.0, 0.0)
             };
-            *p = Prim {
-                h,
-                eta: h + bed[i],
-                u,
-                v,
-            };
+            *p = [h + bed[i], h, u, v];
         };
         if par {
             self.prim.par_iter_mut().enumerate().for_each(fp);
@@ -600,163 +718,190 @@ impl<'m> ShallowWaterSolver<'m> {
         if self.opts.order == Order::First {
             return;
         }
-        let m = self.mesh;
-        let prim = &self.prim;
-        let limiter = self.opts.limiter;
-        let fg = |(c, g): (usize, &mut CellGrad)| *g = limited_gradient(m, prim, c, dry, limiter);
+        let (geom, area, prim) = (&self.cell_geom, &self.mesh.cell_area, &self.prim);
+        let (limiter, g) = (self.opts.limiter, self.opts.g);
+        let fr = |(c, (side, src)): (usize, (&mut [SideValue; 3], &mut [f64; 2]))| {
+            reconstruct_cell(&geom[c], prim, c, area[c], dry, g, limiter, side, src)
+        };
         if par {
-            self.grad.par_iter_mut().enumerate().for_each(fg);
+            self.side
+                .par_iter_mut()
+                .zip(self.src.par_iter_mut())
+                .enumerate()
+                .for_each(fr);
         } else {
-            self.grad.iter_mut().enumerate().for_each(fg);
+            self.side
+                .iter_mut()
+                .zip(self.src.iter_mut())
+                .enumerate()
+                .for_each(fr);
         }
     }
 
     fn edge_fluxes(&mut self) {
-        let m = self.mesh;
-        let (prim, grad, bed) = (&self.prim, &self.grad, &self.statics.bed);
-        let second = self.opts.order == Order::Second;
-        let (g, flux) = (self.opts.g, self.opts.flux);
-        let f = |(e, out): (usize, &mut EdgeFlux)| {
-            let [a, b] = m.edge_cells[e];
-            let (a, b) = (a as usize, b as usize);
-            let mid = m.edge_midpoint[e];
-            let l = edge_value(m, prim, grad, bed, a, mid, second);
-            let r = edge_value(m, prim, grad, bed, b, mid, second);
-            *out = hydrostatic_flux(flux, g, m.edge_normal[e], l, r);
-        };
-        let ni = m.n_interior;
-        if self.opts.parallel {
-            self.edge[..ni].par_iter_mut().enumerate().for_each(f);
+        let ni = self.mesh.n_interior;
+        let (g, flux, par) = (self.opts.g, self.opts.flux, self.opts.parallel);
+        let eg = &self.edge_geom[..ni];
+        let out = &mut self.edge[..ni];
+        if self.opts.order == Order::Second {
+            let side = self.side.as_flattened();
+            edge_loop(eg, out, par, |e| {
+                hydrostatic_flux(
+                    flux,
+                    g,
+                    e.n,
+                    e.l,
+                    side[e.slots[0] as usize],
+                    side[e.slots[1] as usize],
+                )
+            });
         } else {
-            self.edge[..ni].iter_mut().enumerate().for_each(f);
+            let (prim, bed) = (&self.prim, &self.statics.bed);
+            let value = |c: u32| {
+                let (p, b) = (&prim[c as usize], bed[c as usize]);
+                [p[H], b, p[U], p[V]]
+            };
+            edge_loop(eg, out, par, |e| {
+                hydrostatic_flux(flux, g, e.n, e.l, value(e.cells[0]), value(e.cells[1]))
+            });
         }
     }
 
     fn boundary_fluxes(&mut self, time: f64) {
         let m = self.mesh;
-        let (prim, grad, bed) = (&self.prim, &self.grad, &self.statics.bed);
         let second = self.opts.order == Order::Second;
         let (g, flux) = (self.opts.g, self.opts.flux);
-        // per-tag prescribed values at this time
         for s in self.stage_flux.iter_mut() {
             *s = 0.0;
         }
+        let side = self.side.as_flattened();
         for e in m.n_interior..m.n_edges() {
             let tag = m.boundary_tag_of(e);
-            let c = m.edge_cells[e][0] as usize;
-            let mid = m.edge_midpoint[e];
-            let inside = edge_value(m, prim, grad, bed, c, mid, second);
-            let n = m.edge_normal[e];
-            let un = inside.u * n[0] + inside.v * n[1];
-            let ut = -inside.u * n[1] + inside.v * n[0];
-            let sin = Sw1d {
-                h: inside.h,
-                un,
-                ut,
+            let eg = &self.edge_geom[e];
+            let c = eg.cells[0] as usize;
+            let [h, b, u, v] = if second {
+                side[eg.slots[0] as usize]
+            } else {
+                let p = &self.prim[c];
+                [p[H], self.statics.bed[c], p[U], p[V]]
             };
+            let n = eg.n;
+            let un = u * n[0] + v * n[1];
+            let ut = -u * n[1] + v * n[0];
+            let sin = Sw1d { h, un, ut };
             let ghost = match &self.boundaries[tag] {
-                BoundaryCondition::Wall => Sw1d {
-                    h: inside.h,
-                    un: -un,
-                    ut,
-                },
+                BoundaryCondition::Wall => Sw1d { h, un: -un, ut },
                 BoundaryCondition::Open => sin,
                 BoundaryCondition::Stage(series) => Sw1d {
-                    h: (series.at(time) - inside.b).max(0.0),
+                    h: (series.at(time) - b).max(0.0),
                     un,
                     ut,
                 },
                 BoundaryCondition::Inflow(series) => {
                     let q = series.at(time) / self.tag_length[tag];
                     if q > 0.0 {
-                        let hb = inflow_ghost_depth(q, inside.h, un, g);
+                        let hb = inflow_ghost_depth(q, h, un, g);
                         Sw1d {
                             h: hb,
                             un: -q / hb,
                             ut: 0.0,
                         }
                     } else {
-                        Sw1d {
-                            h: inside.h,
-                            un: -un,
-                            ut,
-                        }
+                        Sw1d { h, un: -un, ut }
                     }
                 }
             };
             let fl = flux.eval(&sin, &ghost, g);
+            let l = eg.l;
+            let mom = [
+                l * (fl.mom_n * n[0] - fl.mom_t * n[1]),
+                l * (fl.mom_n * n[1] + fl.mom_t * n[0]),
+            ];
             self.edge[e] = EdgeFlux {
-                mass: fl.mass,
-                mx: fl.mom_n * n[0] - fl.mom_t * n[1],
-                my: fl.mom_n * n[1] + fl.mom_t * n[0],
-                corr_l: 0.0,
-                corr_r: 0.0,
-                speed: fl.speed,
+                mass: l * fl.mass,
+                mom_first: mom,
+                mom_second: mom,
+                rate: l * fl.speed,
             };
-            self.stage_flux[tag] -= fl.mass * m.edge_length[e];
+            self.stage_flux[tag] -= l * fl.mass;
         }
     }
 
+    /// Cell gather of the edge records (fixed local edge order: bitwise reproducible) plus
+    /// the bed-slope source; also the largest cell rate for the time step.
     fn gather(&mut self) {
-        let m = self.mesh;
-        let (edge, prim, grad) = (&self.edge, &self.prim, &self.grad);
+        let (links, edge, src) = (&self.cell_links, &self.edge, &self.src);
+        let area = &self.mesh.cell_area;
         let second = self.opts.order == Order::Second;
-        let g = self.opts.g;
-        let dry = self.opts.dry_depth;
-        let f = |c: usize| -> [f64; 3] {
+        let f = |c: usize| -> ([f64; 3], f64) {
+            let lk = &links[c];
             let mut r = [0.0; 3];
-            let cen = m.cell_centroid[c];
-            let gr = &grad[c];
-            for &e in &m.cell_edges[c] {
-                let e = e as usize;
-                let ef = &edge[e];
-                let n = m.edge_normal[e];
-                let l = m.edge_length[e];
-                if m.edge_cells[e][0] as usize == c {
-                    r[0] -= l * ef.mass;
-                    r[1] -= l * (ef.mx + ef.corr_l * n[0]);
-                    r[2] -= l * (ef.my + ef.corr_l * n[1]);
+            let mut rate: f64 = 0.0;
+            for k in 0..3 {
+                let ef = &edge[lk.edges[k] as usize];
+                if lk.first & (1 << k) != 0 {
+                    r[0] -= ef.mass;
+                    r[1] -= ef.mom_first[0];
+                    r[2] -= ef.mom_first[1];
                 } else {
-                    r[0] += l * ef.mass;
-                    r[1] += l * (ef.mx + ef.corr_r * n[0]);
-                    r[2] += l * (ef.my + ef.corr_r * n[1]);
+                    r[0] += ef.mass;
+                    r[1] += ef.mom_second[0];
+                    r[2] += ef.mom_second[1];
                 }
-                if second && prim[c].h > dry {
-                    // Σ_e l_e g/2 h_{c,e}² n_out
-                    let d = [
-                        m.edge_midpoint[e][0] - cen[0],
-                        m.edge_midpoint[e][1] - cen[1],
-                    ];
-                    let he = prim[c].h + gr.h[0] * d[0] + gr.h[1] * d[1];
-                    let s = m.normal_sign(c, e) * l * 0.5 * g * he * he;
-                    r[1] += s * n[0];
-                    r[2] += s * n[1];
-                }
+                rate = rate.max(ef.rate);
             }
-            let inv = 1.0 / m.cell_area[c];
-            if second && prim[c].h > dry {
-                let a = m.cell_area[c] * g * prim[c].h;
-                r[1] -= a * gr.eta[0];
-                r[2] -= a * gr.eta[1];
+            if second {
+                r[1] += src[c][0];
+                r[2] += src[c][1];
             }
-            [r[0] * inv, r[1] * inv, r[2] * inv]
+            let a = area[c];
+            let inv = 1.0 / a;
+            ([r[0] * inv, r[1] * inv, r[2] * inv], 3.0 * rate / a)
         };
         let res = &mut self.res;
-        if self.opts.parallel {
+        self.max_rate = if self.opts.parallel {
             res.h
                 .par_iter_mut()
                 .zip(res.hu.par_iter_mut())
                 .zip(res.hv.par_iter_mut())
                 .enumerate()
-                .for_each(|(c, ((a, b), d))| {
-                    let r = f(c);
+                .map(|(c, ((a, b), d))| {
+                    let (r, rate) = f(c);
                     (*a, *b, *d) = (r[0], r[1], r[2]);
-                });
+                    rate
+                })
+                .reduce(|| 0.0, f64::max)
         } else {
-            for c in 0..m.n_cells() {
-                let r = f(c);
-                (res.h[c], res.hu[c], res.hv[c]) = (r[0], r[1], r[2]);
-            }
+            res.h
+                .iter_mut()
+                .zip(res.hu.iter_mut())
+                .zip(res.hv.iter_mut())
+                .enumerate()
+                .map(|(c, ((a, b), d))| {
+                    let (r, rate) = f(c);
+                    (*a, *b, *d) = (r[0], r[1], r[2]);
+                    rate
+                })
+                .fold(0.0, f64::max)
+        };
+    }
+}
+
+/// The interior edge loop: one record per edge, serially or with rayon.
+#[inline(always)]
+fn edge_loop(
+    eg: &[EdgeGeom],
+    out: &mut [EdgeFlux],
+    par: bool,
+    f: impl Fn(&EdgeGeom) -> EdgeFlux + Sync,
+) {
+    if par {
+        out.par_iter_mut()
+            .zip(eg.par_iter())
+            .for_each(|(o, e)| *o = f(e));
+    } else {
+        for (o, e) in out.iter_mut().zip(eg) {
+            *o = f(e);
         }
     }
 }
@@ -797,174 +942,208 @@ fn heun_finish(state: &mut SwState, q0: &SwState, r: &SwState, dt: f64, par: boo
     go(&mut state.hv, &q0.hv, &r.hv);
 }
 
-/// Reconstructed values of one cell at an edge midpoint.
-#[derive(Debug, Clone, Copy)]
-struct EdgeValue {
-    h: f64,
-    b: f64,
-    u: f64,
-    v: f64,
+/// Per-cell reconstruction geometry, per-cell gather links and per-edge flux geometry.
+fn precompute_geometry(m: &Mesh) -> (Vec<CellGeom>, Vec<CellLinks>, Vec<EdgeGeom>) {
+    let n = m.n_cells();
+    let mut geom = vec![CellGeom::default(); n];
+    let mut links = vec![CellLinks::default(); n];
+    for c in 0..n {
+        let cen = m.cell_centroid[c];
+        let g = &mut geom[c];
+        let lk = &mut links[c];
+        let mut dj = [[0.0f64; 2]; 3];
+        let mut k_nb = 0;
+        for (k, &e) in m.cell_edges[c].iter().enumerate() {
+            let e = e as usize;
+            lk.edges[k] = e as u32;
+            if m.edge_cells[e][0] as usize == c {
+                lk.first |= 1 << k;
+            }
+            let mid = m.edge_midpoint[e];
+            g.d[k] = [mid[0] - cen[0], mid[1] - cen[1]];
+            let (s, l, nrm) = (m.normal_sign(c, e), m.edge_length[e], m.edge_normal[e]);
+            g.ln[k] = [s * l * nrm[0], s * l * nrm[1]];
+            match m.neighbour(c, e) {
+                Some(j) => {
+                    g.nb[k] = j as u32;
+                    let cj = m.cell_centroid[j];
+                    dj[k] = [cj[0] - cen[0], cj[1] - cen[1]];
+                    k_nb += 1;
+                }
+                None => g.nb[k] = c as u32,
+            }
+        }
+        let (mut a11, mut a12, mut a22) = (0.0, 0.0, 0.0);
+        for d in &dj {
+            a11 += d[0] * d[0];
+            a12 += d[0] * d[1];
+            a22 += d[1] * d[1];
+        }
+        let det = a11 * a22 - a12 * a12;
+        g.lsq = k_nb >= 2 && det > 1e-12 * (a11 + a22) * (a11 + a22);
+        if g.lsq {
+            for k in 0..3 {
+                let d = dj[k];
+                g.w[k] = [
+                    (a22 * d[0] - a12 * d[1]) / det,
+                    (a11 * d[1] - a12 * d[0]) / det,
+                ];
+            }
+        }
+    }
+    let edges = (0..m.n_edges())
+        .map(|e| {
+            let [a, b] = m.edge_cells[e];
+            let b = if e < m.n_interior { b } else { a };
+            let slot = |c: u32| {
+                let k = m.cell_edges[c as usize]
+                    .iter()
+                    .position(|&x| x as usize == e)
+                    .expect("edge of its cell");
+                3 * c + k as u32
+            };
+            EdgeGeom {
+                n: m.edge_normal[e],
+                l: m.edge_length[e],
+                cells: [a, b],
+                slots: [slot(a), slot(b)],
+            }
+        })
+        .collect();
+    (geom, links, edges)
 }
 
-#[inline(always)]
-fn edge_value(
-    m: &Mesh,
-    prim: &[Prim],
-    grad: &[CellGrad],
-    bed: &[f64],
-    c: usize,
-    mid: [f64; 2],
-    second: bool,
-) -> EdgeValue {
-    let p = prim[c];
-    if !second {
-        return EdgeValue {
-            h: p.h,
-            b: bed[c],
-            u: p.u,
-            v: p.v,
-        };
-    }
-    let g = &grad[c];
-    let cen = m.cell_centroid[c];
-    let d = [mid[0] - cen[0], mid[1] - cen[1]];
-    let dot = |a: [f64; 2]| a[0] * d[0] + a[1] * d[1];
-    let h = (p.h + dot(g.h)).max(0.0);
-    let eta = p.eta + dot(g.eta);
-    EdgeValue {
-        h,
-        b: eta - h,
-        u: p.u + dot(g.u),
-        v: p.v + dot(g.v),
-    }
-}
-
-/// Hydrostatic reconstruction + numerical flux at an interior edge.
+/// Hydrostatic reconstruction + numerical flux at an interior edge of length `len`,
+/// from the side values `[h, b, u, v]` of the first and second cell.
 #[inline(always)]
 fn hydrostatic_flux(
     flux: NumericalFlux,
     g: f64,
     n: [f64; 2],
-    l: EdgeValue,
-    r: EdgeValue,
+    len: f64,
+    l: SideValue,
+    r: SideValue,
 ) -> EdgeFlux {
-    let bstar = l.b.max(r.b);
-    let hl = (l.h + l.b - bstar).max(0.0);
-    let hr = (r.h + r.b - bstar).max(0.0);
+    let ([lh, lb, lu, lv], [rh, rb, ru, rv]) = (l, r);
+    let bstar = lb.max(rb);
+    let hl = (lh + lb - bstar).max(0.0);
+    let hr = (rh + rb - bstar).max(0.0);
     let sl = Sw1d {
         h: hl,
-        un: l.u * n[0] + l.v * n[1],
-        ut: -l.u * n[1] + l.v * n[0],
+        un: lu * n[0] + lv * n[1],
+        ut: -lu * n[1] + lv * n[0],
     };
     let sr = Sw1d {
         h: hr,
-        un: r.u * n[0] + r.v * n[1],
-        ut: -r.u * n[1] + r.v * n[0],
+        un: ru * n[0] + rv * n[1],
+        ut: -ru * n[1] + rv * n[0],
     };
     let f = flux.eval(&sl, &sr, g);
+    let mx = f.mom_n * n[0] - f.mom_t * n[1];
+    let my = f.mom_n * n[1] + f.mom_t * n[0];
+    let corr_l = 0.5 * g * (lh * lh - hl * hl);
+    let corr_r = 0.5 * g * (rh * rh - hr * hr);
     EdgeFlux {
-        mass: f.mass,
-        mx: f.mom_n * n[0] - f.mom_t * n[1],
-        my: f.mom_n * n[1] + f.mom_t * n[0],
-        corr_l: 0.5 * g * (l.h * l.h - hl * hl),
-        corr_r: 0.5 * g * (r.h * r.h - hr * hr),
-        speed: f.speed,
+        mass: len * f.mass,
+        mom_first: [len * (mx + corr_l * n[0]), len * (my + corr_l * n[1])],
+        mom_second: [len * (mx + corr_r * n[0]), len * (my + corr_r * n[1])],
+        rate: len * f.speed,
     }
 }
 
-/// Least-squares gradient of η, h, u, v from the neighbouring centroids, Barth–Jespersen
-/// limited per variable; zero if the cell or any neighbour is dry.
-fn limited_gradient(m: &Mesh, prim: &[Prim], c: usize, dry: f64, limiter: Limiter) -> CellGrad {
-    let pc = prim[c];
-    if pc.h <= dry {
-        return CellGrad::default();
-    }
-    let cen = m.cell_centroid[c];
-    let mut nb = [(0usize, [0.0f64; 2]); 3];
-    let mut k = 0;
-    for &e in &m.cell_edges[c] {
-        if let Some(j) = m.neighbour(c, e as usize) {
-            if prim[j].h <= dry {
-                return CellGrad::default();
-            }
-            let cj = m.cell_centroid[j];
-            nb[k] = (j, [cj[0] - cen[0], cj[1] - cen[1]]);
-            k += 1;
+/// Limiter factor of one variable: the largest φ ≤ 1 keeping the reconstructed edge values
+/// within the neighbours' range (Barth–Jespersen), or its smooth Venkatakrishnan version.
+/// `d1max = q_max − q ≥ 0`, `d1min = q_min − q ≤ 0`; `dpos`/`dneg` are the largest and
+/// smallest unlimited edge increments ∇q·(x_e − x_c) of the cell (clamped at 0).
+///
+/// Both limiter functions f(d1, d2) decrease in |d2| wherever they are below 1
+/// (|d1| < 2|d2|), so the minimum over the edges is reached at the extreme increments: at
+/// most two divisions per variable, none where no limiting occurs (|d1| ≥ 2|d2|).
+#[inline(always)]
+fn limiter_factor(d1max: f64, d1min: f64, dpos: f64, dneg: f64, eps2: f64) -> f64 {
+    let f = |d1: f64, d2: f64| {
+        if eps2 > 0.0 {
+            // Venkatakrishnan (1995): a smooth version of min(1, d1/d2)
+            (d1 * d1 + eps2 + 2.0 * d1 * d2) / (d1 * d1 + 2.0 * d2 * d2 + d1 * d2 + eps2)
+        } else {
+            // Barth–Jespersen: min(1, d1/d2)
+            d1 / d2
         }
-    }
-    if k < 2 {
-        return CellGrad::default();
-    }
-    let nb = &nb[..k];
-    let (mut a11, mut a12, mut a22) = (0.0, 0.0, 0.0);
-    for (_, d) in nb {
-        a11 += d[0] * d[0];
-        a12 += d[0] * d[1];
-        a22 += d[1] * d[1];
-    }
-    let det = a11 * a22 - a12 * a12;
-    if !(det > 1e-12 * (a11 + a22) * (a11 + a22)) {
-        return CellGrad::default();
-    }
-    let get = |p: &Prim, k: usize| match k {
-        0 => p.eta,
-        1 => p.h,
-        2 => p.u,
-        _ => p.v,
     };
-    let mut out = [[0.0; 2]; 4];
-    for (var, o) in out.iter_mut().enumerate() {
-        let q = get(&pc, var);
-        let (mut b1, mut b2) = (0.0, 0.0);
-        let (mut qmin, mut qmax) = (q, q);
-        for (j, d) in nb {
-            let dq = get(&prim[*j], var) - q;
-            b1 += d[0] * dq;
-            b2 += d[1] * dq;
-            qmin = qmin.min(q + dq);
-            qmax = qmax.max(q + dq);
-        }
-        let gx = (a22 * b1 - a12 * b2) / det;
-        let gy = (a11 * b2 - a12 * b1) / det;
-        // limiter factor from the edge midpoints
-        let eps2 = match limiter {
-            Limiter::BarthJespersen => 0.0,
-            Limiter::Venkatakrishnan => {
+    let mut phi: f64 = 1.0;
+    if dpos > 1e-300 && d1max < 2.0 * dpos {
+        phi = phi.min(f(d1max, dpos));
+    }
+    if dneg < -1e-300 && -d1min < -2.0 * dneg {
+        phi = phi.min(f(d1min, dneg));
+    }
+    phi.clamp(0.0, 1.0)
+}
+
+/// Second-order reconstruction of cell `c`: least-squares gradients of η, h, u, v from the
+/// neighbouring centroids, limited per variable (Venkatakrishnan on η, u, v; Barth–Jespersen
+/// on h, or on all with [`Limiter::BarthJespersen`]); zero if the cell or a neighbour is
+/// dry. Writes the values `[h, b, u, v]` at the three edge midpoints (h clipped at 0) and
+/// the bed-slope source `Σ_e l_e g/2 h_e² n_e − g h |T| ∇η` (zero for a dry cell).
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn reconstruct_cell(
+    geom: &CellGeom,
+    prim: &[Prim],
+    c: usize,
+    area: f64,
+    dry: f64,
+    g: f64,
+    limiter: Limiter,
+    side: &mut [SideValue; 3],
+    src: &mut [f64; 2],
+) {
+    let p = prim[c];
+    let pn = [
+        prim[geom.nb[0] as usize],
+        prim[geom.nb[1] as usize],
+        prim[geom.nb[2] as usize],
+    ];
+    let wet = p[H] > dry;
+    let mut grad = [[0.0f64; 2]; 4];
+    if wet && geom.lsq && pn.iter().all(|q| q[H] > dry) {
+        for (var, gv) in grad.iter_mut().enumerate() {
+            let q = p[var];
+            let dq = [pn[0][var] - q, pn[1][var] - q, pn[2][var] - q];
+            let gx = geom.w[0][0] * dq[0] + geom.w[1][0] * dq[1] + geom.w[2][0] * dq[2];
+            let gy = geom.w[0][1] * dq[0] + geom.w[1][1] * dq[1] + geom.w[2][1] * dq[2];
+            let qmax = q.max(pn[0][var]).max(pn[1][var]).max(pn[2][var]);
+            let qmin = q.min(pn[0][var]).min(pn[1][var]).min(pn[2][var]);
+            let d2 = |k: usize| gx * geom.d[k][0] + gy * geom.d[k][1];
+            let (d20, d21, d22) = (d2(0), d2(1), d2(2));
+            let dpos = d20.max(d21).max(d22).max(0.0);
+            let dneg = d20.min(d21).min(d22).min(0.0);
+            let eps2 = if limiter == Limiter::Venkatakrishnan && var != H {
                 let r = VENKAT_K * (qmax - qmin);
                 r * r
-            }
-        };
-        let mut phi: f64 = 1.0;
-        for &e in &m.cell_edges[c] {
-            let mid = m.edge_midpoint[e as usize];
-            let d2 = gx * (mid[0] - cen[0]) + gy * (mid[1] - cen[1]);
-            let d1 = if d2 > 1e-300 {
-                qmax - q
-            } else if d2 < -1e-300 {
-                qmin - q
             } else {
-                continue;
+                0.0
             };
-            // d1/d2 ≥ 2 leaves both limiters at 1: skip the division (the common, smooth case)
-            if d1.abs() >= 2.0 * d2.abs() {
-                continue;
-            }
-            let f = if eps2 > 0.0 && var != 1 {
-                // Venkatakrishnan (1995): a smooth version of min(1, d1/d2)
-                (d1 * d1 + eps2 + 2.0 * d1 * d2) / (d1 * d1 + 2.0 * d2 * d2 + d1 * d2 + eps2)
-            } else {
-                // Barth–Jespersen: min(1, d1/d2); for the depth always (positivity)
-                d1 / d2
-            };
-            phi = phi.min(f);
+            let phi = limiter_factor(qmax - q, qmin - q, dpos, dneg, eps2);
+            *gv = [phi * gx, phi * gy];
         }
-        let phi = phi.clamp(0.0, 1.0);
-        *o = [phi * gx, phi * gy];
     }
-    CellGrad {
-        eta: out[0],
-        h: out[1],
-        u: out[2],
-        v: out[3],
+    let mut s = [0.0; 2];
+    for k in 0..3 {
+        let d = geom.d[k];
+        let dot = |a: [f64; 2]| a[0] * d[0] + a[1] * d[1];
+        let he = p[H] + dot(grad[H]);
+        let h = he.max(0.0);
+        let eta = p[ETA] + dot(grad[ETA]);
+        side[k] = [h, eta - h, p[U] + dot(grad[U]), p[V] + dot(grad[V])];
+        let pe = 0.5 * g * he * he;
+        s[0] += pe * geom.ln[k][0];
+        s[1] += pe * geom.ln[k][1];
     }
+    *src = if wet {
+        let a = area * g * p[H];
+        [s[0] - a * grad[ETA][0], s[1] - a * grad[ETA][1]]
+    } else {
+        [0.0; 2]
+    };
 }
