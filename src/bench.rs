@@ -143,12 +143,16 @@ pub struct BenchRow {
     pub seconds: [f64; 3],
     /// steps per timed run (`flux`: passes)
     pub steps: u64,
-    /// median cell-updates per second
+    /// median cell-updates per second (wall clock)
     pub cell_updates_per_s: f64,
+    /// CPU seconds of all threads in the median run (None where not measurable)
+    pub cpu_seconds: Option<f64>,
     /// L1 depth error against the exact solution (`run` only), (1/|Ω|) Σ |T| |h − h_exact|
     pub l1: Option<f64>,
     /// modelled memory traffic per timed run (bytes)
     pub bytes: f64,
+    /// step attempts rejected (negative depth) and retried with half the dt, last run
+    pub rejected: u64,
 }
 
 impl BenchRow {
@@ -286,12 +290,14 @@ pub fn measure(
             sc.state.clone(),
         )
     };
-    let mut secs = Vec::new();
+    let mut secs: Vec<(f64, Option<f64>)> = Vec::new();
     let mut run_steps = steps;
     let mut l1 = None;
     let mut bytes = 0.0;
+    let mut rejected = 0;
     pool.install(|| -> Result<()> {
         for rep in 0..=repeats {
+            let cpu0 = process_cpu_seconds();
             let sec = match kernel {
                 Kernel::Flux => {
                     let mut s = make();
@@ -314,6 +320,7 @@ pub fn measure(
                     for _ in 0..steps {
                         s.step(f64::INFINITY)?;
                     }
+                    rejected = s.rejected_steps;
                     t0.elapsed().as_secs_f64()
                 }
                 Kernel::Run => {
@@ -322,19 +329,21 @@ pub fn measure(
                     run_to(&mut s, sc.t_end)?;
                     let sec = t0.elapsed().as_secs_f64();
                     run_steps = s.steps;
+                    rejected = s.rejected_steps;
                     bytes = s.step_bytes() * s.steps as f64;
                     l1 = Some(l1_error(mesh, &s.state.h, s.time, &*sc.exact));
                     sec
                 }
             };
+            let cpu = cpu0.and_then(|a| process_cpu_seconds().map(|b| b - a));
             if rep > 0 || repeats == 0 {
-                secs.push(sec);
+                secs.push((sec, cpu));
             }
         }
         Ok(())
     })?;
-    secs.sort_by(|a, b| a.total_cmp(b));
-    let median = secs[secs.len() / 2];
+    secs.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let (median, cpu_seconds) = secs[secs.len() / 2];
     let stages = if opts.order == Order::Second {
         2.0
     } else {
@@ -352,12 +361,27 @@ pub fn measure(
         cells: n,
         opts,
         threads,
-        seconds: [median, secs[0], secs[secs.len() - 1]],
+        seconds: [median, secs[0].0, secs[secs.len() - 1].0],
+        cpu_seconds,
         steps: run_steps,
         cell_updates_per_s,
         l1,
         bytes,
+        rejected,
     })
+}
+
+/// CPU seconds used so far by the live threads of this process (Linux: the run times in
+/// `/proc/self/task/*/schedstat`, in ns); `None` where unavailable. Unlike wall time, it
+/// does not grow when other processes share the cores.
+pub fn process_cpu_seconds() -> Option<f64> {
+    let mut total = 0u64;
+    for entry in std::fs::read_dir("/proc/self/task").ok()? {
+        let path = entry.ok()?.path().join("schedstat");
+        let text = std::fs::read_to_string(path).ok()?;
+        total += text.split_whitespace().next()?.parse::<u64>().ok()?;
+    }
+    Some(total as f64 * 1e-9)
 }
 
 /// Memory bandwidth (bytes/s) of a STREAM-like triad `a = b + s c` on `threads` threads,
@@ -504,8 +528,8 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             b / 1e9
         );
     }
-    println!("| kernel | cells | order | threads | s per run (median) | min – max | steps | cell-updates/s | L1(h) | GB/s (model) | % bandwidth |");
-    println!("|:--|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|");
+    println!("| kernel | cells | order | threads | wall s per run (median) | min – max | CPU s | steps | cell-updates/s | per CPU-s | L1(h) | GB/s (model) | % bandwidth |");
+    println!("|:--|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|");
     let mut rows = Vec::new();
     for mesh in &meshes {
         for &order in &orders {
@@ -531,7 +555,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                     )?;
                     let bw = bandwidth.iter().find(|(bt, _)| *bt == t).map(|b| b.1);
                     println!(
-                        "| {} | {} | {} | {} | {:.4} | {:.4} – {:.4} | {} | {:.3e} | {} | {:.2} | {} |",
+                        "| {} | {} | {} | {} | {:.4} | {:.4} – {:.4} | {} | {} | {:.3e} | {} | {} | {:.2} | {} |",
                         kernel_name(kernel),
                         r.cells,
                         if order == Order::First { 1 } else { 2 },
@@ -539,8 +563,13 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                         r.seconds[0],
                         r.seconds[1],
                         r.seconds[2],
-                        r.steps,
+                        r.cpu_seconds.map_or("–".into(), |c| format!("{c:.4}")),
+                        if r.rejected > 0 { format!("{} ({} rejected)", r.steps, r.rejected) } else { r.steps.to_string() },
                         r.cell_updates_per_s,
+                        r.cpu_seconds.map_or("–".into(), |c| format!(
+                            "{:.3e}",
+                            r.cell_updates_per_s * r.seconds[0] / c
+                        )),
                         r.l1.map_or("–".into(), |e| format!("{e:.3e}")),
                         r.gb_per_s(),
                         bw.map_or("–".into(), |b| format!(
@@ -554,10 +583,10 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         }
     }
     if let Some(path) = &args.csv {
-        let mut s = String::from("member,case,kernel,mesh,cells,order,flux,limiter,cfl,threads,median_s,min_s,max_s,steps,cell_updates_per_s,l1,model_gb_per_s,bandwidth_gb_per_s\n");
+        let mut s = String::from("member,case,kernel,mesh,cells,order,flux,limiter,cfl,threads,median_s,min_s,max_s,cpu_s,steps,cell_updates_per_s,l1,model_gb_per_s,bandwidth_gb_per_s\n");
         for (r, bw) in &rows {
             s.push_str(&format!(
-                "shallow-water,{},{},{},{},{},{},{},{},{},{:e},{:e},{:e},{},{:e},{},{:e},{}\n",
+                "shallow-water,{},{},{},{},{},{},{},{},{},{:e},{:e},{:e},{},{},{:e},{},{:e},{}\n",
                 case_name(r.case),
                 kernel_name(r.kernel),
                 r.mesh.replace(',', ";"),
@@ -570,6 +599,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                 r.seconds[0],
                 r.seconds[1],
                 r.seconds[2],
+                r.cpu_seconds.map_or(String::new(), |c| format!("{c:e}")),
                 r.steps,
                 r.cell_updates_per_s,
                 r.l1.map_or(String::new(), |e| format!("{e:e}")),
