@@ -613,3 +613,40 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     }
     Ok(())
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn stoker_middle_depth_matches_the_python_copy() {
+        // tools/compare_codes.py computes the same Stoker state in Python (h_m = 0.3961748168)
+        let s = dam_break(1.0, 0.1, 9.81, 50.0, 55.0, 5.0);
+        assert!((s.h - 0.396_174_816_8).abs() < 1e-9, "h_m = {}", s.h);
+    }
+
+    #[test]
+    fn bench_rows_count_cell_updates() {
+        let mesh = dam_break_mesh(400);
+        let opts = SchemeOptions::default();
+        let r = measure(
+            Member::ShallowWater,
+            Case::DamBreak,
+            Kernel::Run,
+            &mesh,
+            opts,
+            1,
+            3,
+            Some(0.2),
+            1,
+        )
+        .unwrap();
+        assert!(r.steps > 0);
+        let expect = r.cells as f64 * r.steps as f64 / r.seconds[0];
+        assert!((r.cell_updates_per_s / expect - 1.0).abs() < 1e-12);
+        // a coarse dam break after 0.2 s: error well below the 0.9 m jump, above zero
+        let l1 = r.l1.unwrap();
+        assert!(l1 > 0.0 && l1 < 0.05, "L1 {l1}");
+        assert!(r.bytes > 0.0);
+    }
+}

@@ -362,6 +362,7 @@ pub struct ShallowWaterSolver<'m> {
     stage_flux: Vec<f64>,
     step_flux: Vec<f64>,
     chunk_clip: Vec<(Option<usize>, f64)>,
+    avx2: bool,
 }
 
 impl<'m> ShallowWaterSolver<'m> {
@@ -415,6 +416,7 @@ impl<'m> ShallowWaterSolver<'m> {
             stage_flux: vec![0.0; nt],
             step_flux: vec![0.0; nt],
             chunk_clip: vec![(None, 0.0); n.div_ceil(POSITIVITY_CHUNK)],
+            avx2: detect_avx2(),
         }
     }
 
@@ -718,52 +720,51 @@ impl<'m> ShallowWaterSolver<'m> {
         if self.opts.order == Order::First {
             return;
         }
-        let (geom, area, prim) = (&self.cell_geom, &self.mesh.cell_area, &self.prim);
-        let (limiter, g) = (self.opts.limiter, self.opts.g);
-        let fr = |(c, (side, src)): (usize, (&mut [SideValue; 3], &mut [f64; 2]))| {
-            reconstruct_cell(&geom[c], prim, c, area[c], dry, g, limiter, side, src)
+        let k = ReconstructConsts {
+            geom: &self.cell_geom,
+            prim: &self.prim,
+            area: &self.mesh.cell_area,
+            dry,
+            g: self.opts.g,
+            venkat_k: limiter_lanes(self.opts.limiter),
+            avx2: self.avx2,
+        };
+        let chunk = |(i, (side, src)): (usize, (&mut [[SideValue; 3]], &mut [[f64; 2]]))| {
+            k.run(i * CELL_CHUNK, side, src)
         };
         if par {
             self.side
-                .par_iter_mut()
-                .zip(self.src.par_iter_mut())
+                .par_chunks_mut(CELL_CHUNK)
+                .zip(self.src.par_chunks_mut(CELL_CHUNK))
                 .enumerate()
-                .for_each(fr);
+                .for_each(chunk);
         } else {
             self.side
-                .iter_mut()
-                .zip(self.src.iter_mut())
+                .chunks_mut(CELL_CHUNK)
+                .zip(self.src.chunks_mut(CELL_CHUNK))
                 .enumerate()
-                .for_each(fr);
+                .for_each(chunk);
         }
     }
 
     fn edge_fluxes(&mut self) {
         let ni = self.mesh.n_interior;
-        let (g, flux, par) = (self.opts.g, self.opts.flux, self.opts.parallel);
-        let eg = &self.edge_geom[..ni];
+        let k = EdgeConsts {
+            geom: &self.edge_geom[..ni],
+            prim: &self.prim,
+            bed: &self.statics.bed,
+            side: self.side.as_flattened(),
+            second: self.opts.order == Order::Second,
+            flux: self.opts.flux,
+            g: self.opts.g,
+            avx2: self.avx2,
+        };
         let out = &mut self.edge[..ni];
-        if self.opts.order == Order::Second {
-            let side = self.side.as_flattened();
-            edge_loop(eg, out, par, |e| {
-                hydrostatic_flux(
-                    flux,
-                    g,
-                    e.n,
-                    e.l,
-                    side[e.slots[0] as usize],
-                    side[e.slots[1] as usize],
-                )
-            });
+        let chunk = |(i, o): (usize, &mut [EdgeFlux])| k.run(i * EDGE_CHUNK, o);
+        if self.opts.parallel {
+            out.par_chunks_mut(EDGE_CHUNK).enumerate().for_each(chunk);
         } else {
-            let (prim, bed) = (&self.prim, &self.statics.bed);
-            let value = |c: u32| {
-                let (p, b) = (&prim[c as usize], bed[c as usize]);
-                [p[H], b, p[U], p[V]]
-            };
-            edge_loop(eg, out, par, |e| {
-                hydrostatic_flux(flux, g, e.n, e.l, value(e.cells[0]), value(e.cells[1]))
-            });
+            out.chunks_mut(EDGE_CHUNK).enumerate().for_each(chunk);
         }
     }
 
@@ -848,7 +849,7 @@ impl<'m> ShallowWaterSolver<'m> {
                     r[1] += ef.mom_second[0];
                     r[2] += ef.mom_second[1];
                 }
-                rate = rate.max(ef.rate);
+                rate = fmax(rate, ef.rate);
             }
             if second {
                 r[1] += src[c][0];
@@ -887,21 +888,123 @@ impl<'m> ShallowWaterSolver<'m> {
     }
 }
 
-/// The interior edge loop: one record per edge, serially or with rayon.
-#[inline(always)]
-fn edge_loop(
-    eg: &[EdgeGeom],
-    out: &mut [EdgeFlux],
-    par: bool,
-    f: impl Fn(&EdgeGeom) -> EdgeFlux + Sync,
-) {
-    if par {
-        out.par_iter_mut()
-            .zip(eg.par_iter())
-            .for_each(|(o, e)| *o = f(e));
-    } else {
-        for (o, e) in out.iter_mut().zip(eg) {
-            *o = f(e);
+/// Cells per task of the reconstruction (the split does not change any value).
+const CELL_CHUNK: usize = 2048;
+/// Edges per task of the edge-flux loop (the split does not change any value).
+const EDGE_CHUNK: usize = 4096;
+
+/// Whether the CPU runs AVX2 (x86-64; checked once per solver). The AVX2 copies of the
+/// kernels are the same source compiled for wider vectors: without FMA contraction the
+/// results are bitwise identical to the baseline build.
+fn detect_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// Everything the reconstruction of a range of cells reads.
+#[derive(Clone, Copy)]
+struct ReconstructConsts<'a> {
+    geom: &'a [CellGeom],
+    prim: &'a [Prim],
+    area: &'a [f64],
+    dry: f64,
+    g: f64,
+    venkat_k: [f64; 4],
+    avx2: bool,
+}
+
+impl ReconstructConsts<'_> {
+    /// Reconstruct the cells `base..base + side.len()`.
+    fn run(&self, base: usize, side: &mut [[SideValue; 3]], src: &mut [[f64; 2]]) {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: `avx2` is set only where the CPU was detected to support AVX2.
+            unsafe { self.run_avx2(base, side, src) };
+            return;
+        }
+        self.run_generic(base, side, src);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn run_avx2(&self, base: usize, side: &mut [[SideValue; 3]], src: &mut [[f64; 2]]) {
+        self.run_generic(base, side, src);
+    }
+
+    #[inline(always)]
+    fn run_generic(&self, base: usize, side: &mut [[SideValue; 3]], src: &mut [[f64; 2]]) {
+        for (i, (sd, sr)) in side.iter_mut().zip(src.iter_mut()).enumerate() {
+            let c = base + i;
+            reconstruct_cell(
+                &self.geom[c],
+                self.prim,
+                c,
+                self.area[c],
+                self.dry,
+                self.g,
+                self.venkat_k,
+                sd,
+                sr,
+            );
+        }
+    }
+}
+
+/// Everything the interior edge-flux loop over a range of edges reads.
+#[derive(Clone, Copy)]
+struct EdgeConsts<'a> {
+    geom: &'a [EdgeGeom],
+    prim: &'a [Prim],
+    bed: &'a [f64],
+    side: &'a [SideValue],
+    second: bool,
+    flux: NumericalFlux,
+    g: f64,
+    avx2: bool,
+}
+
+impl EdgeConsts<'_> {
+    /// Fluxes of the edges `base..base + out.len()`.
+    fn run(&self, base: usize, out: &mut [EdgeFlux]) {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: `avx2` is set only where the CPU was detected to support AVX2.
+            unsafe { self.run_avx2(base, out) };
+            return;
+        }
+        self.run_generic(base, out);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn run_avx2(&self, base: usize, out: &mut [EdgeFlux]) {
+        self.run_generic(base, out);
+    }
+
+    #[inline(always)]
+    fn run_generic(&self, base: usize, out: &mut [EdgeFlux]) {
+        let geom = &self.geom[base..base + out.len()];
+        let (flux, g) = (self.flux, self.g);
+        if self.second {
+            for (o, e) in out.iter_mut().zip(geom) {
+                let l = self.side[e.slots[0] as usize];
+                let r = self.side[e.slots[1] as usize];
+                *o = hydrostatic_flux(flux, g, e.n, e.l, l, r);
+            }
+        } else {
+            let value = |c: u32| {
+                let (p, b) = (&self.prim[c as usize], self.bed[c as usize]);
+                [p[H], b, p[U], p[V]]
+            };
+            for (o, e) in out.iter_mut().zip(geom) {
+                *o = hydrostatic_flux(flux, g, e.n, e.l, value(e.cells[0]), value(e.cells[1]));
+            }
         }
     }
 }
@@ -942,9 +1045,45 @@ fn heun_finish(state: &mut SwState, q0: &SwState, r: &SwState, dt: f64, par: boo
     go(&mut state.hv, &q0.hv, &r.hv);
 }
 
+/// `max(a, b)` for finite values: one `maxsd` (f64::max also orders NaNs, which costs
+/// several instructions; the state is checked finite every step).
+#[inline(always)]
+fn fmax(a: f64, b: f64) -> f64 {
+    if a > b {
+        a
+    } else {
+        b
+    }
+}
+
+/// `min(a, b)` for finite values, see [`fmax`].
+#[inline(always)]
+fn fmin(a: f64, b: f64) -> f64 {
+    if a < b {
+        a
+    } else {
+        b
+    }
+}
+
 /// Per-cell reconstruction geometry, per-cell gather links and per-edge flux geometry.
 fn precompute_geometry(m: &Mesh) -> (Vec<CellGeom>, Vec<CellLinks>, Vec<EdgeGeom>) {
     let n = m.n_cells();
+    // Solver order of the interior edges: by their larger cell index, then the smaller.
+    // The edge loop then streams the second cell's values and finds the first cell's
+    // among those it has just read (cache hits) instead of reading ahead of the stream.
+    let ni = m.n_interior;
+    let mut order: Vec<usize> = (0..ni).collect();
+    let key = |e: usize| {
+        let [a, b] = m.edge_cells[e];
+        (a.max(b), a.min(b))
+    };
+    order.sort_by_key(|&e| key(e));
+    let mut solver_id: Vec<u32> = (0..m.n_edges() as u32).collect();
+    for (new, &old) in order.iter().enumerate() {
+        solver_id[old] = new as u32;
+    }
+    order.extend(ni..m.n_edges());
     let mut geom = vec![CellGeom::default(); n];
     let mut links = vec![CellLinks::default(); n];
     for c in 0..n {
@@ -955,7 +1094,7 @@ fn precompute_geometry(m: &Mesh) -> (Vec<CellGeom>, Vec<CellLinks>, Vec<EdgeGeom
         let mut k_nb = 0;
         for (k, &e) in m.cell_edges[c].iter().enumerate() {
             let e = e as usize;
-            lk.edges[k] = e as u32;
+            lk.edges[k] = solver_id[e];
             if m.edge_cells[e][0] as usize == c {
                 lk.first |= 1 << k;
             }
@@ -991,8 +1130,9 @@ fn precompute_geometry(m: &Mesh) -> (Vec<CellGeom>, Vec<CellLinks>, Vec<EdgeGeom
             }
         }
     }
-    let edges = (0..m.n_edges())
-        .map(|e| {
+    let edges = order
+        .iter()
+        .map(|&e| {
             let [a, b] = m.edge_cells[e];
             let b = if e < m.n_interior { b } else { a };
             let slot = |c: u32| {
@@ -1025,9 +1165,9 @@ fn hydrostatic_flux(
     r: SideValue,
 ) -> EdgeFlux {
     let ([lh, lb, lu, lv], [rh, rb, ru, rv]) = (l, r);
-    let bstar = lb.max(rb);
-    let hl = (lh + lb - bstar).max(0.0);
-    let hr = (rh + rb - bstar).max(0.0);
+    let bstar = fmax(lb, rb);
+    let hl = fmax(lh + lb - bstar, 0.0);
+    let hr = fmax(rh + rb - bstar, 0.0);
     let sl = Sw1d {
         h: hl,
         un: lu * n[0] + lv * n[1],
@@ -1051,33 +1191,14 @@ fn hydrostatic_flux(
     }
 }
 
-/// Limiter factor of one variable: the largest φ ≤ 1 keeping the reconstructed edge values
-/// within the neighbours' range (Barth–Jespersen), or its smooth Venkatakrishnan version.
-/// `d1max = q_max − q ≥ 0`, `d1min = q_min − q ≤ 0`; `dpos`/`dneg` are the largest and
-/// smallest unlimited edge increments ∇q·(x_e − x_c) of the cell (clamped at 0).
-///
-/// Both limiter functions f(d1, d2) decrease in |d2| wherever they are below 1
-/// (|d1| < 2|d2|), so the minimum over the edges is reached at the extreme increments: at
-/// most two divisions per variable, none where no limiting occurs (|d1| ≥ 2|d2|).
+/// Per-variable limiter constants of the reconstruction, lanes `[η, h, u, v]`: the
+/// Venkatakrishnan K of each lane (0: Barth–Jespersen, always on the depth for positivity).
 #[inline(always)]
-fn limiter_factor(d1max: f64, d1min: f64, dpos: f64, dneg: f64, eps2: f64) -> f64 {
-    let f = |d1: f64, d2: f64| {
-        if eps2 > 0.0 {
-            // Venkatakrishnan (1995): a smooth version of min(1, d1/d2)
-            (d1 * d1 + eps2 + 2.0 * d1 * d2) / (d1 * d1 + 2.0 * d2 * d2 + d1 * d2 + eps2)
-        } else {
-            // Barth–Jespersen: min(1, d1/d2)
-            d1 / d2
-        }
-    };
-    let mut phi: f64 = 1.0;
-    if dpos > 1e-300 && d1max < 2.0 * dpos {
-        phi = phi.min(f(d1max, dpos));
+fn limiter_lanes(limiter: Limiter) -> [f64; 4] {
+    match limiter {
+        Limiter::Venkatakrishnan => [VENKAT_K, 0.0, VENKAT_K, VENKAT_K],
+        Limiter::BarthJespersen => [0.0; 4],
     }
-    if dneg < -1e-300 && -d1min < -2.0 * dneg {
-        phi = phi.min(f(d1min, dneg));
-    }
-    phi.clamp(0.0, 1.0)
 }
 
 /// Second-order reconstruction of cell `c`: least-squares gradients of η, h, u, v from the
@@ -1085,6 +1206,16 @@ fn limiter_factor(d1max: f64, d1min: f64, dpos: f64, dneg: f64, eps2: f64) -> f6
 /// on h, or on all with [`Limiter::BarthJespersen`]); zero if the cell or a neighbour is
 /// dry. Writes the values `[h, b, u, v]` at the three edge midpoints (h clipped at 0) and
 /// the bed-slope source `Σ_e l_e g/2 h_e² n_e − g h |T| ∇η` (zero for a dry cell).
+///
+/// Limiter: the factor φ ≤ 1 keeps every edge value within the neighbours' range
+/// [q_min, q_max]: Barth–Jespersen φ = min(1, min_e d1/d2_e), Venkatakrishnan (1995) its
+/// smooth version f(d1, d2) = (d1² + ε² + 2 d1 d2)/(d1² + 2 d2² + d1 d2 + ε²) with
+/// ε = K (q_max − q_min), where d2_e = ∇q·(x_e − x_c) and d1 = q_max − q (d2 > 0) or
+/// q_min − q (d2 < 0). Both functions decrease in |d2| wherever they are below 1
+/// (|d1| < 2|d2|; at or above 2 they are ≥ 1, no limiting), so the minimum over the edges is
+/// reached at the largest positive and the most negative increment: two divisions per
+/// variable at most. The code is branch-free over the four variables (lanes), so it
+/// vectorises.
 #[allow(clippy::too_many_arguments)]
 #[inline(always)]
 fn reconstruct_cell(
@@ -1094,7 +1225,7 @@ fn reconstruct_cell(
     area: f64,
     dry: f64,
     g: f64,
-    limiter: Limiter,
+    venkat_k: [f64; 4],
     side: &mut [SideValue; 3],
     src: &mut [f64; 2],
 ) {
@@ -1105,44 +1236,75 @@ fn reconstruct_cell(
         prim[geom.nb[2] as usize],
     ];
     let wet = p[H] > dry;
-    let mut grad = [[0.0f64; 2]; 4];
-    if wet && geom.lsq && pn.iter().all(|q| q[H] > dry) {
-        for (var, gv) in grad.iter_mut().enumerate() {
-            let q = p[var];
-            let dq = [pn[0][var] - q, pn[1][var] - q, pn[2][var] - q];
-            let gx = geom.w[0][0] * dq[0] + geom.w[1][0] * dq[1] + geom.w[2][0] * dq[2];
-            let gy = geom.w[0][1] * dq[0] + geom.w[1][1] * dq[1] + geom.w[2][1] * dq[2];
-            let qmax = q.max(pn[0][var]).max(pn[1][var]).max(pn[2][var]);
-            let qmin = q.min(pn[0][var]).min(pn[1][var]).min(pn[2][var]);
-            let d2 = |k: usize| gx * geom.d[k][0] + gy * geom.d[k][1];
-            let (d20, d21, d22) = (d2(0), d2(1), d2(2));
-            let dpos = d20.max(d21).max(d22).max(0.0);
-            let dneg = d20.min(d21).min(d22).min(0.0);
-            let eps2 = if limiter == Limiter::Venkatakrishnan && var != H {
-                let r = VENKAT_K * (qmax - qmin);
-                r * r
-            } else {
-                0.0
+    let mut gx = [0.0f64; 4];
+    let mut gy = [0.0f64; 4];
+    if wet && geom.lsq && pn[0][H] > dry && pn[1][H] > dry && pn[2][H] > dry {
+        let w = &geom.w;
+        let d = &geom.d;
+        for v in 0..4 {
+            let q = p[v];
+            let dq = [pn[0][v] - q, pn[1][v] - q, pn[2][v] - q];
+            let ux = w[0][0] * dq[0] + w[1][0] * dq[1] + w[2][0] * dq[2];
+            let uy = w[0][1] * dq[0] + w[1][1] * dq[1] + w[2][1] * dq[2];
+            let qmax = fmax(fmax(q, pn[0][v]), fmax(pn[1][v], pn[2][v]));
+            let qmin = fmin(fmin(q, pn[0][v]), fmin(pn[1][v], pn[2][v]));
+            let d20 = ux * d[0][0] + uy * d[0][1];
+            let d21 = ux * d[1][0] + uy * d[1][1];
+            let d22 = ux * d[2][0] + uy * d[2][1];
+            let dpos = fmax(fmax(d20, d21), fmax(d22, 0.0));
+            let dneg = fmin(fmin(d20, d21), fmin(d22, 0.0));
+            let (d1p, d1n) = (qmax - q, qmin - q);
+            let r = venkat_k[v] * (qmax - qmin);
+            let eps2 = r * r;
+            let venkat = venkat_k[v] > 0.0;
+            // f(d1, d2) as num/den, for both extreme increments
+            let num = |d1: f64, d2: f64| {
+                if venkat {
+                    d1 * d1 + eps2 + 2.0 * d1 * d2
+                } else {
+                    d1
+                }
             };
-            let phi = limiter_factor(qmax - q, qmin - q, dpos, dneg, eps2);
-            *gv = [phi * gx, phi * gy];
+            let den = |d1: f64, d2: f64| {
+                if venkat {
+                    d1 * d1 + 2.0 * d2 * d2 + d1 * d2 + eps2
+                } else {
+                    d2
+                }
+            };
+            let lim_p = dpos > 1e-300 && d1p < 2.0 * dpos;
+            let lim_n = dneg < -1e-300 && -d1n < -2.0 * dneg;
+            let fp = num(d1p, dpos) / if lim_p { den(d1p, dpos) } else { 1.0 };
+            let fn_ = num(d1n, dneg) / if lim_n { den(d1n, dneg) } else { 1.0 };
+            let mut phi = 1.0;
+            if lim_p {
+                phi = fmin(phi, fp);
+            }
+            if lim_n {
+                phi = fmin(phi, fn_);
+            }
+            let phi = fmax(phi, 0.0);
+            gx[v] = phi * ux;
+            gy[v] = phi * uy;
         }
     }
     let mut s = [0.0; 2];
     for k in 0..3 {
         let d = geom.d[k];
-        let dot = |a: [f64; 2]| a[0] * d[0] + a[1] * d[1];
-        let he = p[H] + dot(grad[H]);
-        let h = he.max(0.0);
-        let eta = p[ETA] + dot(grad[ETA]);
-        side[k] = [h, eta - h, p[U] + dot(grad[U]), p[V] + dot(grad[V])];
+        let mut e = [0.0; 4];
+        for v in 0..4 {
+            e[v] = p[v] + (gx[v] * d[0] + gy[v] * d[1]);
+        }
+        let he = e[H];
+        let h = fmax(he, 0.0);
+        side[k] = [h, e[ETA] - h, e[U], e[V]];
         let pe = 0.5 * g * he * he;
         s[0] += pe * geom.ln[k][0];
         s[1] += pe * geom.ln[k][1];
     }
     *src = if wet {
         let a = area * g * p[H];
-        [s[0] - a * grad[ETA][0], s[1] - a * grad[ETA][1]]
+        [s[0] - a * gx[ETA], s[1] - a * gy[ETA]]
     } else {
         [0.0; 2]
     };
