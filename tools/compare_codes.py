@@ -19,7 +19,9 @@ error (1/|Omega|) sum |T| |h - h_Stoker(centroid)|.
 * GeoClaw (PyPI `clawpack`; the Fortran sources come from its sdist; needs gfortran):
   uniform Cartesian grid of about the same cell count (mx = 5 my), one AMR level (no
   refinement), wall boundaries, second order (MC limiter, transverse corrections) and
-  first order, CFL 0.9, compiled with -O2 -fopenmp, OMP_NUM_THREADS = threads.
+  first order, CFL 0.9, compiled with -O2 -fopenmp, OMP_NUM_THREADS = threads. Times and
+  cell updates are GeoClaw's own (timing.txt: integration wall and CPU time, total cell
+  updates, retaken steps included); steps = cell updates / cells.
 
 Meshes: gmsh Frontal-Delaunay triangulations of the rectangle with uniform target size
 giving about --sizes triangles, written to SCRATCH/meshes/dam_N.msh (MSH 4.1).
@@ -40,7 +42,6 @@ import argparse
 import json
 import math
 import os
-import resource
 import shutil
 import statistics
 import subprocess
@@ -392,7 +393,8 @@ def build_geoclaw(py, scratch):
         f.write(GEOCLAW_QINIT)
     env = dict(os.environ, CLAW=claw, CLAW_PYTHON=py, FC="gfortran")
     print("compiling GeoClaw (make .exe)", flush=True)
-    subprocess.run(["make", ".exe"], cwd=bdir, env=env, check=True, stdout=subprocess.DEVNULL)
+    subprocess.run(["make", ".exe"], cwd=bdir, env=env, check=True,
+                   stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
     return exe, claw
 
 
@@ -417,38 +419,57 @@ def run_geoclaw(py, scratch, cells, orders, threads, repeats):
             runs = []
             for _ in range(repeats):
                 env = dict(os.environ, OMP_NUM_THREADS=str(t))
-                r0 = resource.getrusage(resource.RUSAGE_CHILDREN)
-                w0 = time.perf_counter()
                 out = subprocess.run([exe], cwd=rdir, env=env, capture_output=True, text=True)
-                wall = time.perf_counter() - w0
-                r1 = resource.getrusage(resource.RUSAGE_CHILDREN)
                 if out.returncode != 0:
                     print(out.stdout[-2000:], out.stderr[-2000:], file=sys.stderr)
                     raise SystemExit("GeoClaw failed")
-                steps = sum(1 for l in out.stdout.splitlines() if l.strip().startswith("AMRCLAW: level 1"))
-                q = read_geoclaw_q(os.path.join(rdir, "fort.q0001"))
-                xc = (np.arange(mx) + 0.5) * (LX / mx)
-                exact = np.tile(stoker_depth(xc, T_END), my)
-                l1 = float(np.mean(np.abs(q[:, 0] - exact)))
+                wall, cpu, updates = read_geoclaw_timing(os.path.join(rdir, "timing.txt"))
+                xc, h = read_geoclaw_q(os.path.join(rdir, "fort.q0001"))
+                l1 = float(np.mean(np.abs(h - stoker_depth(xc, T_END))))
+                # steps from GeoClaw's own count of cell updates (retaken steps included)
                 runs.append(dict(code="geoclaw", scheme=f"order {order}" + (" (MC, transverse)" if order == 2 else ""),
-                                 order=order, cells=mx * my, threads=t, wall_s=wall,
-                                 cpu_s=(r1.ru_utime + r1.ru_stime) - (r0.ru_utime + r0.ru_stime),
-                                 steps=steps, l1=l1))
+                                 order=order, cells=mx * my, threads=t, wall_s=wall, cpu_s=cpu,
+                                 steps=round(updates / (mx * my)), l1=l1))
             rows.append(median_row(runs))
     return rows
 
 
 def read_geoclaw_q(path):
-    """Cell values (h, hu, hv, eta) of a one-grid ASCII fort.q file, row by row (x fastest)."""
+    """Cell-centre x and depth h of every cell of an ASCII fort.q file (all grids of level 1)."""
     import numpy as np
-    vals = []
+    xs, hs = [], []
     with open(path) as f:
-        lines = f.readlines()
-    for line in lines[9:]:
-        parts = line.split()
-        if len(parts) == 4:
-            vals.append([float(p.replace("D", "E")) for p in parts])
-    return np.array(vals)
+        lines = f.read().splitlines()
+    i = 0
+    while i < len(lines):
+        if lines[i].strip().endswith("grid_number"):
+            mx = int(lines[i + 2].split()[0])
+            my = int(lines[i + 3].split()[0])
+            xlow = float(lines[i + 4].split()[0].replace("D", "E"))
+            dx = float(lines[i + 6].split()[0].replace("D", "E"))
+            i += 8
+            vals = []
+            while len(vals) < mx * my and i < len(lines):
+                parts = lines[i].split()
+                if len(parts) == 4:
+                    vals.append(float(parts[0].replace("D", "E")))
+                i += 1
+            xc = xlow + (np.arange(mx) + 0.5) * dx
+            xs.append(np.tile(xc, my))
+            hs.append(np.array(vals))
+        else:
+            i += 1
+    return np.concatenate(xs), np.concatenate(hs)
+
+
+def read_geoclaw_timing(path):
+    """(wall s, CPU s, cell updates) of the integration, from GeoClaw's timing.txt."""
+    with open(path) as f:
+        for line in f:
+            parts = line.split()
+            if parts and parts[0] == "total" and len(parts) == 4:
+                return float(parts[1]), float(parts[2]), float(parts[3].replace("D", "E"))
+    raise SystemExit(f"no timing in {path}")
 
 
 # ---------------------------------------------------------------- table

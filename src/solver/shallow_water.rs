@@ -247,10 +247,9 @@ type SideValue = [f64; 4];
 struct CellGeom {
     /// least-squares weights: ∇q = Σ_k w_k (q_{nb_k} − q_c); zero across boundary edges
     w: [[f64; 2]; 3],
-    /// edge midpoint minus cell centroid
+    /// edge midpoint minus cell centroid (the edge vectors follow: node k+1 − node k =
+    /// 2 (d_{k+1} − d_{k+2}), so l_k n_k = (E_y, −E_x) needs no storage)
     d: [[f64; 2]; 3],
-    /// edge length times the normal pointing out of the cell
-    ln: [[f64; 2]; 3],
     /// neighbour across the edge (the cell itself across a boundary edge)
     nb: [u32; 3],
     /// the least-squares system is regular (≥ 2 neighbours, well-conditioned)
@@ -835,6 +834,15 @@ impl<'m> ShallowWaterSolver<'m> {
         let area = &self.mesh.cell_area;
         let second = self.opts.order == Order::Second;
         let f = |c: usize| -> ([f64; 3], f64) {
+            // the records of edges shared with cells ahead were written long ago: fetch
+            // them early (the gather is otherwise bound by these cache misses)
+            if let Some(ahead) = links.get(c + GATHER_PREFETCH) {
+                for &e in &ahead.edges {
+                    if let Some(r) = edge.get(e as usize) {
+                        prefetch(r);
+                    }
+                }
+            }
             let lk = &links[c];
             let mut r = [0.0; 3];
             let mut rate: f64 = 0.0;
@@ -886,6 +894,22 @@ impl<'m> ShallowWaterSolver<'m> {
                 .fold(0.0, f64::max)
         };
     }
+}
+
+/// How many cells ahead the gather prefetches edge records.
+const GATHER_PREFETCH: usize = 12;
+
+/// Hint the CPU to load the cache line of `r` (no effect on values).
+#[inline(always)]
+fn prefetch<T>(r: &T) {
+    #[cfg(target_arch = "x86_64")]
+    // SAFETY: a prefetch is only a hint: it never faults and changes no memory.
+    unsafe {
+        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+        _mm_prefetch::<_MM_HINT_T0>(r as *const T as *const i8);
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    let _ = r;
 }
 
 /// Cells per task of the reconstruction (the split does not change any value).
@@ -1100,8 +1124,6 @@ fn precompute_geometry(m: &Mesh) -> (Vec<CellGeom>, Vec<CellLinks>, Vec<EdgeGeom
             }
             let mid = m.edge_midpoint[e];
             g.d[k] = [mid[0] - cen[0], mid[1] - cen[1]];
-            let (s, l, nrm) = (m.normal_sign(c, e), m.edge_length[e], m.edge_normal[e]);
-            g.ln[k] = [s * l * nrm[0], s * l * nrm[1]];
             match m.neighbour(c, e) {
                 Some(j) => {
                     g.nb[k] = j as u32;
@@ -1289,8 +1311,9 @@ fn reconstruct_cell(
         }
     }
     let mut s = [0.0; 2];
+    let dd = &geom.d;
     for k in 0..3 {
-        let d = geom.d[k];
+        let d = dd[k];
         let mut e = [0.0; 4];
         for v in 0..4 {
             e[v] = p[v] + (gx[v] * d[0] + gy[v] * d[1]);
@@ -1299,8 +1322,12 @@ fn reconstruct_cell(
         let h = fmax(he, 0.0);
         side[k] = [h, e[ETA] - h, e[U], e[V]];
         let pe = 0.5 * g * he * he;
-        s[0] += pe * geom.ln[k][0];
-        s[1] += pe * geom.ln[k][1];
+        // l_k n_k out of the cell: the anticlockwise edge vector node k → k+1, turned
+        let (d1, d2) = (dd[(k + 1) % 3], dd[(k + 2) % 3]);
+        let ex = 2.0 * (d1[0] - d2[0]);
+        let ey = 2.0 * (d1[1] - d2[1]);
+        s[0] += pe * ey;
+        s[1] -= pe * ex;
     }
     *src = if wet {
         let a = area * g * p[H];
