@@ -184,7 +184,7 @@ mod tests {
         assert_eq!(ta, tb, "element tags must be carried");
         let (da, db) = (mean_neighbour_distance(&a), mean_neighbour_distance(&b));
         println!("mean neighbour index distance: shuffled {da:.1}, Hilbert {db:.1}");
-        // measured: shuffled ≈ 1.4e3, Hilbert ≈ 10
+        // measured: shuffled 473, Hilbert 16.2
         assert!(db < 0.05 * da, "Hilbert {db} vs shuffled {da}");
         assert!(db < 30.0, "Hilbert order neighbour distance {db}");
     }

@@ -30,6 +30,14 @@
 //!
 //! Parallelism: the edge loop writes one record per edge and the cell loop gathers its three
 //! edges in a fixed order, so the serial and the rayon paths give **bitwise identical** results.
+//!
+//! Performance layout (docs/performance.md): the geometry the kernels need is precomputed
+//! per solver (least-squares weights, midpoint offsets, neighbours, gather links); the
+//! reconstruction writes each cell's values at its three edge midpoints once, the edge loop
+//! reads two of them (interior edges processed in the order of their larger cell), the
+//! gather sums three length-scaled records and also yields the time-step rate. The
+//! reconstruction and edge loops run on fixed chunks, compiled for AVX2 where the CPU has
+//! it (same results bit for bit: no FMA). Cell order: [`crate::mesh_order`].
 
 use std::time::{Duration, Instant};
 
