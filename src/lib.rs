@@ -22,6 +22,7 @@ pub mod flux;
 pub mod gmsh;
 pub mod guard;
 pub mod mesh;
+pub mod mesh_order;
 pub mod output;
 pub mod raster;
 pub mod run;
