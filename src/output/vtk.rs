@@ -290,7 +290,16 @@ impl Observer for VtkSeries {
                 // never-reached cells carry the map fill value, never NaN
                 (
                     "arrival_time".into(),
-                    maps.arrival_time.iter().map(|&t| if t.is_finite() { t } else { super::MAP_FILL_VALUE }).collect(),
+                    maps.arrival_time
+                        .iter()
+                        .map(|&t| {
+                            if t.is_finite() {
+                                t
+                            } else {
+                                super::MAP_FILL_VALUE
+                            }
+                        })
+                        .collect(),
                 ),
                 ("bed".into(), self.bed.clone()),
             ],

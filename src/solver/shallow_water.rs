@@ -39,9 +39,11 @@
 //! reconstruction and edge loops run on fixed chunks, compiled for AVX2 where the CPU has
 //! it (same results bit for bit: no FMA). Cell order: [`crate::mesh_order`].
 
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use rayon::prelude::*;
+
+use super::PhaseTimers;
 
 use crate::boundary::{inflow_ghost_depth, BoundaryCondition};
 use crate::flux::{NumericalFlux, Sw1d};
@@ -207,18 +209,9 @@ impl Phase {
     }
 }
 
-/// Wall time spent per phase.
-#[derive(Debug, Clone, Default)]
-pub struct PhaseTimers {
-    /// durations indexed like [`PHASES`]
-    pub total: [Duration; 6],
-}
-
-impl PhaseTimers {
-    fn add(&mut self, p: Phase, since: Instant) -> Instant {
-        let now = Instant::now();
-        self.total[p as usize] += now - since;
-        now
+impl From<Phase> for usize {
+    fn from(p: Phase) -> usize {
+        p as usize
     }
 }
 

@@ -119,9 +119,11 @@
 //! walls and open (transmissive) edges. Parallelism: per-edge records, then per-cell gathers in
 //! a fixed order ⇒ serial and rayon runs are bitwise identical.
 
-use std::time::{Duration, Instant};
+use std::time::Instant;
 
 use rayon::prelude::*;
+
+use super::PhaseTimers;
 
 use crate::closures::{
     bed_excess_pressure_factor, critical_fraction_closure_b, dilatancy_rate_closure_c,
@@ -500,18 +502,9 @@ impl Phase {
     }
 }
 
-/// Wall time spent per phase.
-#[derive(Debug, Clone, Default)]
-pub struct PhaseTimers {
-    /// durations indexed like [`PHASES`]
-    pub total: [Duration; 6],
-}
-
-impl PhaseTimers {
-    fn add(&mut self, p: Phase, since: Instant) -> Instant {
-        let now = Instant::now();
-        self.total[p as usize] += now - since;
-        now
+impl From<Phase> for usize {
+    fn from(p: Phase) -> usize {
+        p as usize
     }
 }
 
