@@ -29,7 +29,8 @@ X (NPOIN), Y (NPOIN), then per time: a time record and one NPOIN record per vari
 Only the first time record is read. A stray byte after the last record is ignored.
 
 `--summary` prints counts and ranges (nodes, triangles, boundary nodes, area range, bed
-range, the variables with their ranges at t = 0) and writes nothing unless OUT is given.
+range, the variables with their ranges and integrals over the mesh at t = 0; the integral of
+WATER DEPTH is the initial water volume) and writes nothing unless OUT is given.
 Needs numpy.
 """
 
@@ -58,7 +59,7 @@ class Selafin:
         self._pos = 0
         self._record_no = 0
         title = self._record("title")
-        self.title = title.decode("latin-1").rstrip()
+        self.title = "".join(c if c.isprintable() else " " for c in title.decode("latin-1")).rstrip()
         nbv = self._ints(self._record("NBV"), "NBV")
         if len(nbv) != 2:
             raise self._err("NBV", f"expected 2 integers, found {len(nbv)}")
@@ -280,10 +281,15 @@ def main(argv=None):
         print(f"{a.slf}: {slf.title}")
         for k, v in info.items():
             print(f"  {k}: {v}")
+        area = slf.areas()
         for name in slf.var_names:
             if name in slf.values:
                 v = slf.values[name]
-                print(f"  variable {name!r} at t = {slf.time}: {v.min():.6g} .. {v.max():.6g}")
+                integral = float((v[slf.triangles].mean(axis=1) * area).sum())
+                print(
+                    f"  variable {name!r} at t = {slf.time}: {v.min():.6g} .. {v.max():.6g}, "
+                    f"integral {integral:.9e} (per triangle: mean of its nodes x area)"
+                )
     if a.out:
         print(f"wrote {a.out}: {info['nodes']} nodes, {info['triangles']} triangles, "
               f"{info['boundary_edges']} boundary edges {info['tags']}")
