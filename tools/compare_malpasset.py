@@ -4,6 +4,7 @@
     python3 tools/compare_malpasset.py --mesh small --order 2          # convert, run, compare
     python3 tools/compare_malpasset.py --mesh large --order 1 --threads 1
     python3 tools/compare_malpasset.py --mesh small --order 2 --no-run # compare an earlier run
+    python3 tools/compare_malpasset.py --markdown   # tables of every finished run (docs/validation.md)
 
 Steps (from the repository root; the data folder is ../shared/data or $LAHAR_DATA):
   1. convert geo_malpasset-MESH.slf/.cli into out/malpasset/malpasset-MESH.msh with
@@ -23,9 +24,9 @@ Steps (from the repository root; the data folder is ../shared/data or $LAHAR_DAT
        - the mean absolute error (MAE) of the maximum level over P1-P11, P15 and S6-S14 (points
          below their observed level), and apart over P12, P13, P14, P16, P17 (which sit above
          their observed high-water mark on the mesh bed, SOURCE.md), and the MAE of arrival;
-       - whether the flood reaches the sea: the first time a land cell (bed >= 0) next to the
-         sea (any cell whose initial depth is > 0 east of x = 10 000 m) is reached
-         (arrival_time map, depth > [output] arrival_threshold);
+       - whether the flood reaches the sea: the first time a land cell (bed >= 0) sharing a node
+         with the sea (the cells initially wet east of x = 10 000 m) is reached (arrival_time
+         map, depth > [output] arrival_threshold = 0.01 m);
        - the volume balance error from the run log.
   4. write PNG charts out/malpasset/MESH-oN_levels.png (observed vs simulated max levels),
      MESH-oN_arrival.png (arrival times) and MESH-oN_gauges.png (free-surface records at S6-S14),
@@ -158,9 +159,8 @@ def compare(mesh, order, out, tag, obs, wall_cmd=None, charts=True):
     maxd = np.ma.filled(nc["max_depth"][:].astype(float), np.nan)
     arr = np.ma.filled(nc["arrival_time"][:].astype(float), np.nan)
     h0 = np.asarray(nc["depth"][0, :], dtype=float)
-    xs = [v for v in nc.variables if v.endswith("face_x")]
-    ys = [v for v in nc.variables if v.endswith("face_y")]
-    cx = np.asarray(nc[xs[0]][:], dtype=float) if xs else None
+    cx = np.asarray(nc["mesh2d_face_x"][:], dtype=float)
+    faces = np.asarray(nc["mesh2d_face_nodes"][:], dtype=np.int64)
     nc.close()
 
     rows = []
@@ -202,16 +202,16 @@ def compare(mesh, order, out, tag, obs, wall_cmd=None, charts=True):
         "log": log,
         "command": wall_cmd,
     }
-    # flood reaches the sea: land cells next to the initially wet sea
-    if cx is not None:
-        sea = (h0 > 0) & (cx > 10000.0)
-        land = (~sea) & (bed >= 0.0) & (cx > 10000.0)
-        # land cells within 200 m (in x) of the sea's west edge
-        x_sea = cx[sea].min() if sea.any() else np.inf
-        coast = land & (cx > x_sea - 200.0)
-        reached = coast & np.isfinite(arr)
-        summary["sea_reached_s"] = float(arr[reached].min()) if reached.any() else None
-        summary["sea_west_edge_x"] = float(x_sea)
+    # flood reaches the sea: the first arrival at a land cell (bed >= 0) that shares a node
+    # with a cell of the sea (initially wet, east of x = 10 km)
+    sea = (h0 > 0) & (cx > 10000.0)
+    sea_nodes = np.zeros(faces.max() + 1, dtype=bool)
+    sea_nodes[faces[sea].ravel()] = True
+    coast = (~sea) & (bed >= 0.0) & sea_nodes[faces].any(axis=1)
+    reached = coast & np.isfinite(arr)
+    summary["coast_cells"] = int(coast.sum())
+    summary["coast_cells_reached"] = int(reached.sum())
+    summary["sea_reached_s"] = float(arr[reached].min()) if reached.any() else None
     print_table(summary)
     base = os.path.join(ROOT, "out", "malpasset", tag)
     with open(base + "_summary.json", "w", encoding="utf-8") as f:
@@ -248,7 +248,10 @@ def print_table(s):
         v, n = s[k]
         print(f"{label}: {fmt(v, 2)} over {n} points")
     if "sea_reached_s" in s:
-        print(f"flood reaches the coast (first land cell within 200 m of the sea reached): {fmt(s['sea_reached_s'], 0)} s")
+        print(
+            f"flood reaches the sea: first arrival at a coastal land cell {fmt(s['sea_reached_s'], 0)} s "
+            f"({s['coast_cells_reached']} of {s['coast_cells']} coastal cells reached)"
+        )
     lg = s["log"]
     print(
         f"run: {lg['steps']} steps, wall {lg['wall_s']:.0f} s, {lg['cell_updates_per_s']:.3e} cell-updates/s, "
@@ -314,7 +317,43 @@ def plot(s, g, base):
     plt.close(fig)
 
 
+def markdown():
+    """Print the tables of docs/validation.md from every out/malpasset/*_summary.json."""
+    runs = []
+    for tag in ("small-o1", "small-o2", "large-o1", "large-o2"):
+        p = os.path.join(ROOT, "out", "malpasset", f"{tag}_summary.json")
+        if os.path.exists(p):
+            runs.append((tag, json.load(open(p, encoding="utf-8"))))
+    if not runs:
+        sys.exit("compare_malpasset: no out/malpasset/*_summary.json yet")
+    head = "| point | bed (m) | observed max (m) | " + " | ".join(f"{t} max (m)" for t, _ in runs)
+    head += " | observed arrival (s) | " + " | ".join(f"{t} arrival (s)" for t, _ in runs) + " |"
+    print(head)
+    print("|" + "---|" * (3 + 2 * len(runs) + 1))
+    for k, r0 in enumerate(runs[0][1]["rows"]):
+        name = r0["name"] + (" *" if r0["name"] in HIGH_POINTS else "")
+        cells = [name, fmt(r0["bed"], 2), fmt(r0["obs_max"], 2)]
+        cells += [fmt(s["rows"][k]["sim_max"], 2) for _, s in runs]
+        cells += [fmt(r0["obs_arrival"], 0)]
+        cells += [fmt(s["rows"][k]["sim_arrival"], 0) for _, s in runs]
+        print("| " + " | ".join(cells) + " |")
+    print()
+    print("| run | MAE max level P1-P11, P15, S6-S14 (m) | MAE max P (below) (m) | MAE max S (m) | MAE max P12 P13 P14 P16 P17 (m) | MAE arrival S6-S14 (s) | MAE arrival, 0.01 m (s) | coast reached (s) | balance error | steps | solver wall (s) |")
+    print("|---|---|---|---|---|---|---|---|---|---|---|")
+    for t, s in runs:
+        lg = s["log"]
+        print(
+            f"| {t} | {fmt(s['mae_max_level_below'][0], 2)} | {fmt(s['mae_max_level_P_below'][0], 2)} | "
+            f"{fmt(s['mae_max_level_S'][0], 2)} | {fmt(s['mae_max_level_high_points'][0], 2)} | "
+            f"{fmt(s['mae_arrival_S'][0], 1)} | {fmt(s['mae_arrival_S_1cm'][0], 1)} | {fmt(s.get('sea_reached_s'), 0)} | "
+            f"{lg['balance_error']:.1e} | {lg['steps']} | {lg['wall_s']:.0f} |"
+        )
+
+
 def main():
+    if "--markdown" in sys.argv:
+        markdown()
+        return
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--mesh", choices=("small", "large"), default="small")
     ap.add_argument("--order", type=int, choices=(1, 2), default=2)
