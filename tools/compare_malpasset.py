@@ -5,6 +5,7 @@
     python3 tools/compare_malpasset.py --mesh large --order 1 --threads 1
     python3 tools/compare_malpasset.py --mesh small --order 2 --no-run # compare an earlier run
     python3 tools/compare_malpasset.py --markdown   # tables of every finished run (docs/validation.md)
+    python3 tools/compare_malpasset.py --window 1500 small-o1 small-o2-t1500   # runs over 0-1500 s
 
 Steps (from the repository root; the data folder is ../shared/data or $LAHAR_DATA):
   1. convert geo_malpasset-MESH.slf/.cli into out/malpasset/malpasset-MESH.msh with
@@ -86,7 +87,7 @@ def variant_scene(mesh, order, threads, end=None):
     """Write the scene variant; return (scene path, output folder)."""
     src = os.path.join(ROOT, "scenes", "malpasset", f"{mesh}.toml")
     text = open(src, encoding="utf-8").read()
-    tag = f"{mesh}-o{order}"
+    tag = f"{mesh}-o{order}" + ("" if end is None else f"-t{end:g}")
     out = os.path.join(ROOT, "out", "malpasset", tag)
     msh = ensure_mesh(mesh)
     text, n1 = re.subn(r'(?m)^file = ".*"$', f'file = "{msh}"', text, count=1)
@@ -320,7 +321,7 @@ def plot(s, g, base):
 def markdown():
     """Print the tables of docs/validation.md from every out/malpasset/*_summary.json."""
     runs = []
-    for tag in ("small-o1", "small-o2", "large-o1", "large-o2"):
+    for tag in ("small-o1", "small-o2", "small-o2-t1500", "large-o1", "large-o2"):
         p = os.path.join(ROOT, "out", "malpasset", f"{tag}_summary.json")
         if os.path.exists(p):
             runs.append((tag, json.load(open(p, encoding="utf-8"))))
@@ -350,7 +351,51 @@ def markdown():
         )
 
 
+def window(tags, t_max):
+    """Markdown table comparing runs over 0..t_max only (e.g. a shorter second-order run with
+    the full first-order one): maximum level from the 1 s gauge records with t <= t_max, and
+    arrival (depth above the dry depth) if before t_max."""
+    obs = read_observations(os.path.join(data_dir(), "malpasset", "malpasset_observations.csv"))
+    runs = []
+    for tag in tags:
+        mesh = tag.split("-")[0]
+        runs.append((tag, read_gauges(os.path.join(ROOT, "out", "malpasset", tag))))
+    print(f"| point | observed max (m) | " + " | ".join(f"{t} max, t ≤ {t_max:g} s" for t, _ in runs)
+          + " | observed arrival (s) | " + " | ".join(f"{t} arrival (s)" for t, _ in runs) + " |")
+    print("|" + "---|" * (2 + 2 * len(runs) + 1))
+    err = {t: {"max": [], "arr": []} for t, _ in runs}
+    for o in obs:
+        if o["max_level"] is None:
+            continue
+        cells = [o["name"] + (" *" if o["name"] in HIGH_POINTS else ""), fmt(o["max_level"], 2)]
+        arrs = []
+        for t, g in runs:
+            d = g[o["name"]]
+            k = d["t"] <= t_max + 1e-9
+            m = float(d["eta"][k].max())
+            cells.append(fmt(m, 2))
+            if o["name"] not in HIGH_POINTS:
+                err[t]["max"].append(abs(m - o["max_level"]))
+            a = first_above(d["t"][k], d["depth"][k], 1e-6)
+            arrs.append(a)
+            if o["arrival"] is not None and a is not None:
+                err[t]["arr"].append(abs(a - o["arrival"]))
+        cells.append(fmt(o["arrival"], 0))
+        cells += [fmt(a, 0) for a in arrs]
+        print("| " + " | ".join(cells) + " |")
+    print()
+    for t, _ in runs:
+        e = err[t]
+        print(f"- {t}, t ≤ {t_max:g} s: MAE of the maximum level over P1-P11, P15, S6-S14 "
+              f"{np.mean(e['max']):.2f} m ({len(e['max'])} points); MAE of arrival {np.mean(e['arr']):.1f} s "
+              f"({len(e['arr'])} gauges arrived)")
+
+
 def main():
+    if "--window" in sys.argv:
+        k = sys.argv.index("--window")
+        window(sys.argv[k + 2:], float(sys.argv[k + 1]))
+        return
     if "--markdown" in sys.argv:
         markdown()
         return
