@@ -146,6 +146,7 @@ fn small_scene_starts_from_the_slf_state_and_conserves_volume() {
         &RunOptions {
             out_dir: Some(dir.join("out")),
             quiet: true,
+            ..Default::default()
         },
     )
     .unwrap();

@@ -120,6 +120,7 @@ fn flume_mesh_and_scene_start_exactly_and_conserve_volume() {
         &RunOptions {
             out_dir: Some(dir.join("out")),
             quiet: true,
+            ..Default::default()
         },
     )
     .unwrap();
