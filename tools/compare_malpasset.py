@@ -83,7 +83,7 @@ def ensure_mesh(mesh):
     return msh
 
 
-def variant_scene(mesh, order, threads, end=None):
+def variant_scene(mesh, order, threads, end=None, checkpoint_minutes=0.0):
     """Write the scene variant; return (scene path, output folder)."""
     src = os.path.join(ROOT, "scenes", "malpasset", f"{mesh}.toml")
     text = open(src, encoding="utf-8").read()
@@ -98,6 +98,8 @@ def variant_scene(mesh, order, threads, end=None):
     text = re.sub(r"(?m)^\[numerics\]$", f"[numerics]\nthreads = {threads}", text, count=1)
     if end is not None:
         text = re.sub(r"(?m)^end = .*$", f"end = {end}", text, count=1)
+    if checkpoint_minutes > 0:
+        text += f"\n[checkpoint]\nwall_minutes = {checkpoint_minutes:g}\n"
     path = os.path.join(ROOT, "out", "malpasset", f"{tag}.toml")
     with open(path + ".tmp", "w", encoding="utf-8") as f:
         f.write(text)
@@ -105,10 +107,11 @@ def variant_scene(mesh, order, threads, end=None):
     return path, out, tag
 
 
-def run(scene):
-    exe = os.path.join(ROOT, "target", "release", "lahar")
+def run(scene, resume=False):
+    # LAHAR_BIN: a copy of the binary, so that rebuilding during a long run is safe
+    exe = os.environ.get("LAHAR_BIN", os.path.join(ROOT, "target", "release", "lahar"))
     t0 = time.time()
-    subprocess.run([exe, "run", scene, "--quiet"], check=True)
+    subprocess.run([exe, "run", scene, "--quiet"] + (["--resume"] if resume else []), check=True)
     return time.time() - t0
 
 
@@ -405,14 +408,18 @@ def main():
     ap.add_argument("--threads", type=int, default=0, help="solver threads (0: all cores)")
     ap.add_argument("--end", type=float, help="override the end time (s), for a quick look")
     ap.add_argument("--no-run", action="store_true", help="compare an existing run")
+    ap.add_argument("--checkpoint-minutes", type=float, default=0.0,
+                    help="write a checkpoint every so many wall minutes (long runs)")
+    ap.add_argument("--resume", action="store_true",
+                    help="continue the run from its newest checkpoint")
     ap.add_argument("--no-charts", action="store_true")
     a = ap.parse_args()
     obs = read_observations(os.path.join(data_dir(), "malpasset", "malpasset_observations.csv"))
-    scene, out, tag = variant_scene(a.mesh, a.order, a.threads, a.end)
+    scene, out, tag = variant_scene(a.mesh, a.order, a.threads, a.end, a.checkpoint_minutes)
     cmd = f"target/release/lahar run {os.path.relpath(scene, ROOT)} --quiet"
     if not a.no_run:
         print(f"running {cmd}", flush=True)
-        w = run(scene)
+        w = run(scene, a.resume)
         print(f"wall time {w:.0f} s", flush=True)
     compare(a.mesh, a.order, out, tag, obs, cmd, not a.no_charts)
 
