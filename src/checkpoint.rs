@@ -126,6 +126,10 @@ impl Checkpoint {
             None => Err(self.entry_err(name, "missing")),
         }
     }
+    /// Whether an entry exists.
+    pub fn has(&self, name: &str) -> bool {
+        self.entries.contains_key(name)
+    }
     /// One f64.
     pub fn scalar(&self, name: &str) -> Result<f64, CheckpointError> {
         Ok(self.f64s(name, Some(1))?[0])

@@ -75,6 +75,9 @@ pub struct Scene {
     /// Which member of the model hierarchy.
     #[serde(default)]
     pub model: ModelSection,
+    /// Material of the two-phase members.
+    #[serde(default)]
+    pub material: MaterialSection,
     /// Numerical options.
     #[serde(default)]
     pub numerics: NumericsSection,
@@ -128,16 +131,44 @@ pub struct TopographySection {
     pub variable: Option<String>,
 }
 
-/// `[model]`
+/// `[model]`: the member of the model hierarchy and its physics switches.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct ModelSection {
-    /// `"shallow-water"` (later issues add the other members).
+    /// the member: `"shallow-water"` (default), `"two-layer"`, `"submarine-avalanche"`,
+    /// `"dry-granular"`, `"two-velocity"`, `"three-velocity"`, or `"auto"` (the advisor picks
+    /// the simplest member valid for the scene and the log says why)
     #[serde(default = "default_kind")]
     pub kind: ModelKind,
     /// gravity (m/s²)
     #[serde(default = "default_g")]
     pub gravity: f64,
+    /// inclination θ of the reference plane (degrees, default 0: the DEM is the bed b and
+    /// thicknesses are vertical). θ > 0 tilts the plane down towards +x.
+    #[serde(default)]
+    pub slope_angle: f64,
+    /// dilatancy closure (§4.6): `"off"` (default), `"A"` (4.52), `"B"` (4.54), `"C"` (4.55–4.56)
+    #[serde(default)]
+    pub dilatancy: DilatancyKind,
+    /// excess pore pressure expansion: `"case-I"` (4.15), the only one implemented
+    #[serde(default)]
+    pub pore_pressure: PorePressureKind,
+    /// Coulomb friction of the solid on the bed (4.10b) (default true)
+    #[serde(default = "yes")]
+    pub coulomb: bool,
+    /// the viscous bed friction K₁η_fγ̇ of (5.4b) (default false)
+    #[serde(default)]
+    pub viscous_friction: bool,
+    /// interface friction k_i (2.40): a constant (kg m⁻² s⁻¹) or `{ quadratic = c }` for
+    /// k_i = c ρ_f |u_f − u| (default 0)
+    #[serde(default)]
+    pub k_i: FrictionCoefficient,
+    /// bed friction of the pore fluid k_b (2.33), same forms (default 0)
+    #[serde(default)]
+    pub k_b: FrictionCoefficient,
+    /// lower bound of φ_c^eq in closure (A) (numerical safeguard, default 0.4)
+    #[serde(default = "default_min_critical")]
+    pub min_critical_fraction: f64,
 }
 
 fn default_kind() -> ModelKind {
@@ -146,12 +177,23 @@ fn default_kind() -> ModelKind {
 fn default_g() -> f64 {
     9.81
 }
+fn default_min_critical() -> f64 {
+    0.4
+}
 
 impl Default for ModelSection {
     fn default() -> Self {
         Self {
             kind: ModelKind::ShallowWater,
             gravity: 9.81,
+            slope_angle: 0.0,
+            dilatancy: DilatancyKind::Off,
+            pore_pressure: PorePressureKind::CaseI,
+            coulomb: true,
+            viscous_friction: false,
+            k_i: FrictionCoefficient::default(),
+            k_b: FrictionCoefficient::default(),
+            min_critical_fraction: 0.4,
         }
     }
 }
@@ -160,8 +202,225 @@ impl Default for ModelSection {
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum ModelKind {
-    /// φ ≡ 0: shallow water (paper §4.6).
+    /// φ ≡ 0: shallow water (paper §4.6), solved by the shallow-water solver (order 1 or 2).
     ShallowWater,
+    /// φ ≡ 1: two-layer shallow water.
+    TwoLayer,
+    /// β → ∞, Φ = 0: submarine avalanche (Fernández-Nieto et al. 2008).
+    SubmarineAvalanche,
+    /// ρ_f = 0: dry granular flow with dilatancy.
+    DryGranular,
+    /// k_i → ∞: the two-velocity model (§4.3).
+    TwoVelocity,
+    /// the full three-velocity model (§4.1).
+    ThreeVelocity,
+    /// the simplest member valid for the scene (`lahar advise` explains the choice).
+    Auto,
+}
+
+impl ModelKind {
+    /// Name as written in scene files.
+    pub fn name(self) -> &'static str {
+        match self {
+            ModelKind::ShallowWater => "shallow-water",
+            ModelKind::TwoLayer => "two-layer",
+            ModelKind::SubmarineAvalanche => "submarine-avalanche",
+            ModelKind::DryGranular => "dry-granular",
+            ModelKind::TwoVelocity => "two-velocity",
+            ModelKind::ThreeVelocity => "three-velocity",
+            ModelKind::Auto => "auto",
+        }
+    }
+}
+
+/// `[model] dilatancy`
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+pub enum DilatancyKind {
+    /// Φ = 0
+    #[default]
+    #[serde(rename = "off")]
+    Off,
+    /// closure (A) (4.52)
+    A,
+    /// closure (B) (4.54)
+    B,
+    /// closure (C) (4.55–4.56), case (I) form
+    C,
+}
+
+/// `[model] pore_pressure`
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+pub enum PorePressureKind {
+    /// case (I), (4.15): strong drag
+    #[default]
+    #[serde(rename = "case-I")]
+    CaseI,
+}
+
+/// A friction coefficient between fluid layers or at the bed: a number or `{ quadratic = c }`.
+#[derive(Debug, Clone, Copy, PartialEq, Deserialize)]
+#[serde(untagged)]
+pub enum FrictionCoefficient {
+    /// a constant coefficient (kg m⁻² s⁻¹)
+    Constant(f64),
+    /// k = c ρ_f |Δu|
+    Quadratic {
+        /// the dimensionless c
+        quadratic: f64,
+    },
+}
+
+impl Default for FrictionCoefficient {
+    fn default() -> Self {
+        FrictionCoefficient::Constant(0.0)
+    }
+}
+
+/// `[material]`: the grains, the fluid and the closure constants of the two-phase members
+/// (defaults: the dense high-viscosity data of §5 for the constants, water for the fluid).
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct MaterialSection {
+    /// grain density ρ_s (kg m⁻³, default 2500)
+    #[serde(default = "default_rho_s")]
+    pub rho_s: f64,
+    /// fluid density ρ_f (kg m⁻³, default 1000; the dry-granular member uses 0)
+    #[serde(default = "default_rho_f")]
+    pub rho_f: f64,
+    /// fluid viscosity η_f (Pa s, default 1e-3)
+    #[serde(default = "default_eta_f")]
+    pub eta_f: f64,
+    /// permeability law κ(φ) (default Kozeny–Carman with d = 1 mm)
+    #[serde(default)]
+    pub permeability: PermeabilitySpec,
+    /// static friction coefficient tan δ: a number, raster or polygons (default 0.58 ≈ tan 30°)
+    #[serde(default = "default_tan_delta")]
+    pub tan_delta: FieldSpec,
+    /// static critical volume fraction φ_c^stat of (4.52) (default 0.582)
+    #[serde(default = "default_phi_c")]
+    pub phi_c_stat: f64,
+    /// dilatancy constant K of (2.17), (4.51) (default 4.09)
+    #[serde(default = "default_k")]
+    pub dilatancy_k: f64,
+    /// K₁ of (5.4b) (default 90.5)
+    #[serde(default = "default_k1")]
+    pub k1: f64,
+    /// K₂ of (4.52) (default 25)
+    #[serde(default = "default_k2")]
+    pub k2: f64,
+    /// shear-rate factor c in γ̇ = c|v|/h_m: 1 (§4.6) or 3 ((5.9), the default)
+    #[serde(default = "default_shear_factor")]
+    pub shear_rate_factor: f64,
+    /// critical-pressure law p_c^eq(φ) = p₀(exp((φ−φ_min)/a) − 1) of closures (B), (C)
+    #[serde(default)]
+    pub critical_pressure: Option<CriticalPressureSpec>,
+    /// K_p of (2.25) for closure (C) (Pa⁻¹)
+    #[serde(default)]
+    pub k_p: Option<f64>,
+}
+
+fn default_rho_s() -> f64 {
+    2500.0
+}
+fn default_rho_f() -> f64 {
+    1000.0
+}
+fn default_eta_f() -> f64 {
+    1e-3
+}
+fn default_tan_delta() -> FieldSpec {
+    FieldSpec::Constant(0.58)
+}
+fn default_phi_c() -> f64 {
+    0.582
+}
+fn default_k() -> f64 {
+    4.09
+}
+fn default_k1() -> f64 {
+    90.5
+}
+fn default_k2() -> f64 {
+    25.0
+}
+fn default_shear_factor() -> f64 {
+    3.0
+}
+
+impl Default for MaterialSection {
+    fn default() -> Self {
+        Self {
+            rho_s: default_rho_s(),
+            rho_f: default_rho_f(),
+            eta_f: default_eta_f(),
+            permeability: PermeabilitySpec::default(),
+            tan_delta: default_tan_delta(),
+            phi_c_stat: default_phi_c(),
+            dilatancy_k: default_k(),
+            k1: default_k1(),
+            k2: default_k2(),
+            shear_rate_factor: default_shear_factor(),
+            critical_pressure: None,
+            k_p: None,
+        }
+    }
+}
+
+/// `[material] permeability`: the law and its parameter, which may vary in space (a number,
+/// raster or polygons): `{ law = "kozeny-carman", grain_diameter = 1e-3 }` (5.6b),
+/// `{ law = "iverson-george", kappa0 = 1e-10, phi_ref = 0.6, scale = 0.04 }` (§3.3),
+/// `{ law = "constant", kappa = 1e-9 }`.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(tag = "law", rename_all = "kebab-case", deny_unknown_fields)]
+pub enum PermeabilitySpec {
+    /// κ = (1−φ)³d²/(150φ²) (5.6b)
+    KozenyCarman {
+        /// grain diameter d (m)
+        grain_diameter: FieldSpec,
+    },
+    /// κ = κ₀ exp((φ_ref − φ)/scale)
+    IversonGeorge {
+        /// κ₀ (m²)
+        kappa0: FieldSpec,
+        /// reference fraction (default 0.6)
+        #[serde(default = "default_phi_ref")]
+        phi_ref: f64,
+        /// e-folding scale (default 0.04)
+        #[serde(default = "default_ig_scale")]
+        scale: f64,
+    },
+    /// a constant κ (m²)
+    Constant {
+        /// κ (m²)
+        kappa: FieldSpec,
+    },
+}
+
+fn default_phi_ref() -> f64 {
+    0.6
+}
+fn default_ig_scale() -> f64 {
+    0.04
+}
+
+impl Default for PermeabilitySpec {
+    fn default() -> Self {
+        PermeabilitySpec::KozenyCarman {
+            grain_diameter: FieldSpec::Constant(1e-3),
+        }
+    }
+}
+
+/// `[material] critical_pressure = { p0 = 100, phi_min = 0.5, a = 0.03 }`
+#[derive(Debug, Clone, Copy, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct CriticalPressureSpec {
+    /// p₀ (Pa)
+    pub p0: f64,
+    /// φ_min
+    pub phi_min: f64,
+    /// a
+    pub a: f64,
 }
 
 /// `[numerics]`
@@ -261,22 +520,54 @@ pub struct PolygonValue {
     pub value: f64,
 }
 
-/// `[initial]`: exactly one of `eta` (free-surface elevation) or `depth`.
+/// `[initial]`. Shallow water: exactly one of `eta` (free-surface elevation) or `depth`.
+/// Two-phase members: the mixture layer from `h_m` and `phi` and/or `releases`; the top fluid
+/// from `eta` (its free surface: h_f = max(0, η − b − h_m)) or `depth` (h_f), both optional.
 #[derive(Debug, Clone, Deserialize)]
 #[serde(deny_unknown_fields)]
 pub struct InitialSection {
-    /// Free-surface elevation (m); depth = max(0, η − b).
+    /// Free-surface elevation (m); depth = max(0, η − b) (two-phase: of the top fluid).
     #[serde(default)]
     pub eta: Option<FieldSpec>,
-    /// Flow depth (m), must be ≥ 0.
+    /// Flow depth (m), must be ≥ 0 (two-phase: the top-fluid thickness h_f).
     #[serde(default)]
     pub depth: Option<FieldSpec>,
-    /// Initial velocity x component (m/s), default 0.
+    /// Initial velocity x component (m/s), default 0 (every phase).
     #[serde(default)]
     pub u: Option<FieldSpec>,
-    /// Initial velocity y component (m/s), default 0.
+    /// Initial velocity y component (m/s), default 0 (every phase).
     #[serde(default)]
     pub v: Option<FieldSpec>,
+    /// Two-phase: mixture thickness h_m (m), default 0.
+    #[serde(default)]
+    pub h_m: Option<FieldSpec>,
+    /// Two-phase: solid volume fraction φ of the mixture (default 0.6).
+    #[serde(default)]
+    pub phi: Option<FieldSpec>,
+    /// Two-phase: released masses of mixture, added to `h_m`.
+    #[serde(default)]
+    pub releases: Vec<ReleaseSpec>,
+}
+
+/// A release: a polygon filled with mixture of a uniform thickness, given directly or as the
+/// total (bulk) volume over the cells whose centroid lies inside.
+#[derive(Debug, Clone, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct ReleaseSpec {
+    /// name (for the log and the summary; default `release<N>`)
+    #[serde(default)]
+    pub name: Option<String>,
+    /// vertices `[[x, y], ...]` in world coordinates
+    pub points: Vec<[f64; 2]>,
+    /// mixture thickness (m)
+    #[serde(default)]
+    pub thickness: Option<f64>,
+    /// bulk volume of mixture (m³)
+    #[serde(default)]
+    pub volume: Option<f64>,
+    /// solid volume fraction φ (default: `[initial] phi`, or 0.6)
+    #[serde(default)]
+    pub phi: Option<f64>,
 }
 
 /// A boundary condition in the scene: `"wall"`, `"open"`, or a table.
@@ -326,6 +617,10 @@ pub struct TimeSection {
     /// largest time step allowed (s), default: none
     #[serde(default)]
     pub max_dt: Option<f64>,
+    /// stop when the flow has stopped: kinetic energy below this fraction of its peak
+    /// (e.g. 0.001; default: run to `end`)
+    #[serde(default)]
+    pub stop_kinetic_fraction: Option<f64>,
 }
 
 /// `[output]`
@@ -357,6 +652,10 @@ pub struct OutputSection {
     /// depth (m) above which a cell counts as reached for the arrival-time map (default 0.01)
     #[serde(default = "default_arrival")]
     pub arrival_threshold: f64,
+    /// thickness (m) above which a cell counts as deposit / reached in the run summary
+    /// (default 0.05)
+    #[serde(default = "default_deposit")]
+    pub deposit_threshold: f64,
 }
 
 fn default_dir() -> PathBuf {
@@ -367,6 +666,9 @@ fn yes() -> bool {
 }
 fn default_arrival() -> f64 {
     0.01
+}
+fn default_deposit() -> f64 {
+    0.05
 }
 
 impl Default for OutputSection {
@@ -380,6 +682,7 @@ impl Default for OutputSection {
             netcdf: true,
             map_resolution: None,
             arrival_threshold: 0.01,
+            deposit_threshold: default_deposit(),
         }
     }
 }
@@ -493,6 +796,21 @@ impl Scene {
         fix_field(&mut self.initial.u);
         fix_field(&mut self.initial.v);
         fix_field(&mut self.friction.manning);
+        fix_field(&mut self.initial.h_m);
+        fix_field(&mut self.initial.phi);
+        let fix_spec = |f: &mut FieldSpec| {
+            if let FieldSpec::Raster { raster } = f {
+                if raster.is_relative() {
+                    *raster = normalize(&folder.join(&*raster));
+                }
+            }
+        };
+        fix_spec(&mut self.material.tan_delta);
+        match &mut self.material.permeability {
+            PermeabilitySpec::KozenyCarman { grain_diameter: f }
+            | PermeabilitySpec::IversonGeorge { kappa0: f, .. }
+            | PermeabilitySpec::Constant { kappa: f } => fix_spec(f),
+        }
         for b in self.boundary.values_mut() {
             if let BoundarySpec::Table(t) = b {
                 if let Some(f) = &mut t.file {
@@ -511,14 +829,34 @@ impl Scene {
                     .into(),
             );
         }
+        let two_phase = self.model.kind != ModelKind::ShallowWater;
         match (&self.initial.eta, &self.initial.depth) {
-            (Some(_), Some(_)) | (None, None) => {
+            (Some(_), Some(_)) => {
+                return Err(
+                    "[initial]: give exactly one of `eta` (free-surface elevation) or `depth`"
+                        .into(),
+                )
+            }
+            (None, None) if !two_phase => {
                 return Err(
                     "[initial]: give exactly one of `eta` (free-surface elevation) or `depth`"
                         .into(),
                 )
             }
             _ => {}
+        }
+        if !two_phase
+            && (self.initial.h_m.is_some()
+                || self.initial.phi.is_some()
+                || !self.initial.releases.is_empty())
+        {
+            return Err(
+                "[initial] h_m / phi / releases describe a mixture layer: they need a two-phase member ([model] kind = \"three-velocity\", \"two-velocity\", \"submarine-avalanche\", \"dry-granular\", \"two-layer\" or \"auto\")"
+                    .into(),
+            );
+        }
+        if two_phase {
+            self.validate_two_phase()?;
         }
         if let Some(FieldSpec::Constant(d)) = self.initial.depth {
             if d < 0.0 {
@@ -530,6 +868,13 @@ impl Scene {
                 "[time] end = {}: expected a positive number of seconds",
                 self.time.end
             ));
+        }
+        if let Some(f) = self.time.stop_kinetic_fraction {
+            if !(f > 0.0 && f < 1.0) {
+                return Err(format!(
+                    "[time] stop_kinetic_fraction = {f}: expected a fraction of the peak kinetic energy, 0 < f < 1"
+                ));
+            }
         }
         let c = &self.numerics;
         if !(c.cfl > 0.0 && c.cfl <= 1.0) {
@@ -586,6 +931,134 @@ impl Scene {
                         "[boundary] {tag}: expected \"wall\", \"open\", {{ kind = \"stage\", value = η }} or {{ kind = \"stage\", file = \"eta.csv\" }}, {{ kind = \"inflow\", discharge = Q }} or {{ kind = \"inflow\", file = \"q.csv\" }}"
                     ));
                 }
+            }
+        }
+        Ok(())
+    }
+
+    fn validate_two_phase(&self) -> Result<(), String> {
+        for (k, r) in self.initial.releases.iter().enumerate() {
+            let name = r.name.clone().unwrap_or(format!("release{k}"));
+            if r.points.len() < 3 {
+                return Err(format!(
+                    "[initial] releases[{k}] ({name}): a polygon needs at least 3 points, got {}",
+                    r.points.len()
+                ));
+            }
+            if r.points.iter().flatten().any(|x| !x.is_finite()) {
+                return Err(format!(
+                    "[initial] releases[{k}] ({name}): a point is not a finite number"
+                ));
+            }
+            match (r.thickness, r.volume) {
+                (Some(h), None) if h > 0.0 && h.is_finite() => {}
+                (None, Some(v)) if v > 0.0 && v.is_finite() => {}
+                _ => {
+                    return Err(format!(
+                        "[initial] releases[{k}] ({name}): give exactly one of `thickness` (m, > 0) or `volume` (m³, > 0)"
+                    ))
+                }
+            }
+            if let Some(p) = r.phi {
+                if !(0.0..=1.0).contains(&p) {
+                    return Err(format!(
+                        "[initial] releases[{k}] ({name}): phi = {p}: expected 0 ≤ φ ≤ 1"
+                    ));
+                }
+            }
+        }
+        if let Some(FieldSpec::Constant(p)) = self.initial.phi {
+            if !(0.0..=1.0).contains(&p) {
+                return Err(format!("[initial] phi = {p}: expected 0 ≤ φ ≤ 1"));
+            }
+        }
+        if let Some(FieldSpec::Constant(h)) = self.initial.h_m {
+            if !(h >= 0.0) {
+                return Err(format!("[initial] h_m = {h}: a thickness must be ≥ 0"));
+            }
+        }
+        let m = &self.material;
+        let positive = [
+            ("rho_s", m.rho_s),
+            ("eta_f", m.eta_f),
+            ("shear_rate_factor", m.shear_rate_factor),
+        ];
+        for (k, v) in positive {
+            if !(v > 0.0 && v.is_finite()) {
+                return Err(format!("[material] {k} = {v}: expected > 0"));
+            }
+        }
+        let non_negative = [
+            ("rho_f", m.rho_f),
+            ("dilatancy_k", m.dilatancy_k),
+            ("k1", m.k1),
+            ("k2", m.k2),
+        ];
+        for (k, v) in non_negative {
+            if !(v >= 0.0 && v.is_finite()) {
+                return Err(format!("[material] {k} = {v}: expected ≥ 0"));
+            }
+        }
+        if !(m.rho_f < m.rho_s) {
+            return Err(format!(
+                "[material] rho_f = {} ≥ rho_s = {}: the grains must be denser than the fluid",
+                m.rho_f, m.rho_s
+            ));
+        }
+        if !(0.0 < m.phi_c_stat && m.phi_c_stat < 1.0) {
+            return Err(format!(
+                "[material] phi_c_stat = {}: expected 0 < φ_c^stat < 1",
+                m.phi_c_stat
+            ));
+        }
+        if let FieldSpec::Constant(t) = m.tan_delta {
+            if !(t >= 0.0 && t.is_finite()) {
+                return Err(format!("[material] tan_delta = {t}: expected ≥ 0"));
+            }
+        }
+        let dil = self.model.dilatancy;
+        if matches!(dil, DilatancyKind::B | DilatancyKind::C) && m.critical_pressure.is_none() {
+            return Err(format!(
+                "[model] dilatancy = \"{dil:?}\" needs [material] critical_pressure = {{ p0 = …, phi_min = …, a = … }} (the law p_c^eq(φ) of §2.4)"
+            ));
+        }
+        if dil == DilatancyKind::C && m.k_p.is_none() {
+            return Err(
+                "[model] dilatancy = \"C\" needs [material] k_p (Pa⁻¹, (2.25))".into(),
+            );
+        }
+        if let Some(c) = m.critical_pressure {
+            if !(c.p0 > 0.0 && c.a > 0.0 && (0.0..1.0).contains(&c.phi_min)) {
+                return Err(format!(
+                    "[material] critical_pressure = {{ p0 = {}, phi_min = {}, a = {} }}: expected p0 > 0, a > 0, 0 ≤ phi_min < 1",
+                    c.p0, c.phi_min, c.a
+                ));
+            }
+        }
+        let th = self.model.slope_angle;
+        if !(th.abs() < 89.0) {
+            return Err(format!(
+                "[model] slope_angle = {th}: expected an inclination in degrees, |θ| < 89"
+            ));
+        }
+        for (k, f) in [("k_i", self.model.k_i), ("k_b", self.model.k_b)] {
+            let v = match f {
+                FrictionCoefficient::Constant(v) => v,
+                FrictionCoefficient::Quadratic { quadratic } => quadratic,
+            };
+            if !(v >= 0.0 && v.is_finite()) {
+                return Err(format!("[model] {k} = {v}: expected ≥ 0"));
+            }
+        }
+        for (tag, b) in &self.boundary {
+            let ok = matches!(
+                b,
+                BoundarySpec::Simple(SimpleBoundary::Wall)
+            ) || matches!(b, BoundarySpec::Table(t) if t.kind == "wall");
+            if !ok {
+                return Err(format!(
+                    "[boundary] {tag}: the two-phase members take walls only (open, stage and inflow boundaries need per-phase boundary fluxes, not implemented); make the mesh large enough for the flow to stay inside"
+                ));
             }
         }
         Ok(())

@@ -361,6 +361,14 @@ where
     result
 }
 
+/// Write a text file atomically (temporary name, sync, rename).
+pub(crate) fn write_text_atomic(path: &Path, text: &str) -> Result<(), OutputError> {
+    write_atomic(path, |w| {
+        w.write_all(text.as_bytes())
+            .map_err(|e| OutputError::io(path, "write", e))
+    })
+}
+
 /// Check a context: bed length, field names (valid, unique, not reserved).
 pub(crate) fn check_context(
     ctx: &OutputContext,

@@ -519,6 +519,24 @@ struct Prim {
     uf: [f64; 2],
 }
 
+impl Prim {
+    /// No material at all in the cell (every layer exactly empty).
+    #[inline]
+    fn is_empty(&self) -> bool {
+        self.hm == 0.0 && self.hf == 0.0
+    }
+}
+
+/// The cell and all its neighbours are empty: every flux through its edges is zero and its
+/// update is the empty state ("a dry cell costs next to nothing").
+#[inline]
+fn quiet(prim: &[Prim], m: &Mesh, c: usize) -> bool {
+    prim[c].is_empty()
+        && m.cell_edges[c]
+            .iter()
+            .all(|&e| m.neighbour(c, e as usize).is_none_or(|nb| prim[nb].is_empty()))
+}
+
 /// Per-edge record (each flux computed once). Scalars along the edge normal; momentum
 /// fluxes in world axes.
 #[derive(Debug, Clone, Copy, Default)]
@@ -1049,6 +1067,10 @@ impl<'m> TwoPhaseSolver<'m> {
         let f = |(e, out): (usize, &mut EdgeRec)| {
             let [a, b] = m.edge_cells[e];
             let (a, b) = (a as usize, b as usize);
+            if prim[a].is_empty() && prim[b].is_empty() {
+                *out = EdgeRec::default();
+                return;
+            }
             let (ca, cb) = (m.cell_centroid[a], m.cell_centroid[b]);
             let fr = EdgeFriction {
                 tan_delta: if ph.coulomb {
@@ -1083,6 +1105,10 @@ impl<'m> TwoPhaseSolver<'m> {
             let c = m.edge_cells[e][0] as usize;
             let n = m.edge_normal[e];
             let inside = self.prim[c];
+            if inside.is_empty() {
+                self.edge[e] = EdgeRec::default();
+                continue;
+            }
             let (cc, mid) = (m.cell_centroid[c], m.edge_midpoint[e]);
             let tilt_c = self.tilt[c];
             let mut tilt_g = tilt_c;
@@ -1147,10 +1173,11 @@ impl<'m> TwoPhaseSolver<'m> {
     fn exchange_limiter(&mut self, dt: f64) {
         let m = self.mesh;
         let (edge, hf) = (&self.edge, &self.q0.hf);
+        let prim = &self.prim;
         let has_fluid = self.phys.has_fluid;
         let f = |(c, a): (usize, &mut f64)| {
             *a = 1.0;
-            if !has_fluid {
+            if !has_fluid || quiet(prim, m, c) {
                 return;
             }
             let (mut out_f, mut out_r) = (0.0, 0.0);
@@ -1597,6 +1624,9 @@ impl UpdateCtx<'_> {
     /// New conserved values of cell `c` and its diagnostics.
     fn cell(&self, c: usize) -> ([f64; 9], CellDiag) {
         let m = self.m;
+        if quiet(self.prim, m, c) {
+            return ([0.0; 9], CellDiag::default());
+        }
         let ph = &self.ph;
         let dt = self.dt;
         let area = m.cell_area[c];
@@ -2054,4 +2084,53 @@ fn coulomb(p: [f64; 2], mass: f64, impulse: f64) -> [f64; 2] {
     }
     let f = (1.0 - impulse / norm) / mass;
     [p[0] * f, p[1] * f]
+}
+
+/// Checkpoint support: the per-cell diagnostics of the last step (p_e|b and p̄_e enter the
+/// next step's (4.14) force explicitly, so an exact resume needs them).
+impl TwoPhaseSolver<'_> {
+    /// Number of values per cell in [`Self::diagnostics_for_checkpoint`].
+    pub const DIAGNOSTICS_PER_CELL: usize = 8;
+
+    /// The last step's diagnostics, flattened cell by cell: p_e|b, p̄_e, p_s|b, tan δ_eff, V_f,
+    /// Φ, h_mΦ, exchange-limited (0/1).
+    pub fn diagnostics_for_checkpoint(&self) -> Vec<f64> {
+        let mut v = Vec::with_capacity(self.diag.len() * Self::DIAGNOSTICS_PER_CELL);
+        for d in &self.diag {
+            v.extend_from_slice(&[
+                d.p_e_b,
+                d.p_e_mean,
+                d.p_s_b,
+                d.tan_delta_eff,
+                d.v_f,
+                d.dilatancy,
+                d.hm_phi,
+                d.limited as u8 as f64,
+            ]);
+        }
+        v
+    }
+
+    /// Restore what [`Self::diagnostics_for_checkpoint`] gave; `false` (nothing changed) when
+    /// the length does not match the mesh.
+    pub fn restore_diagnostics(&mut self, v: &[f64]) -> bool {
+        if v.len() != self.diag.len() * Self::DIAGNOSTICS_PER_CELL {
+            return false;
+        }
+        for (d, c) in self
+            .diag
+            .iter_mut()
+            .zip(v.chunks_exact(Self::DIAGNOSTICS_PER_CELL))
+        {
+            d.p_e_b = c[0];
+            d.p_e_mean = c[1];
+            d.p_s_b = c[2];
+            d.tan_delta_eff = c[3];
+            d.v_f = c[4];
+            d.dilatancy = c[5];
+            d.hm_phi = c[6];
+            d.limited = c[7] != 0.0;
+        }
+        true
+    }
 }

@@ -19,6 +19,8 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 
+pub mod two_phase;
+
 use crate::boundary::{BoundaryCondition, TimeSeries};
 use crate::checkpoint::{Checkpoint, CheckpointSet, Fnv};
 use crate::gmsh::load_mesh;
@@ -74,6 +76,10 @@ pub struct RunSummary {
     pub cell_area: Vec<f64>,
     /// cell centroids (world coordinates) of the mesh that was run
     pub cell_centroid: Vec<[f64; 2]>,
+    /// cell-updates per wall second of the time loop
+    pub cell_updates_per_second: f64,
+    /// whether the run ended because the flow stopped (`[time] stop_kinetic_fraction`)
+    pub flow_stopped: bool,
 }
 
 /// Output fields of the shallow-water member (names shared with the later members).
@@ -183,13 +189,12 @@ pub fn prepare(scene_path: &Path) -> Result<Prepared> {
     prepare_with_mesh(scene, mesh, &report)
 }
 
-/// As [`prepare`], for a scene already read and a mesh given by the caller (e.g. a refined
-/// mesh in a convergence study).
-pub fn prepare_with_mesh(
+/// Mesh, bed and CRS of a scene (what every member shares); touches no output.
+pub fn prepare_base(
     scene: Scene,
     mesh: Mesh,
     report: &crate::mesh::BuildReport,
-) -> Result<Prepared> {
+) -> Result<Base> {
     let mut log = Vec::new();
     log.push(format!(
         "mesh {}: {} cells, {} nodes, {} edges, area {:.6e} m², local origin ({}, {})",
@@ -275,6 +280,39 @@ pub fn prepare_with_mesh(
         bed
     };
 
+    Ok(Base {
+        scene,
+        mesh,
+        bed,
+        crs,
+        dem_cell,
+        log,
+    })
+}
+
+/// As [`prepare`], for a scene already read and a mesh given by the caller (e.g. a refined
+/// mesh in a convergence study). Shallow-water scenes only.
+pub fn prepare_with_mesh(
+    scene: Scene,
+    mesh: Mesh,
+    report: &crate::mesh::BuildReport,
+) -> Result<Prepared> {
+    if scene.model.kind != crate::scene::ModelKind::ShallowWater {
+        bail!(
+            "{}: [model] kind = \"{}\" is a two-phase member; this entry point prepares shallow-water scenes (use `lahar run`)",
+            scene.path.display(),
+            scene.model.kind.name()
+        );
+    }
+    let Base {
+        scene,
+        mesh,
+        bed,
+        crs,
+        dem_cell,
+        mut log,
+    } = prepare_base(scene, mesh, report)?;
+    let n = mesh.n_cells();
     // initial state
     let mut state = SwState::zeros(n);
     if let Some(eta) = &scene.initial.eta {
@@ -425,14 +463,22 @@ impl RunLog {
     }
 }
 
-/// Run a scene end to end.
+/// Run a scene end to end (any member of the hierarchy).
 pub fn run_scene(scene_path: &Path, opts: &RunOptions) -> Result<RunSummary> {
-    let prep = prepare(scene_path)?;
-    let threads = prep.scene.numerics.threads;
+    let scene = Scene::read(scene_path)?;
+    let threads = scene.numerics.threads;
     let pool = rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()?;
-    pool.install(|| run_prepared(prep, opts))
+    if scene.model.kind == crate::scene::ModelKind::ShallowWater {
+        let (mesh, report) = load_mesh(&scene.mesh.file)?;
+        let prep = prepare_with_mesh(scene, mesh, &report)?;
+        pool.install(|| run_prepared(prep, opts))
+    } else {
+        let (mesh, report) = load_mesh(&scene.mesh.file)?;
+        let base = prepare_base(scene, mesh, &report)?;
+        pool.install(|| two_phase::run_two_phase(base, opts))
+    }
 }
 
 /// Phase names of the shallow-water member in the mass balance.
@@ -475,7 +521,7 @@ fn sw_balance(s: &ShallowWaterSolver, v0: f64) -> PhaseBalance {
 }
 
 /// Checkpoint entry names (documented in docs/robustness.md).
-mod ck {
+pub(crate) mod ck {
     pub const FINGERPRINT: &str = "run/fingerprint";
     pub const SCENE_HASH: &str = "run/scene_hash";
     pub const N_CELLS: &str = "run/n_cells";
@@ -488,6 +534,8 @@ mod ck {
     pub const HU: &str = "state/hu";
     pub const HV: &str = "state/hv";
     pub const V0: &str = "balance/initial_volume";
+    pub const V0_PHASES: &str = "balance/initial_volumes";
+    pub const KE_PEAK: &str = "driver/kinetic_energy_peak";
     pub const MAX_DEPTH: &str = "maps/max_depth";
     pub const MAX_SPEED: &str = "maps/max_speed";
     pub const ARRIVAL: &str = "maps/arrival_time";
@@ -497,6 +545,193 @@ mod ck {
     pub const REC_NETCDF: &str = "records/netcdf";
     pub const REC_VTK: &str = "records/vtk";
     pub const REC_GAUGES: &str = "records/gauges";
+}
+
+/// Why a step failed, as the driver reports it.
+pub(crate) struct StepFailure {
+    /// the message
+    pub detail: String,
+    /// the offending cell, if known
+    pub cell: Option<usize>,
+}
+
+/// What the run driver needs from a member of the hierarchy: the solver behind one
+/// interface, so that the outputs, checkpoints, guards, balance and summary are written once.
+pub(crate) trait RunModel {
+    /// The log line naming the member and why it was chosen.
+    fn member_line(&self, scene: &Scene) -> String;
+    /// Output fields.
+    fn fields(&self) -> &'static [FieldMeta];
+    /// Fill the output fields (one vector per field).
+    fn fill(&self, bed: &[f64], f: &mut [Vec<f64>]);
+    /// Phase names of the mass balance.
+    fn phases(&self) -> Vec<String>;
+    /// Volume of each phase in the domain (m³).
+    fn volumes(&self) -> Vec<f64>;
+    /// Balance of each phase against the initial volumes.
+    fn balances(&self, v0: &[f64]) -> Vec<PhaseBalance>;
+    /// simulated time
+    fn time(&self) -> f64;
+    /// steps taken
+    fn steps(&self) -> u64;
+    /// rejected steps
+    fn rejected(&self) -> u64;
+    /// Advance one step of at most `dt_max`; on failure the state is the last good one.
+    fn step(&mut self, dt_max: f64) -> Result<(), StepFailure>;
+    /// Flow thickness and speed per cell (for the maxima and arrival maps).
+    fn depth_speed(&self, depth: &mut [f64], speed: &mut [f64]);
+    /// Domain kinetic energy (J, or m⁵/s² for the shallow-water member: ρ = 1).
+    fn kinetic_energy(&self) -> f64;
+    /// A wave-speed scale of the initial state (m/s), for output size estimates.
+    fn speed_scale(&self) -> f64;
+    /// Put the evolving state into a checkpoint.
+    fn save(&self, c: &mut Checkpoint);
+    /// Restore the evolving state from a checkpoint.
+    fn restore(&mut self, c: &Checkpoint) -> Result<()>;
+    /// Wall time per pipeline phase.
+    fn phase_times(&self) -> Vec<(&'static str, f64)>;
+    /// Called once per accepted step (e.g. per-cell flags that must be accumulated).
+    fn after_step(&mut self) {}
+}
+
+/// The shallow-water member behind [`RunModel`].
+struct SwModel<'m> {
+    solver: ShallowWaterSolver<'m>,
+}
+
+impl RunModel for SwModel<'_> {
+    fn member_line(&self, scene: &Scene) -> String {
+        format!(
+            "model: shallow-water (φ ≡ 0 member of the hierarchy, paper §4.6): the scene asks for pure water, so the cheapest member is used; flux {}, order {}, CFL {}, {} thread(s)",
+            self.solver.opts.flux.name(),
+            scene.numerics.order,
+            self.solver.opts.cfl,
+            rayon::current_num_threads()
+        )
+    }
+    fn fields(&self) -> &'static [FieldMeta] {
+        &SW_FIELDS
+    }
+    fn fill(&self, bed: &[f64], f: &mut [Vec<f64>]) {
+        let s = &self.solver;
+        let dry = s.opts.dry_depth;
+        for c in 0..bed.len() {
+            let h = s.state.h[c];
+            let v = s.state.velocity(c, dry);
+            f[0][c] = h;
+            f[1][c] = h + bed[c];
+            f[2][c] = v[0];
+            f[3][c] = v[1];
+            f[4][c] = v[0].hypot(v[1]);
+        }
+    }
+    fn phases(&self) -> Vec<String> {
+        SW_PHASES.iter().map(|s| s.to_string()).collect()
+    }
+    fn volumes(&self) -> Vec<f64> {
+        vec![self.solver.volume()]
+    }
+    fn balances(&self, v0: &[f64]) -> Vec<PhaseBalance> {
+        vec![sw_balance(&self.solver, v0[0])]
+    }
+    fn time(&self) -> f64 {
+        self.solver.time
+    }
+    fn steps(&self) -> u64 {
+        self.solver.steps
+    }
+    fn rejected(&self) -> u64 {
+        self.solver.rejected_steps
+    }
+    fn step(&mut self, dt_max: f64) -> Result<(), StepFailure> {
+        self.solver.step(dt_max).map(|_| ()).map_err(|e| StepFailure {
+            cell: match &e {
+                StepError::Invalid { cell, .. } => Some(*cell),
+                #[allow(unreachable_patterns)]
+                _ => None,
+            },
+            detail: e.to_string(),
+        })
+    }
+    fn depth_speed(&self, depth: &mut [f64], speed: &mut [f64]) {
+        let dry = self.solver.opts.dry_depth;
+        let st = &self.solver.state;
+        depth.copy_from_slice(&st.h);
+        for (c, s) in speed.iter_mut().enumerate() {
+            let v = st.velocity(c, dry);
+            *s = v[0].hypot(v[1]);
+        }
+    }
+    fn kinetic_energy(&self) -> f64 {
+        let st = &self.solver.state;
+        let a = &self.solver.mesh().cell_area;
+        let dry = self.solver.opts.dry_depth;
+        (0..a.len())
+            .filter(|&c| st.h[c] > dry)
+            .map(|c| 0.5 * (st.hu[c] * st.hu[c] + st.hv[c] * st.hv[c]) / st.h[c] * a[c])
+            .sum()
+    }
+    fn speed_scale(&self) -> f64 {
+        let g = self.solver.opts.g;
+        let st = &self.solver.state;
+        let dry = self.solver.opts.dry_depth;
+        (0..st.h.len())
+            .map(|c| {
+                let v = st.velocity(c, dry);
+                v[0].hypot(v[1]) + (g * st.h[c].max(1.0)).sqrt()
+            })
+            .fold(0.0, f64::max)
+    }
+    fn save(&self, c: &mut Checkpoint) {
+        let s = &self.solver;
+        c.put_scalar(ck::TIME, s.time);
+        c.put_count(ck::STEPS, s.steps);
+        c.put_count(ck::REJECTED, s.rejected_steps);
+        c.put_scalar(ck::CLIPPED, s.clipped_volume);
+        c.put_f64(ck::INFLOW, &s.boundary_inflow);
+        c.put_f64(ck::H, &s.state.h);
+        c.put_f64(ck::HU, &s.state.hu);
+        c.put_f64(ck::HV, &s.state.hv);
+    }
+    fn restore(&mut self, c: &Checkpoint) -> Result<()> {
+        let s = &mut self.solver;
+        let n = s.state.h.len();
+        let nt = s.boundary_inflow.len();
+        s.time = c.scalar(ck::TIME)?;
+        s.steps = c.count(ck::STEPS)?;
+        s.rejected_steps = c.count(ck::REJECTED)?;
+        s.clipped_volume = c.scalar(ck::CLIPPED)?;
+        s.boundary_inflow
+            .copy_from_slice(c.f64s(ck::INFLOW, Some(nt))?);
+        s.state.h.copy_from_slice(c.f64s(ck::H, Some(n))?);
+        s.state.hu.copy_from_slice(c.f64s(ck::HU, Some(n))?);
+        s.state.hv.copy_from_slice(c.f64s(ck::HV, Some(n))?);
+        Ok(())
+    }
+    fn phase_times(&self) -> Vec<(&'static str, f64)> {
+        crate::solver::shallow_water::PHASES
+            .iter()
+            .zip(&self.solver.timers.total)
+            .map(|(p, d)| (p.name(), d.as_secs_f64()))
+            .collect()
+    }
+}
+
+/// Mesh, bed and CRS of a run, with the log lines gathered while reading them: what every
+/// member shares.
+pub struct Base {
+    /// the scene
+    pub scene: Scene,
+    /// the mesh
+    pub mesh: Mesh,
+    /// bed per cell (m)
+    pub bed: Vec<f64>,
+    /// CRS of the run
+    pub crs: Crs,
+    /// cell size of the DEM, if any
+    pub dem_cell: Option<f64>,
+    /// log lines gathered while preparing
+    pub log: Vec<String>,
 }
 
 /// Run prepared inputs (in the current rayon pool).
@@ -510,14 +745,72 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
         boundaries,
         crs,
         dem_cell,
-        log: prep_log,
+        log,
     } = prep;
+    let opts_s = SchemeOptions {
+        flux: scene.numerics.flux,
+        order: scene.numerics.order(),
+        cfl: scene.numerics.cfl,
+        limiter: scene.numerics.limiter,
+        dry_depth: scene.numerics.dry_depth,
+        g: scene.model.gravity,
+        parallel: rayon::current_num_threads() > 1,
+    };
+    let base = Base {
+        scene,
+        mesh,
+        bed,
+        crs,
+        dem_cell,
+        log,
+    };
+    let solver = ShallowWaterSolver::new(
+        &base.mesh,
+        StaticFields {
+            bed: base.bed.clone(),
+            friction,
+        },
+        boundaries,
+        opts_s,
+        state,
+    );
+    drive(&base, SwModel { solver }, opts, None)
+}
+
+/// What the driver knows at the end of a run, for a member's own end-of-run report.
+pub(crate) struct RunEnd {
+    /// the run ended because the flow stopped
+    pub flow_stopped: bool,
+    /// cell-updates per wall second of the time loop
+    pub cell_updates_per_second: f64,
+}
+
+/// Extra end-of-run reporting of a member (the two-phase run summary).
+pub(crate) type Epilogue<'a, M> =
+    &'a dyn Fn(&M, &MaxMaps, &RunEnd, &mut dyn FnMut(&str)) -> Result<()>;
+
+/// The time loop shared by every member: outputs by simulated time, gauges, maxima, checkpoints,
+/// guards, stop requests, the balance per phase, the stop criterion on kinetic energy.
+pub(crate) fn drive<M: RunModel>(
+    base: &Base,
+    mut model: M,
+    opts: &RunOptions,
+    epilogue: Option<Epilogue<'_, M>>,
+) -> Result<RunSummary> {
+    let Base {
+        scene,
+        mesh,
+        bed,
+        crs,
+        dem_cell,
+        log: prep_log,
+    } = base;
     let out_dir = opts
         .out_dir
         .clone()
         .unwrap_or_else(|| scene.output.dir.clone());
     let name = scene.name.clone();
-    let locator = CellLocator::new(&mesh);
+    let locator = CellLocator::new(mesh);
     let gauges: Vec<Gauge> = scene
         .output
         .gauges
@@ -529,7 +822,7 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
         })
         .collect();
     for g in &gauges {
-        if locator.locate(&mesh, g.x, g.y).is_none() {
+        if locator.locate(mesh, g.x, g.y).is_none() {
             bail!(
                 "{}: gauge `{}` at ({}, {}) lies outside the mesh",
                 scene.path.display(),
@@ -543,37 +836,24 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
     let t_end = scene.time.end;
     let interval = scene.snapshot_interval();
     let gauge_dt = scene.output.gauge_interval;
-    let fingerprint = run_fingerprint(&mesh, &bed);
+    let fingerprint = run_fingerprint(mesh, bed);
     let scene_hash = {
         let mut h = Fnv::new();
         h.update(&std::fs::read(&scene.path).unwrap_or_default());
         h.0
     };
+    let field_meta = model.fields();
 
     // size estimate, then prove the output folder writable (creating it)
-    let opts_s = SchemeOptions {
-        flux: scene.numerics.flux,
-        order: scene.numerics.order(),
-        cfl: scene.numerics.cfl,
-        limiter: scene.numerics.limiter,
-        dry_depth: scene.numerics.dry_depth,
-        g: scene.model.gravity,
-        parallel: rayon::current_num_threads() > 1,
-    };
+    let cfl = scene.numerics.cfl;
     let n_snapshots = (t_end / interval).ceil() as u64 + 1;
     let steps_guess = {
         // a rough step count from the initial wave speeds (used for gauges every step)
-        let g = scene.model.gravity;
-        let c = (0..n)
-            .map(|c| {
-                let v = state.velocity(c, opts_s.dry_depth);
-                v[0].hypot(v[1]) + (g * state.h[c].max(1.0)).sqrt()
-            })
-            .fold(0.0, f64::max);
+        let c = model.speed_scale();
         let h = (0..n)
             .map(|c| mesh.cell_length_scale(c))
             .fold(f64::INFINITY, f64::min);
-        ((t_end * c / (opts_s.cfl * h / 3.0).max(1e-300)).ceil() as u64).min(u64::MAX / 2)
+        ((t_end * c / (cfl * h / 3.0).max(1e-300)).ceil() as u64).min(u64::MAX / 2)
     };
     let gauge_records = if gauges.is_empty() {
         0
@@ -585,7 +865,7 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
     let map_res = scene
         .output
         .map_resolution
-        .or(dem_cell)
+        .or(*dem_cell)
         .filter(|r| *r > 0.0);
     let map_pixels = map_res.map_or(0, |r| {
         let b = mesh.bbox_world();
@@ -596,7 +876,7 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
         cells: n,
         nodes: mesh.n_nodes(),
         edges: mesh.n_edges(),
-        fields: SW_FIELDS.len(),
+        fields: field_meta.len(),
         snapshots: n_snapshots,
         gauge_records,
         gauges: gauges.len(),
@@ -659,16 +939,10 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
         scene.path.display(),
         name
     ));
-    for l in &prep_log {
+    for l in prep_log {
         log.line(l);
     }
-    log.line(&format!(
-        "model: shallow-water (φ ≡ 0 member of the hierarchy, paper §4.6): the scene asks for pure water, so the cheapest member is used; flux {}, order {}, CFL {}, {} thread(s)",
-        opts_s.flux.name(),
-        scene.numerics.order,
-        opts_s.cfl,
-        rayon::current_num_threads()
-    ));
+    log.line(&model.member_line(scene));
     log.line(&format!(
         "CRS: {}",
         crs.epsg
@@ -701,32 +975,24 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
     }
 
     let ctx = OutputContext {
-        mesh: &mesh,
-        crs: &crs,
-        bed: &bed,
+        mesh,
+        crs,
+        bed,
         name: &name,
         dir: &out_dir,
-        fields: &SW_FIELDS,
+        fields: field_meta,
     };
+    let phases = model.phases();
     let layout = BalanceLayout {
-        phases: SW_PHASES.iter().map(|s| s.to_string()).collect(),
+        phases: phases.clone(),
         boundary_tags: mesh.boundary_tags.clone(),
     };
-    let mut solver = ShallowWaterSolver::new(
-        &mesh,
-        StaticFields {
-            bed: bed.clone(),
-            friction,
-        },
-        boundaries,
-        opts_s,
-        state,
-    );
     let mut maps = MaxMaps::new(n, scene.output.arrival_threshold);
-    let mut v0 = solver.volume();
+    let mut v0 = model.volumes();
     let mut snap_times: Vec<f64> = Vec::new();
     let mut next_gauge = 0.0;
     let mut wall_before = 0.0;
+    let mut ke_peak = 0.0f64;
     let (mut netcdf, mut vtk, mut gauge_rec) = match &resume_from {
         None => (
             if scene.output.netcdf {
@@ -746,18 +1012,12 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
             },
         ),
         Some(ck) => {
-            let nt = mesh.boundary_tags.len();
-            solver.time = ck.scalar(ck::TIME)?;
-            solver.steps = ck.count(ck::STEPS)?;
-            solver.rejected_steps = ck.count(ck::REJECTED)?;
-            solver.clipped_volume = ck.scalar(ck::CLIPPED)?;
-            solver
-                .boundary_inflow
-                .copy_from_slice(ck.f64s(ck::INFLOW, Some(nt))?);
-            solver.state.h.copy_from_slice(ck.f64s(ck::H, Some(n))?);
-            solver.state.hu.copy_from_slice(ck.f64s(ck::HU, Some(n))?);
-            solver.state.hv.copy_from_slice(ck.f64s(ck::HV, Some(n))?);
-            v0 = ck.scalar(ck::V0)?;
+            model.restore(ck)?;
+            v0 = if phases.len() == 1 {
+                vec![ck.scalar(ck::V0)?]
+            } else {
+                ck.f64s(ck::V0_PHASES, Some(phases.len()))?.to_vec()
+            };
             maps.max_depth
                 .copy_from_slice(ck.f64s(ck::MAX_DEPTH, Some(n))?);
             maps.max_speed
@@ -767,6 +1027,9 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
             snap_times = ck.f64s(ck::SNAP_TIMES, None)?.to_vec();
             next_gauge = ck.scalar(ck::NEXT_GAUGE)?;
             wall_before = ck.scalar(ck::WALL)?;
+            if ck.has(ck::KE_PEAK) {
+                ke_peak = ck.scalar(ck::KE_PEAK)?;
+            }
             if ck.count(ck::SCENE_HASH)? != scene_hash {
                 log.line(&format!(
                     "warning: the scene file {} changed since {} was written; resuming with the scene as it is now",
@@ -780,8 +1043,8 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
             log.line(&format!(
                 "resumed from {} at t = {} s, step {}: kept {} NetCDF record(s), {} VTK snapshot(s), {} gauge record(s); anything written after the checkpoint is dropped",
                 ck.path.display(),
-                solver.time,
-                solver.steps,
+                model.time(),
+                model.steps(),
                 nc_rec,
                 vtk_rec,
                 g_rec
@@ -818,22 +1081,11 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
         }
     };
 
-    let mut fields: Vec<Vec<f64>> = vec![vec![0.0; n]; SW_FIELDS.len()];
-    let fill = |s: &ShallowWaterSolver, f: &mut Vec<Vec<f64>>| {
-        let dry = s.opts.dry_depth;
-        for c in 0..n {
-            let h = s.state.h[c];
-            let v = s.state.velocity(c, dry);
-            f[0][c] = h;
-            f[1][c] = h + bed[c];
-            f[2][c] = v[0];
-            f[3][c] = v[1];
-            f[4][c] = v[0].hypot(v[1]);
-        }
-    };
-    let field_names: Vec<&str> = SW_FIELDS.iter().map(|f| f.name).collect();
+    let mut fields: Vec<Vec<f64>> = vec![vec![0.0; n]; field_meta.len()];
+    let field_names: Vec<&str> = field_meta.iter().map(|f| f.name).collect();
     let centroid = |c: usize| mesh.centroid_world(c);
     let max_dt = scene.time.max_dt.unwrap_or(f64::INFINITY);
+    let stop_fraction = scene.time.stop_kinetic_fraction;
     let mut snap_index = snap_times.len() as u64;
     let mut next_snap = if snap_index == 0 {
         0.0
@@ -843,7 +1095,7 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
     let ck_interval = scene.checkpoint.interval;
     let ck_wall = scene.checkpoint.wall_minutes * 60.0;
     let next_ck_after = |t: f64| ck_interval.map(|i| ((t / i).floor() + 1.0) * i);
-    let mut next_ck_time = next_ck_after(solver.time);
+    let mut next_ck_time = next_ck_after(model.time());
     let resume_command = {
         let mut c = format!("lahar run {}", scene.path.display());
         if let Some(o) = &opts.out_dir {
@@ -870,58 +1122,67 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
         }
         log.bar = None;
     };
+    let mut depth = vec![0.0; n];
     let mut speed = vec![0.0; n];
     let wall0 = Instant::now();
     let mut last_bar = Instant::now();
     let mut last_ck_wall = Instant::now();
-    let steps0 = solver.steps;
+    let steps0 = model.steps();
+    let mut stopped_flow: Option<(f64, f64)> = None;
     let looped: Result<()> = (|| loop {
-        let t = solver.time;
-        if t >= next_snap - 1e-12 * t_end.max(1.0) {
-            fill(&solver, &mut fields);
+        let t = model.time();
+        let stop_now = stopped_flow.is_some();
+        if t >= next_snap - 1e-12 * t_end.max(1.0) || stop_now {
+            model.fill(bed, &mut fields);
             let vals: Vec<&[f64]> = fields.iter().map(|v| v.as_slice()).collect();
             check_finite("output field", &field_names, &vals, t, centroid)?;
-            let bal = sw_balance(&solver, v0);
+            let bals = model.balances(&v0);
             let snap = Snapshot {
                 time: t,
-                step: solver.steps,
+                step: model.steps(),
                 values: &vals,
             };
             if let Some(o) = vtk.as_mut() {
                 o.snapshot(&snap)?;
             }
             if let Some(o) = netcdf.as_mut() {
-                o.snapshot_with_balance(&snap, Some(std::slice::from_ref(&bal)))?;
+                o.snapshot_with_balance(&snap, Some(&bals))?;
             }
             snap_times.push(t);
-            let inflow: f64 = solver.boundary_inflow.iter().sum();
-            let mut line = format!(
-                "snapshot {snap_index} t = {t:.6} s, step {}: water volume {:.12e} m³ (initial {v0:.12e}, boundary net inflow {inflow:+.9e}",
-                solver.steps, bal.volume
-            );
-            for (tag, f) in mesh.boundary_tags.iter().zip(&solver.boundary_inflow) {
-                if *f != 0.0 {
-                    let _ = write!(line, "; {tag} {f:+.9e}");
-                }
-            }
-            let _ = write!(line, "), balance error {:.3e} relative", bal.balance_error);
-            if solver.clipped_volume != 0.0 {
+            let mut line = format!("snapshot {snap_index} t = {t:.6} s, step {}:", model.steps());
+            for (k, (ph, bal)) in phases.iter().zip(&bals).enumerate() {
+                let inflow: f64 = bal.boundary_inflow.iter().sum();
                 let _ = write!(
                     line,
-                    " (round-off clipping added {:.3e} m³)",
-                    solver.clipped_volume
+                    "{} {ph} volume {:.12e} m³ (initial {:.12e}, boundary net inflow {inflow:+.9e}",
+                    if k > 0 { ";" } else { "" },
+                    bal.volume,
+                    v0[k]
                 );
+                for (tag, f) in mesh.boundary_tags.iter().zip(&bal.boundary_inflow) {
+                    if *f != 0.0 {
+                        let _ = write!(line, "; {tag} {f:+.9e}");
+                    }
+                }
+                let _ = write!(line, "), balance error {:.3e} relative", bal.balance_error);
+                if bal.clipped_volume != 0.0 {
+                    let _ = write!(
+                        line,
+                        " (round-off clipping {:.3e} m³)",
+                        bal.clipped_volume
+                    );
+                }
             }
             log.line(&line);
             snap_index += 1;
             next_snap = (snap_index as f64 * interval).min(t_end);
-            if t >= t_end - 1e-12 * t_end.max(1.0) {
+            if t >= t_end - 1e-12 * t_end.max(1.0) || stop_now {
                 return Ok(());
             }
         }
         if let Some(g) = gauge_rec.as_mut() {
             if t >= next_gauge - 1e-12 {
-                fill(&solver, &mut fields);
+                model.fill(bed, &mut fields);
                 let vals: Vec<&[f64]> = fields.iter().map(|v| v.as_slice()).collect();
                 check_finite("gauge value", &field_names, &vals, t, centroid)?;
                 g.record(t, &vals)?;
@@ -929,68 +1190,75 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
             }
         }
         let dt_max = (next_snap - t).min(max_dt);
-        if let Err(e) = solver.step(dt_max) {
-            // the solver left the last good state in `solver.state`
+        if let Err(e) = model.step(dt_max) {
+            // the solver left the last good state
             clear_bar(&mut log);
-            let detail = e.to_string();
+            let detail = e.detail;
             log.line(&format!("error: {detail}"));
-            fill(&solver, &mut fields);
+            model.fill(bed, &mut fields);
             let mut cols: Vec<(&str, &[f64])> = field_names
                 .iter()
                 .zip(&fields)
                 .map(|(a, b)| (*a, b.as_slice()))
                 .collect();
             let mut flag = vec![0.0; n];
-            if let StepError::Invalid { cell, .. } = &e {
-                flag[*cell] = 1.0;
+            if let Some(cell) = e.cell {
+                flag[cell] = 1.0;
             }
             cols.push(("failed_cell", &flag));
-            let diag = format!("{name}_last_good_step{}.vtu", solver.steps);
+            let diag = format!("{name}_last_good_step{}.vtu", model.steps());
             let snapshot = VtkSeries::write_single(&ctx, &diag, &cols)?;
             if let Some(g) = gauge_rec.as_mut() {
                 g.flush()?;
             }
             log.line(&format!(
                 "wrote the last good state (t = {} s, step {}) to {}",
-                solver.time,
-                solver.steps,
+                model.time(),
+                model.steps(),
                 snapshot.display()
             ));
             log.flush();
             return Err(RunStopped::NonFinite {
                 detail,
-                last_good_time: solver.time,
-                last_good_step: solver.steps,
+                last_good_time: model.time(),
+                last_good_step: model.steps(),
                 snapshot,
             }
             .into());
         }
+        model.after_step();
         // maxima every step
-        {
-            let dry = solver.opts.dry_depth;
-            let st = &solver.state;
-            for (c, s) in speed.iter_mut().enumerate() {
-                let v = st.velocity(c, dry);
-                *s = v[0].hypot(v[1]);
+        model.depth_speed(&mut depth, &mut speed);
+        maps.update(model.time(), &depth, &speed);
+        // the flow has stopped: kinetic energy below a fraction of its peak
+        if let Some(f) = stop_fraction {
+            let ke = model.kinetic_energy();
+            ke_peak = ke_peak.max(ke);
+            if ke_peak > 0.0 && ke < f * ke_peak {
+                stopped_flow = Some((ke, ke_peak));
+                clear_bar(&mut log);
+                log.line(&format!(
+                    "the flow has stopped at t = {:.6} s: kinetic energy {ke:.6e} J is below {f} of its peak {ke_peak:.6e} J ([time] stop_kinetic_fraction)",
+                    model.time()
+                ));
             }
-            maps.update(solver.time, &st.h, &speed);
         }
         if let Some(b) = &bar {
             if last_bar.elapsed().as_millis() > 200 {
                 last_bar = Instant::now();
                 let el = wall0.elapsed().as_secs_f64();
-                b.set_position((1000.0 * solver.time / t_end) as u64);
+                b.set_position((1000.0 * model.time() / t_end) as u64);
                 b.set_message(format!(
                     "{:.3}/{t_end} s, dt {:.2e} s, {:.0} steps/s",
-                    solver.time,
-                    solver.time - t,
-                    (solver.steps - steps0) as f64 / el.max(1e-9)
+                    model.time(),
+                    model.time() - t,
+                    (model.steps() - steps0) as f64 / el.max(1e-9)
                 ));
             }
         }
         // checkpoints: by simulated time, by wall time, or on a stop request
         let stop = opts.stop.as_ref().and_then(|s| s.requested());
-        let due_time = next_ck_time.is_some_and(|tc| solver.time >= tc);
+        let due_time = next_ck_time.is_some_and(|tc| model.time() >= tc);
         let due_wall = ck_wall > 0.0 && last_ck_wall.elapsed().as_secs_f64() >= ck_wall;
         if due_time || due_wall || stop.is_some() {
             if let Some(g) = gauge_rec.as_mut() {
@@ -1000,21 +1268,21 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
             c.put_count(ck::FINGERPRINT, fingerprint);
             c.put_count(ck::SCENE_HASH, scene_hash);
             c.put_count(ck::N_CELLS, n as u64);
-            c.put_scalar(ck::TIME, solver.time);
-            c.put_count(ck::STEPS, solver.steps);
-            c.put_count(ck::REJECTED, solver.rejected_steps);
-            c.put_scalar(ck::CLIPPED, solver.clipped_volume);
-            c.put_f64(ck::INFLOW, &solver.boundary_inflow);
-            c.put_f64(ck::H, &solver.state.h);
-            c.put_f64(ck::HU, &solver.state.hu);
-            c.put_f64(ck::HV, &solver.state.hv);
-            c.put_scalar(ck::V0, v0);
+            model.save(&mut c);
+            if v0.len() == 1 {
+                c.put_scalar(ck::V0, v0[0]);
+            } else {
+                c.put_f64(ck::V0_PHASES, &v0);
+            }
             c.put_f64(ck::MAX_DEPTH, &maps.max_depth);
             c.put_f64(ck::MAX_SPEED, &maps.max_speed);
             c.put_f64(ck::ARRIVAL, &maps.arrival_time);
             c.put_f64(ck::SNAP_TIMES, &snap_times);
             c.put_scalar(ck::NEXT_GAUGE, next_gauge);
             c.put_scalar(ck::WALL, wall_before + wall0.elapsed().as_secs_f64());
+            if stop_fraction.is_some() {
+                c.put_scalar(ck::KE_PEAK, ke_peak);
+            }
             c.put_count(
                 ck::REC_NETCDF,
                 netcdf.as_ref().map_or(0, |o| o.n_records() as u64),
@@ -1027,22 +1295,22 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
                 ck::REC_GAUGES,
                 gauge_rec.as_ref().map_or(0, |o| o.n_records() as u64),
             );
-            let path = ckpts.write(solver.steps, &c)?;
+            let path = ckpts.write(model.steps(), &c)?;
             log.line(&format!(
                 "checkpoint t = {:.6} s, step {}: {} ({})",
-                solver.time,
-                solver.steps,
+                model.time(),
+                model.steps(),
                 path.display(),
                 human_bytes(c.file_size())
             ));
-            next_ck_time = next_ck_after(solver.time);
+            next_ck_time = next_ck_after(model.time());
             last_ck_wall = Instant::now();
             if let Some(sig) = stop {
                 clear_bar(&mut log);
                 let err = RunStopped::Interrupted {
                     signal: sig,
-                    time: solver.time,
-                    step: solver.steps,
+                    time: model.time(),
+                    step: model.steps(),
                     checkpoint: path,
                     resume_command: resume_command.clone(),
                 };
@@ -1081,54 +1349,64 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
             "maps: GeoTIFF max_depth, max_speed, arrival_time at {r} m"
         ));
     }
-    let bal = sw_balance(&solver, v0);
-    let mass_error = bal.balance_error;
-    let mut tl = String::from("mass balance (water):");
-    let _ = write!(tl, " initial {v0:.12e} m³, final {:.12e} m³", bal.volume);
-    for (tag, f) in mesh.boundary_tags.iter().zip(&bal.boundary_inflow) {
-        let _ = write!(tl, ", {tag} {f:+.12e} m³");
-    }
-    let _ = write!(
-        tl,
-        ", clipping {:+.3e} m³; error {:.3e} relative to max(initial, final, Σ|boundary|)",
-        bal.clipped_volume, mass_error
-    );
-    log.line(&tl);
-    let steps_run = solver.steps - steps0;
-    log.line(&format!(
-        "done: {} steps ({} rejected and retried), t = {:.6} s, wall {:.3} s, {:.3e} cell-updates/s, balance error {:.3e}",
-        solver.steps,
-        solver.rejected_steps,
-        solver.time,
-        wall,
-        (n as f64 * steps_run as f64) / wall.max(1e-9),
-        mass_error
-    ));
-    let total: f64 = solver.timers.total.iter().map(|d| d.as_secs_f64()).sum();
-    let mut tl = String::from("time per phase:");
-    for (p, d) in crate::solver::shallow_water::PHASES
-        .iter()
-        .zip(&solver.timers.total)
-    {
+    let bals = model.balances(&v0);
+    let mut mass_error = 0.0f64;
+    for (k, (ph, bal)) in phases.iter().zip(&bals).enumerate() {
+        if bal.balance_error.abs() > mass_error.abs() {
+            mass_error = bal.balance_error;
+        }
+        let mut tl = format!("mass balance ({ph}):");
+        let _ = write!(tl, " initial {:.12e} m³, final {:.12e} m³", v0[k], bal.volume);
+        for (tag, f) in mesh.boundary_tags.iter().zip(&bal.boundary_inflow) {
+            let _ = write!(tl, ", {tag} {f:+.12e} m³");
+        }
         let _ = write!(
             tl,
-            " {} {:.1}%",
-            p.name(),
-            100.0 * d.as_secs_f64() / total.max(1e-12)
+            ", clipping {:+.3e} m³; error {:.3e} relative to max(initial, final, Σ|boundary|)",
+            bal.clipped_volume, bal.balance_error
         );
+        log.line(&tl);
+    }
+    let steps_run = model.steps() - steps0;
+    let rate = (n as f64 * steps_run as f64) / wall.max(1e-9);
+    if let Some(ep) = epilogue {
+        let mut sink = |s: &str| log.line(s);
+        let end = RunEnd {
+            flow_stopped: stopped_flow.is_some(),
+            cell_updates_per_second: rate,
+        };
+        ep(&model, &maps, &end, &mut sink)?;
+    }
+    log.line(&format!(
+        "done: {} steps ({} rejected and retried), t = {:.6} s, wall {:.3} s, {:.3e} cell-updates/s, balance error {:.3e}",
+        model.steps(),
+        model.rejected(),
+        model.time(),
+        wall,
+        rate,
+        mass_error
+    ));
+    let pt = model.phase_times();
+    let total: f64 = pt.iter().map(|p| p.1).sum();
+    let mut tl = String::from("time per phase:");
+    for (p, d) in &pt {
+        let _ = write!(tl, " {} {:.1}%", p, 100.0 * d / total.max(1e-12));
     }
     log.line(&tl);
     log.flush();
+    model.depth_speed(&mut depth, &mut speed);
     Ok(RunSummary {
-        steps: solver.steps,
-        time: solver.time,
+        steps: model.steps(),
+        time: model.time(),
         wall_seconds: wall,
         n_cells: n,
         mass_error,
         out_dir,
-        final_depth: solver.state.h.clone(),
+        final_depth: depth,
         maps,
         cell_area: mesh.cell_area.clone(),
         cell_centroid: (0..n).map(|c| mesh.centroid_world(c)).collect(),
+        cell_updates_per_second: rate,
+        flow_stopped: stopped_flow.is_some(),
     })
 }
