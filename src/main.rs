@@ -34,6 +34,12 @@ enum Command {
         /// gmsh file (MSH 2.2 or 4.1, ASCII or binary)
         file: PathBuf,
     },
+    /// The scene's dimensionless numbers (drag number, t_rel, t_crit, t_visc) and the simplest
+    /// member of the model hierarchy valid for it, with the reasons.
+    Advise {
+        /// scene file (TOML)
+        scene: PathBuf,
+    },
     /// Measure cell-updates per second of the solver kernels.
     Bench(lahar::bench::BenchArgs),
     /// Spatially uniform immersed flows of the paper's §5 (no mesh): proposed,
@@ -71,6 +77,9 @@ fn main() -> ExitCode {
         Command::MeshInfo { file } => lahar::gmsh::load_mesh(&file)
             .map(|(m, r)| print!("{}", lahar::gmsh::mesh_info(&m, &r)))
             .map_err(Into::into),
+        Command::Advise { scene } => {
+            lahar::run::advise_scene::advise_scene(&scene).map(|text| print!("{text}"))
+        }
         Command::Bench(args) => lahar::bench::run(&args),
         Command::Uniform(args) => lahar::uniform::run(&args),
         Command::Stress(args) => lahar::stress::run(&args),

@@ -19,6 +19,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 
+pub mod advise_scene;
 pub mod two_phase;
 
 use crate::boundary::{BoundaryCondition, TimeSeries};
