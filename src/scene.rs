@@ -1023,9 +1023,7 @@ impl Scene {
             ));
         }
         if dil == DilatancyKind::C && m.k_p.is_none() {
-            return Err(
-                "[model] dilatancy = \"C\" needs [material] k_p (Pa⁻¹, (2.25))".into(),
-            );
+            return Err("[model] dilatancy = \"C\" needs [material] k_p (Pa⁻¹, (2.25))".into());
         }
         if let Some(c) = m.critical_pressure {
             if !(c.p0 > 0.0 && c.a > 0.0 && (0.0..1.0).contains(&c.phi_min)) {
@@ -1051,10 +1049,8 @@ impl Scene {
             }
         }
         for (tag, b) in &self.boundary {
-            let ok = matches!(
-                b,
-                BoundarySpec::Simple(SimpleBoundary::Wall)
-            ) || matches!(b, BoundarySpec::Table(t) if t.kind == "wall");
+            let ok = matches!(b, BoundarySpec::Simple(SimpleBoundary::Wall))
+                || matches!(b, BoundarySpec::Table(t) if t.kind == "wall");
             if !ok {
                 return Err(format!(
                     "[boundary] {tag}: the two-phase members take walls only (open, stage and inflow boundaries need per-phase boundary fluxes, not implemented); make the mesh large enough for the flow to stay inside"

@@ -191,11 +191,7 @@ pub fn prepare(scene_path: &Path) -> Result<Prepared> {
 }
 
 /// Mesh, bed and CRS of a scene (what every member shares); touches no output.
-pub fn prepare_base(
-    scene: Scene,
-    mesh: Mesh,
-    report: &crate::mesh::BuildReport,
-) -> Result<Base> {
+pub fn prepare_base(scene: Scene, mesh: Mesh, report: &crate::mesh::BuildReport) -> Result<Base> {
     let mut log = Vec::new();
     log.push(format!(
         "mesh {}: {} cells, {} nodes, {} edges, area {:.6e} m², local origin ({}, {})",
@@ -645,14 +641,17 @@ impl RunModel for SwModel<'_> {
         self.solver.rejected_steps
     }
     fn step(&mut self, dt_max: f64) -> Result<(), StepFailure> {
-        self.solver.step(dt_max).map(|_| ()).map_err(|e| StepFailure {
-            cell: match &e {
-                StepError::Invalid { cell, .. } => Some(*cell),
-                #[allow(unreachable_patterns)]
-                _ => None,
-            },
-            detail: e.to_string(),
-        })
+        self.solver
+            .step(dt_max)
+            .map(|_| ())
+            .map_err(|e| StepFailure {
+                cell: match &e {
+                    StepError::Invalid { cell, .. } => Some(*cell),
+                    #[allow(unreachable_patterns)]
+                    _ => None,
+                },
+                detail: e.to_string(),
+            })
     }
     fn depth_speed(&self, depth: &mut [f64], speed: &mut [f64]) {
         let dry = self.solver.opts.dry_depth;
@@ -1150,7 +1149,10 @@ pub(crate) fn drive<M: RunModel>(
                 o.snapshot_with_balance(&snap, Some(&bals))?;
             }
             snap_times.push(t);
-            let mut line = format!("snapshot {snap_index} t = {t:.6} s, step {}:", model.steps());
+            let mut line = format!(
+                "snapshot {snap_index} t = {t:.6} s, step {}:",
+                model.steps()
+            );
             for (k, (ph, bal)) in phases.iter().zip(&bals).enumerate() {
                 let inflow: f64 = bal.boundary_inflow.iter().sum();
                 let _ = write!(
@@ -1167,11 +1169,7 @@ pub(crate) fn drive<M: RunModel>(
                 }
                 let _ = write!(line, "), balance error {:.3e} relative", bal.balance_error);
                 if bal.clipped_volume != 0.0 {
-                    let _ = write!(
-                        line,
-                        " (round-off clipping {:.3e} m³)",
-                        bal.clipped_volume
-                    );
+                    let _ = write!(line, " (round-off clipping {:.3e} m³)", bal.clipped_volume);
                 }
             }
             log.line(&line);
@@ -1357,7 +1355,11 @@ pub(crate) fn drive<M: RunModel>(
             mass_error = bal.balance_error;
         }
         let mut tl = format!("mass balance ({ph}):");
-        let _ = write!(tl, " initial {:.12e} m³, final {:.12e} m³", v0[k], bal.volume);
+        let _ = write!(
+            tl,
+            " initial {:.12e} m³, final {:.12e} m³",
+            v0[k], bal.volume
+        );
         for (tag, f) in mesh.boundary_tags.iter().zip(&bal.boundary_inflow) {
             let _ = write!(tl, ", {tag} {f:+.12e} m³");
         }

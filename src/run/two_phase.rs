@@ -32,9 +32,7 @@ use std::time::Instant;
 
 use anyhow::{bail, Context, Result};
 
-use super::{
-    ck, drive, sample_field, Base, RunEnd, RunModel, RunOptions, RunSummary, StepFailure,
-};
+use super::{ck, drive, sample_field, Base, RunEnd, RunModel, RunOptions, RunSummary, StepFailure};
 use crate::advise::{advise, Advice, SceneScales};
 use crate::checkpoint::Checkpoint;
 use crate::closures::{ClosureParams, ExponentialCriticalPressure, PermeabilityLaw};
@@ -147,7 +145,8 @@ pub const TWO_PHASE_FIELDS: [FieldMeta; 17] = [
     },
     FieldMeta {
         name: "exchange_limited",
-        long_name: "1 where the exchange was limited in the last step because no top fluid was left",
+        long_name:
+            "1 where the exchange was limited in the last step because no top fluid was left",
         units: "1",
         standard_name: None,
     },
@@ -450,7 +449,12 @@ pub fn setup_two_phase(base: &Base) -> Result<TwoPhaseSetup> {
         let mut bb = [f64::INFINITY, f64::INFINITY, -f64::INFINITY, -f64::INFINITY];
         for &c in &mixture_cells {
             let p = mesh.centroid_world(c);
-            bb = [bb[0].min(p[0]), bb[1].min(p[1]), bb[2].max(p[0]), bb[3].max(p[1])];
+            bb = [
+                bb[0].min(p[0]),
+                bb[1].min(p[1]),
+                bb[2].max(p[0]),
+                bb[3].max(p[1]),
+            ];
         }
         if mixture_cells.is_empty() {
             1.0
@@ -683,14 +687,19 @@ impl RunModel for TpModel<'_> {
         self.solver.rejected_steps
     }
     fn step(&mut self, dt_max: f64) -> Result<(), StepFailure> {
-        self.solver.step(dt_max).map(|_| ()).map_err(|e| StepFailure {
-            cell: match &e {
-                crate::solver::two_phase::TwoPhaseStepError::Invalid { cell, .. } => Some(*cell),
-                #[allow(unreachable_patterns)]
-                _ => None,
-            },
-            detail: e.to_string(),
-        })
+        self.solver
+            .step(dt_max)
+            .map(|_| ())
+            .map_err(|e| StepFailure {
+                cell: match &e {
+                    crate::solver::two_phase::TwoPhaseStepError::Invalid { cell, .. } => {
+                        Some(*cell)
+                    }
+                    #[allow(unreachable_patterns)]
+                    _ => None,
+                },
+                detail: e.to_string(),
+            })
     }
     fn after_step(&mut self) {
         let st = &self.solver.state;
@@ -833,14 +842,15 @@ pub struct FlowSummary {
     pub flow_stopped: bool,
     /// released solid volume (m³)
     pub released_solid_volume: f64,
-    /// released pore-fluid volume (m³)
+    /// released pore volume (m³): pore fluid, or air for the dry-granular member
     pub released_pore_fluid_volume: f64,
     /// initial top-fluid volume (m³)
     pub initial_top_fluid_volume: f64,
     /// threshold thickness of "reached" and "deposit" (m)
     pub threshold: f64,
-    /// horizontal distance from the highest released cell to the farthest cell the mixture
-    /// reached (max h_m above the threshold) (m)
+    /// horizontal distance from the highest released cells (the top of the source) to the
+    /// farthest cell the mixture reached (max h_m above the threshold) (m): the runout length
+    /// L of the landslide literature
     pub runout_length: f64,
     /// bed drop between those two cells (m)
     pub runout_drop: f64,
@@ -875,7 +885,9 @@ fn dist(a: [f64; 2], b: [f64; 2]) -> f64 {
 /// Time `steps` first-order shallow-water steps on the same mesh and total thickness:
 /// seconds per cell-update, for the cost comparison the run log reports.
 fn shallow_water_cost(mesh: &crate::mesh::Mesh, bed: &[f64], depth: &[f64], steps: u32) -> f64 {
-    use crate::solver::{Friction, Order, SchemeOptions, ShallowWaterSolver, StaticFields, SwState};
+    use crate::solver::{
+        Friction, Order, SchemeOptions, ShallowWaterSolver, StaticFields, SwState,
+    };
     let n = mesh.n_cells();
     let mut state = SwState::zeros(n);
     state.h.copy_from_slice(depth);
@@ -921,15 +933,24 @@ pub(crate) fn run_two_phase(base: Base, opts: &RunOptions) -> Result<RunSummary>
     let why = if base.scene.model.kind == ModelKind::Auto {
         format!("chosen by the advisor: {}", advice.reasons.join("; "))
     } else {
-        format!("as the scene asks; the advisor's simplest valid member is {}", advice.member.name())
+        format!(
+            "as the scene asks; the advisor's simplest valid member is {}",
+            advice.member.name()
+        )
     };
     let n = base.mesh.n_cells();
     let initial_depth: Vec<f64> = (0..n).map(|c| state.h_m(c) + state.hf[c]).collect();
     let release_cells: Vec<usize> = (0..n).filter(|&c| state.h_m(c) > 0.0).collect();
     let released = [
-        (0..n).map(|c| state.sol[c] * base.mesh.cell_area[c]).sum::<f64>(),
-        (0..n).map(|c| state.mw[c] * base.mesh.cell_area[c]).sum::<f64>(),
-        (0..n).map(|c| state.hf[c] * base.mesh.cell_area[c]).sum::<f64>(),
+        (0..n)
+            .map(|c| state.sol[c] * base.mesh.cell_area[c])
+            .sum::<f64>(),
+        (0..n)
+            .map(|c| state.mw[c] * base.mesh.cell_area[c])
+            .sum::<f64>(),
+        (0..n)
+            .map(|c| state.hf[c] * base.mesh.cell_area[c])
+            .sum::<f64>(),
     ];
     let solver = TwoPhaseSolver::new(&base.mesh, statics, params, tp_opts, state)
         .with_context(|| format!("{}: the initial two-phase state", base.scene.path.display()))?;
@@ -956,13 +977,19 @@ pub(crate) fn run_two_phase(base: Base, opts: &RunOptions) -> Result<RunSummary>
         let a = &mesh.cell_area;
         let st = &m.solver.state;
         let cen = |c: usize| mesh.centroid_world(c);
-        let top = release_cells
+        // the top of the source: the highest released cells (all of them on a flat bed)
+        let z_top = release_cells
+            .iter()
+            .map(|&c| bed[c])
+            .fold(f64::NEG_INFINITY, f64::max);
+        let top: Vec<usize> = release_cells
             .iter()
             .copied()
-            .max_by(|&x, &y| bed[x].total_cmp(&bed[y]));
+            .filter(|&c| bed[c] >= z_top - 1e-9 * (1.0 + z_top.abs()))
+            .collect();
         let reached: Vec<usize> = (0..n).filter(|&c| m.max_h_m[c] > threshold).collect();
         let (mut runout, mut drop) = (0.0, 0.0);
-        if let Some(t) = top {
+        for &t in &top {
             for &c in &reached {
                 let d = dist(cen(t), cen(c));
                 if d > runout {

@@ -532,9 +532,10 @@ impl Prim {
 #[inline]
 fn quiet(prim: &[Prim], m: &Mesh, c: usize) -> bool {
     prim[c].is_empty()
-        && m.cell_edges[c]
-            .iter()
-            .all(|&e| m.neighbour(c, e as usize).is_none_or(|nb| prim[nb].is_empty()))
+        && m.cell_edges[c].iter().all(|&e| {
+            m.neighbour(c, e as usize)
+                .is_none_or(|nb| prim[nb].is_empty())
+        })
 }
 
 /// Per-edge record (each flux computed once). Scalars along the edge normal; momentum
