@@ -297,7 +297,13 @@ pub fn measure(
     let mut rejected = 0;
     pool.install(|| -> Result<()> {
         for rep in 0..=repeats {
-            let cpu0 = process_cpu_seconds();
+            // CPU seconds over exactly the timed interval
+            let mut cpu = None;
+            let mut stop = |t0: Instant, cpu0: Option<f64>| {
+                let sec = t0.elapsed().as_secs_f64();
+                cpu = cpu0.and_then(|a| process_cpu_seconds().map(|b| b - a));
+                sec
+            };
             let sec = match kernel {
                 Kernel::Flux => {
                     let mut s = make();
@@ -307,27 +313,31 @@ pub fn measure(
                     }
                     s.prepare_edge_fluxes();
                     bytes = s.edge_flux_pass_bytes() * steps as f64;
+                    let cpu0 = process_cpu_seconds();
                     let t0 = Instant::now();
                     for _ in 0..steps {
                         s.edge_flux_pass();
                     }
-                    t0.elapsed().as_secs_f64()
+                    stop(t0, cpu0)
                 }
                 Kernel::Step => {
                     let mut s = make();
                     bytes = s.step_bytes() * steps as f64;
+                    let cpu0 = process_cpu_seconds();
                     let t0 = Instant::now();
                     for _ in 0..steps {
                         s.step(f64::INFINITY)?;
                     }
+                    let sec = stop(t0, cpu0);
                     rejected = s.rejected_steps;
-                    t0.elapsed().as_secs_f64()
+                    sec
                 }
                 Kernel::Run => {
+                    let cpu0 = process_cpu_seconds();
                     let t0 = Instant::now();
                     let mut s = make();
                     run_to(&mut s, sc.t_end)?;
-                    let sec = t0.elapsed().as_secs_f64();
+                    let sec = stop(t0, cpu0);
                     run_steps = s.steps;
                     rejected = s.rejected_steps;
                     bytes = s.step_bytes() * s.steps as f64;
@@ -335,7 +345,6 @@ pub fn measure(
                     sec
                 }
             };
-            let cpu = cpu0.and_then(|a| process_cpu_seconds().map(|b| b - a));
             if rep > 0 || repeats == 0 {
                 secs.push((sec, cpu));
             }

@@ -180,6 +180,34 @@ def plot(data, case, title, path_base):
     plt.close(fig)
 
 
+def time_at_error(pts, target):
+    """CPU time at which a refinement series first reaches L1 <= target, interpolated
+    log-log between consecutive meshes; None if it never does."""
+    pts = sorted(pts, key=lambda r: r["cpu_s"])
+    if pts and pts[0]["l1"] <= target:
+        return pts[0]["cpu_s"]
+    for a, b in zip(pts, pts[1:]):
+        if b["l1"] <= target < a["l1"]:
+            f = math.log(a["l1"] / target) / math.log(a["l1"] / b["l1"])
+            return math.exp(math.log(a["cpu_s"]) + f * math.log(b["cpu_s"] / a["cpu_s"]))
+    return None
+
+
+def print_time_at_error(data, case, targets):
+    groups = {}
+    for r in data:
+        if r["case"] == case:
+            groups.setdefault(label(r), []).append(r)
+    if not groups:
+        return
+    print(f"\n{case}: CPU s to reach L1(h) (log-log interpolation between meshes; - : not reached)")
+    print("| curve | " + " | ".join(f"{t:.2g} m" for t in targets) + " |")
+    print("|:--|" + "--:|" * len(targets))
+    for name in sorted(groups):
+        cells = [time_at_error(groups[name], t) for t in targets]
+        print(f"| {name} | " + " | ".join("-" if c is None else f"{c:.3g}" for c in cells) + " |")
+
+
 def main():
     if len(sys.argv) > 1 and sys.argv[1] == "--anuga-worker":
         anuga_worker(sys.argv[2], sys.argv[3], sys.argv[4])
@@ -245,7 +273,10 @@ def main():
          os.path.join(a.out, "work_precision_stoker"))
     plot(data, "thacker", "Thacker planar oscillation, one period: L1(h) vs CPU time",
          os.path.join(a.out, "work_precision_thacker"))
-    # table: time to reach each code's best error
+    for case, targets in (("stoker", [4e-3, 3e-3, 2e-3, 1.5e-3, 1e-3, 7e-4]),
+                          ("thacker", [5e-4, 3e-4, 2e-4, 1e-4, 5e-5])):
+        print_time_at_error(data, case, targets)
+    # table: every run
     for case in cases:
         rows = sorted([r for r in data if r["case"] == case], key=lambda r: (label(r), r["cells"]))
         print(f"\n{case}: | curve | cells | steps | CPU s | L1(h) |")
