@@ -288,7 +288,7 @@ struct EdgeGeom {
 
 /// Cells per chunk of the positivity pass: the clipped volume is summed per fixed chunk,
 /// then over chunks in order, so the serial and parallel sums are bitwise identical.
-const POSITIVITY_CHUNK: usize = 4096;
+const POSITIVITY_CHUNK: usize = 2048;
 
 /// Why a step failed.
 #[derive(Debug, thiserror::Error)]
@@ -921,9 +921,9 @@ fn prefetch<T>(r: &T) {
 }
 
 /// Cells per task of the reconstruction (the split does not change any value).
-const CELL_CHUNK: usize = 2048;
+const CELL_CHUNK: usize = 512;
 /// Edges per task of the edge-flux loop (the split does not change any value).
-const EDGE_CHUNK: usize = 4096;
+const EDGE_CHUNK: usize = 1024;
 
 /// Whether the CPU runs AVX2 (x86-64; checked once per solver). The AVX2 copies of the
 /// kernels are the same source compiled for wider vectors: without FMA contraction the
@@ -1041,40 +1041,56 @@ impl EdgeConsts<'_> {
     }
 }
 
+/// Cells per task of the state updates (one parallel region for the three variables).
+const UPDATE_CHUNK: usize = 2048;
+
+/// `state[k] = f(q0[k], state[k], r[k])` for the three variables, in one pass over fixed
+/// chunks (serially or with rayon; the same values either way).
+fn update3(
+    state: &mut SwState,
+    q0: &SwState,
+    r: &SwState,
+    par: bool,
+    f: impl Fn(f64, f64, f64) -> f64 + Sync,
+) {
+    let chunk = |(k, ((h, hu), hv)): (usize, ((&mut [f64], &mut [f64]), &mut [f64]))| {
+        let base = k * UPDATE_CHUNK;
+        let go = |s: &mut [f64], a: &[f64], b: &[f64]| {
+            for ((s, a), b) in s.iter_mut().zip(&a[base..]).zip(&b[base..]) {
+                *s = f(*a, *s, *b);
+            }
+        };
+        go(h, &q0.h, &r.h);
+        go(hu, &q0.hu, &r.hu);
+        go(hv, &q0.hv, &r.hv);
+    };
+    if par {
+        state
+            .h
+            .par_chunks_mut(UPDATE_CHUNK)
+            .zip(state.hu.par_chunks_mut(UPDATE_CHUNK))
+            .zip(state.hv.par_chunks_mut(UPDATE_CHUNK))
+            .enumerate()
+            .for_each(chunk);
+    } else {
+        state
+            .h
+            .chunks_mut(UPDATE_CHUNK)
+            .zip(state.hu.chunks_mut(UPDATE_CHUNK))
+            .zip(state.hv.chunks_mut(UPDATE_CHUNK))
+            .enumerate()
+            .for_each(chunk);
+    }
+}
+
 /// state = q0 + dt r
 fn axpy(state: &mut SwState, q0: &SwState, r: &SwState, dt: f64, par: bool) {
-    let go = |s: &mut [f64], a: &[f64], b: &[f64]| {
-        if par {
-            s.par_iter_mut()
-                .zip(a.par_iter().zip(b.par_iter()))
-                .for_each(|(s, (a, b))| *s = a + dt * b);
-        } else {
-            s.iter_mut()
-                .zip(a.iter().zip(b.iter()))
-                .for_each(|(s, (a, b))| *s = a + dt * b);
-        }
-    };
-    go(&mut state.h, &q0.h, &r.h);
-    go(&mut state.hu, &q0.hu, &r.hu);
-    go(&mut state.hv, &q0.hv, &r.hv);
+    update3(state, q0, r, par, |a, _, b| a + dt * b);
 }
 
 /// state = (q0 + state + dt r) / 2
 fn heun_finish(state: &mut SwState, q0: &SwState, r: &SwState, dt: f64, par: bool) {
-    let go = |s: &mut [f64], a: &[f64], b: &[f64]| {
-        if par {
-            s.par_iter_mut()
-                .zip(a.par_iter().zip(b.par_iter()))
-                .for_each(|(s, (a, b))| *s = 0.5 * (a + *s + dt * b));
-        } else {
-            s.iter_mut()
-                .zip(a.iter().zip(b.iter()))
-                .for_each(|(s, (a, b))| *s = 0.5 * (a + *s + dt * b));
-        }
-    };
-    go(&mut state.h, &q0.h, &r.h);
-    go(&mut state.hu, &q0.hu, &r.hu);
-    go(&mut state.hv, &q0.hv, &r.hv);
+    update3(state, q0, r, par, |a, s, b| 0.5 * (a + s + dt * b));
 }
 
 /// `max(a, b)` for finite values: one `maxsd` (f64::max also orders NaNs, which costs
