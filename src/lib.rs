@@ -10,13 +10,17 @@
 //! [`scene`] and drives the [`output`] observers.
 #![warn(missing_docs)]
 
+pub mod advise;
 pub mod bench;
 pub mod boundary;
+pub mod checkpoint;
 pub mod closures;
+pub mod convergence;
 pub mod data;
 pub mod exact;
 pub mod flux;
 pub mod gmsh;
+pub mod guard;
 pub mod mesh;
 pub mod mesh_order;
 pub mod output;
@@ -24,4 +28,5 @@ pub mod raster;
 pub mod run;
 pub mod scene;
 pub mod solver;
+pub mod stress;
 pub mod uniform;
