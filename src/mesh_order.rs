@@ -9,7 +9,13 @@
 //! [`hilbert_order`] reorders the **triangles** of a [`MeshSource`] (each keeps its nodes,
 //! their order and its element tag); nodes and segments are untouched, so messages naming
 //! a node index or an element tag stay true to the file. [`Mesh::build`] numbers edges by
-//! first appearance along the cells, so the edges follow the same curve.
+//! first appearance along the cells (interior edges first, then boundary edges, each group
+//! in that order), so the edges follow the same curve.
+//!
+//! [`crate::gmsh::load_mesh`] applies this order to every mesh it loads ([`CellOrder`]);
+//! [`crate::gmsh::read_msh`] still returns the triangles in file order. Outputs write cells
+//! in mesh order together with their triangles (VTK, UGRID) or by location (gauges, maps),
+//! so they do not depend on the numbering.
 //!
 //! Curve: the centroids are mapped to a 2¹⁶ × 2¹⁶ grid over the square bounding the mesh's
 //! bounding box, and sorted by their Hilbert index (Hilbert 1891; the iterative `xy2d`
@@ -115,6 +121,34 @@ pub fn hilbert_order(src: &MeshSource) -> MeshSource {
         nodes: src.nodes.clone(),
         triangles: perm.iter().map(|&i| src.triangles[i]).collect(),
         segments: src.segments.clone(),
+    }
+}
+
+/// [`hilbert_order`] taking the source by value (no copy of the nodes and segments).
+pub fn into_hilbert_order(mut src: MeshSource) -> MeshSource {
+    let perm = hilbert_permutation(&src);
+    src.triangles = perm.iter().map(|&i| src.triangles[i]).collect();
+    src
+}
+
+/// The order in which the cells of a loaded mesh are numbered.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum CellOrder {
+    /// Along the Hilbert curve of the centroids ([`hilbert_order`]): what
+    /// [`crate::gmsh::load_mesh`] uses, so every run gets the cache-friendly order.
+    #[default]
+    Hilbert,
+    /// The order of the triangles in the file (for comparisons and debugging).
+    File,
+}
+
+impl CellOrder {
+    /// `src` renumbered in this order.
+    pub fn apply(self, src: MeshSource) -> MeshSource {
+        match self {
+            CellOrder::Hilbert => into_hilbert_order(src),
+            CellOrder::File => src,
+        }
     }
 }
 
@@ -240,5 +274,109 @@ mod tests {
             .fold(0.0, f64::max);
         // only the summation order and edge orientations differ: round-off
         assert!(err < 1e-12, "max depth difference {err:e}");
+    }
+
+    /// `meshes/channel_1.msh` (the 100 m × 20 m dam-break channel) in file order and in the
+    /// order `load_mesh` gives it.
+    fn channel_both_orders() -> (Mesh, Mesh, Vec<usize>) {
+        use crate::gmsh::{load_mesh, load_mesh_in_order, read_msh};
+        let p = std::path::Path::new(env!("CARGO_MANIFEST_DIR")).join("meshes/channel_1.msh");
+        let (file, _) = load_mesh_in_order(&p, CellOrder::File).unwrap();
+        let (hilbert, _) = load_mesh(&p).unwrap();
+        let perm = hilbert_permutation(&read_msh(&p).unwrap());
+        (file, hilbert, perm)
+    }
+
+    #[test]
+    fn loaded_meshes_are_the_file_meshes_renumbered() {
+        let (a, b, perm) = channel_both_orders();
+        assert_eq!(a.n_cells(), b.n_cells());
+        assert_eq!(a.n_interior, b.n_interior);
+        assert_eq!(a.n_edges(), b.n_edges());
+        assert_eq!(a.nodes, b.nodes, "nodes are not renumbered");
+        // the same area to round-off (summation order only)
+        assert!((a.total_area() - b.total_area()).abs() < 1e-12 * a.total_area());
+        // the same triangles: cell `new` of the loaded mesh is cell perm[new] of the file,
+        // same nodes in the same (anticlockwise) order, same area, same element tag
+        for (new, &old) in perm.iter().enumerate() {
+            assert_eq!(b.triangles[new], a.triangles[old], "cell {new}");
+            assert_eq!(b.element_tag[new], a.element_tag[old]);
+            assert_eq!(b.cell_area[new], a.cell_area[old]);
+            assert_eq!(b.cell_centroid[new], a.cell_centroid[old]);
+        }
+        // the same edges (as node pairs), with the same boundary tags
+        let edges = |m: &Mesh| {
+            let mut v: Vec<([u32; 2], Option<String>)> = (0..m.n_edges())
+                .map(|e| {
+                    let [p, q] = m.edge_nodes[e];
+                    let tag =
+                        (e >= m.n_interior).then(|| m.boundary_tags[m.boundary_tag_of(e)].clone());
+                    ([p.min(q), p.max(q)], tag)
+                })
+                .collect();
+            v.sort();
+            v
+        };
+        assert_eq!(edges(&a), edges(&b));
+        let (da, db) = (mean_neighbour_distance(&a), mean_neighbour_distance(&b));
+        println!(
+            "channel_1.msh mean neighbour index distance: file order {da:.1}, Hilbert {db:.1}"
+        );
+        assert!(db < da, "Hilbert {db} vs file {da}");
+    }
+
+    #[test]
+    fn dam_break_on_the_loaded_mesh_matches_the_file_order_to_round_off() {
+        use crate::boundary::BoundaryCondition;
+        use crate::solver::SwState;
+        use crate::solver::{Friction, Order, SchemeOptions, ShallowWaterSolver, StaticFields};
+        let (a, b, perm) = channel_both_orders();
+        for order in [Order::First, Order::Second] {
+            let run = |m: &Mesh| {
+                let n = m.n_cells();
+                let mut st = SwState::zeros(n);
+                for c in 0..n {
+                    st.h[c] = if m.centroid_world(c)[0] < 50.0 {
+                        1.0
+                    } else {
+                        0.1
+                    };
+                }
+                let mut s = ShallowWaterSolver::new(
+                    m,
+                    StaticFields {
+                        bed: vec![0.0; n],
+                        friction: Friction::None,
+                    },
+                    vec![BoundaryCondition::Wall; m.boundary_tags.len()],
+                    SchemeOptions {
+                        order,
+                        parallel: false,
+                        ..Default::default()
+                    },
+                    st,
+                );
+                for _ in 0..60 {
+                    s.step(f64::INFINITY).unwrap();
+                }
+                (s.time, s.state)
+            };
+            let (ta, sa) = run(&a);
+            let (tb, sb) = run(&b);
+            // measured: max differences 2e-16 (order 1) and 1e-15 (order 2). Only the summation
+            // order of the areas/CFL bound and the orientation of some
+            // edges (which cell is first) differ: round-off, amplified mildly over 60 steps
+            assert!((ta - tb).abs() < 1e-12 * ta, "time {ta} vs {tb}");
+            let mut err = [0.0f64; 3];
+            for (new, &old) in perm.iter().enumerate() {
+                err[0] = err[0].max((sb.h[new] - sa.h[old]).abs());
+                err[1] = err[1].max((sb.hu[new] - sa.hu[old]).abs());
+                err[2] = err[2].max((sb.hv[new] - sa.hv[old]).abs());
+            }
+            println!(
+                "{order:?} after 60 steps (t = {ta:.3} s): max |Δh|, |Δhu|, |Δhv| = {:.2e}, {:.2e}, {:.2e}", err[0], err[1], err[2]
+            );
+            assert!(err.iter().all(|&e| e < 1e-13), "{order:?}: {err:?}");
+        }
     }
 }

@@ -20,7 +20,8 @@
 //! the byte offset in binary files, or the element tag. Malformed input never panics
 //! (`mshio` is run under [`std::panic::catch_unwind`] because it may panic on garbage).
 //!
-//! [`load_mesh`] chains [`read_msh`] and [`Mesh::build`]; [`mesh_info`] formats the summary
+//! [`load_mesh`] chains [`read_msh`], the cache-friendly cell order of [`crate::mesh_order`]
+//! and [`Mesh::build`]; [`mesh_info`] formats the summary
 //! printed by `lahar mesh-info FILE`.
 
 use std::collections::HashMap;
@@ -30,6 +31,7 @@ use std::path::Path;
 use thiserror::Error;
 
 use crate::mesh::{BuildReport, Mesh, MeshError, MeshSource};
+use crate::mesh_order::CellOrder;
 
 mod info;
 mod v2;
@@ -269,9 +271,19 @@ fn unsupported_version(name: &str, header: &Header) -> Result<MeshSource, GmshEr
     })
 }
 
-/// Read a gmsh file and build its finite-volume geometry.
+/// Read a gmsh file and build its finite-volume geometry, cells renumbered along the
+/// Hilbert curve of their centroids ([`CellOrder::Hilbert`], cache-friendly for the solvers;
+/// each cell keeps its element tag in [`Mesh::element_tag`]).
 pub fn load_mesh(path: &Path) -> Result<(Mesh, BuildReport), LoadMeshError> {
-    let src = read_msh(path)?;
+    load_mesh_in_order(path, CellOrder::Hilbert)
+}
+
+/// [`load_mesh`] with the cells numbered in the given order.
+pub fn load_mesh_in_order(
+    path: &Path,
+    order: CellOrder,
+) -> Result<(Mesh, BuildReport), LoadMeshError> {
+    let src = order.apply(read_msh(path)?);
     Ok(Mesh::build(&src)?)
 }
 
