@@ -560,7 +560,26 @@ pub fn setup_two_phase(base: &Base) -> Result<TwoPhaseSetup> {
         dry_depth: scene.numerics.dry_depth,
         parallel: rayon::current_num_threads() > 1,
     };
+    let manning = match &scene.friction.manning {
+        None => vec![0.0; n],
+        Some(spec) => {
+            let v = positive_field(
+                spec,
+                base,
+                "[friction] manning",
+                |x| x >= 0.0 && x.is_finite(),
+                "a Manning coefficient ≥ 0",
+            )?;
+            log.push(format!(
+                "top fluid on the bed: Manning n {:.4}–{:.4} s m^-1/3 ([friction] manning)",
+                v.iter().cloned().fold(f64::INFINITY, f64::min),
+                v.iter().cloned().fold(0.0, f64::max)
+            ));
+            v
+        }
+    };
     let statics = TwoPhaseStatics {
+        manning,
         bed: base.bed.clone(),
         tan_delta,
         permeability_factor,

@@ -312,6 +312,10 @@ pub struct TwoPhaseStatics {
     pub permeability_factor: Vec<f64>,
     /// boundary condition per boundary tag (indexed like `mesh.boundary_tags`)
     pub boundaries: Vec<TwoPhaseBoundary>,
+    /// Manning coefficient n (s m^-1/3) of the top fluid where it lies on the bed (no mixture
+    /// below it): water running ahead of or off a debris flow is slowed as in the
+    /// shallow-water member; 0 = frictionless
+    pub manning: Vec<f64>,
 }
 
 impl TwoPhaseStatics {
@@ -323,6 +327,7 @@ impl TwoPhaseStatics {
             tan_delta: vec![tan_delta; n],
             permeability_factor: vec![1.0; n],
             boundaries: vec![TwoPhaseBoundary::Wall; mesh.boundary_tags.len()],
+            manning: vec![0.0; n],
         }
     }
 }
@@ -664,6 +669,7 @@ impl<'m> TwoPhaseSolver<'m> {
         check("bed", statics.bed.len(), n)?;
         check("tan_delta", statics.tan_delta.len(), n)?;
         check("permeability_factor", statics.permeability_factor.len(), n)?;
+        check("manning", statics.manning.len(), n)?;
         check(
             "boundary conditions",
             statics.boundaries.len(),
@@ -1719,6 +1725,15 @@ impl UpdateCtx<'_> {
             // the slope gravity of the column is in the pressure (bed b + b̃); the solid's
             // reduced part −(1−ρ_f/ρ_s) g sinθ stays explicit
             sv[0] -= dt * ph.reduced * ph.g_t * s0;
+            // Manning friction of the top fluid on the bed, implicit:
+            // (h u)_new = (h u)* / (1 + dt g n² |u| / h^{4/3})
+            let n_m = self.statics.manning[c];
+            if n_m > 0.0 && hf > self.dry {
+                let speed = (fu[0] * fu[0] + fu[1] * fu[1]).sqrt() / hf;
+                let k = 1.0 / (1.0 + dt * self.params.g * n_m * n_m * speed / hf.powf(4.0 / 3.0));
+                fu[0] *= k;
+                fu[1] *= k;
+            }
             diag.v_f = -div_rel;
             diag.limited = limited;
             return (
