@@ -363,3 +363,59 @@ fn bad_two_phase_input_is_refused_with_a_clear_message() {
     }
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// The top fluid on a bare bed with `[friction] manning` is the shallow-water member with
+/// Manning friction: a Stoker dam break (1 m | 0.1 m, n = 0.03) run as `three-velocity` with no
+/// mixture matches the first-order shallow-water scene to 1e-10 m after 6 s (same mesh, one
+/// thread); without the friction key the two differ by more than 1e-3 m (the friction acts).
+#[test]
+fn top_fluid_manning_matches_the_shallow_water_member() {
+    let dir = tmpdir("manning");
+    let write = |kind: &str, friction: &str| {
+        let text = format!(
+            r#"name = "m"
+[mesh]
+file = "{mesh}"
+[topography]
+elevation = 0.0
+[model]
+kind = "{kind}"
+[numerics]
+order = 1
+threads = 1
+{friction}
+[initial]
+depth = {{ polygons = [ {{ points = [[0, -1], [50, -1], [50, 5], [0, 5]], value = 1.0 }} ], default = 0.1 }}
+[boundary]
+west = "wall"
+east = "wall"
+walls = "wall"
+[time]
+end = 6.0
+[output]
+dir = "out-{kind}"
+interval = 6.0
+vtk = false
+"#,
+            mesh = channel().display()
+        );
+        let p = dir.join(format!("{kind}.toml"));
+        std::fs::write(&p, text).unwrap();
+        p
+    };
+    let friction = "[friction]\nmanning = 0.03";
+    let sw = run_scene(&write("shallow-water", friction), &quiet()).unwrap();
+    let tp = run_scene(&write("three-velocity", friction), &quiet()).unwrap();
+    let diff = |a: &[f64], b: &[f64]| {
+        a.iter()
+            .zip(b)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max)
+    };
+    let d = diff(&sw.final_depth, &tp.final_depth);
+    assert!(d < 1e-10, "max |Δh| = {d:e} m");
+    let free = run_scene(&write("two-velocity", ""), &quiet()).unwrap();
+    let d_free = diff(&sw.final_depth, &free.final_depth);
+    assert!(d_free > 1e-3, "friction has no effect: {d_free:e}");
+    let _ = std::fs::remove_dir_all(&dir);
+}
