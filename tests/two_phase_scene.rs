@@ -419,3 +419,57 @@ vtk = false
     assert!(d_free > 1e-3, "friction has no effect: {d_free:e}");
     let _ = std::fs::remove_dir_all(&dir);
 }
+
+/// Material parameters vary in space: a granular column (0–20 m) across a friction boundary
+/// (`tan_delta` polygons: 2.0 for x < 10 m, 0.05 beyond) on a flat bed. After 3.5 s the
+/// rarefaction (√(g h) ≈ 4.4 m/s back from the front at 20 m) has passed x ≈ 5 m: the
+/// low-friction half slides (|v| > 0.1 m/s), the high-friction half between 6 and 9 m has
+/// not moved at all (v = 0 exactly, set-valued Coulomb: its pressure gradient is far below
+/// 2 g) — while with 0.05 everywhere that same stretch moves (|v| > 0.01 m/s).
+#[test]
+fn friction_varies_in_space() {
+    let dir = tmpdir("field");
+    let scene = granular_scene(&dir, "dry-granular", "", "");
+    let text = std::fs::read_to_string(&scene)
+        .unwrap()
+        .replace(
+            "tan_delta = 0.3",
+            "tan_delta = { polygons = [ { points = [[-1, -1], [10, -1], [10, 5], [-1, 5]], value = 2.0 } ], default = 0.05 }",
+        )
+        .replace("end = 60.0", "end = 3.5")
+        .replace("stop_kinetic_fraction = 0.001\n", "")
+        .replace("interval = 5.0", "interval = 3.5");
+    std::fs::write(&scene, &text).unwrap();
+    let speeds = |scene: &Path| {
+        run_scene(scene, &quiet()).unwrap();
+        let nc = read_nc(&dir.join("out/g.nc"));
+        let x = values(&nc, "mesh2d_face_x");
+        let n = x.len();
+        let vx = values(&nc, "v_x");
+        let last = vx.len() / n - 1;
+        let (mut held, mut sliding) = (0.0f64, 0.0f64);
+        for c in 0..n {
+            let v = vx[last * n + c].abs();
+            if x[c] > 11.0 {
+                sliding = sliding.max(v);
+            } else if x[c] > 6.0 && x[c] < 9.0 {
+                held = held.max(v);
+            }
+        }
+        (held, sliding)
+    };
+    let (held, sliding) = speeds(&scene);
+    assert_eq!(held, 0.0, "the high-friction part moves: {held:e} m/s");
+    assert!(
+        sliding > 0.1,
+        "the low-friction part does not slide: {sliding} m/s"
+    );
+    let uniform = text.replace("value = 2.0 } ]", "value = 0.05 } ]");
+    std::fs::write(&scene, uniform).unwrap();
+    let (moved, _) = speeds(&scene);
+    assert!(
+        moved > 0.01,
+        "control: the stretch 6–9 m does not move with tan δ = 0.05 everywhere: {moved}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
+}
