@@ -190,7 +190,7 @@ def main():
     print("| member | stopped at (s) | runout L (m) | drop H (m) | H/L | reached area (m²) | deposit area (m²) | deposit volume (m³) | max thickness (m) | max speed (m/s) | exchange-limited cells | steps | wall (s) | cost / SW per cell-update |")
     print("|---|---|---|---|---|---|---|---|---|---|---|---|---|---|")
     for member, s, steps, wall, _ in rows:
-        stop = f"{s['time']:.0f}" + ("" if s["flow_stopped"] else " (end, still moving)")
+        stop = f"{s['time']:.0f}" + ("" if s["flow_stopped"] else " (end time)")
         ratio = s["seconds_per_cell_update"] / max(s["shallow_water_seconds_per_cell_update"], 1e-300)
         print(
             f"| {member} | {stop} | {s['runout_length']:.0f} | {s['runout_drop']:.0f} | {s['drop_over_length']:.3f} | "

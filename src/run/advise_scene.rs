@@ -48,6 +48,9 @@ pub fn advise_scene(scene_path: &Path) -> Result<String> {
     for w in &a.warnings {
         let _ = writeln!(out, "  warning: {w}");
     }
+    if let Some(w) = &setup.resolution {
+        let _ = writeln!(out, "  warning (mesh): {w}");
+    }
     if kind == ModelKind::Auto {
         let _ = writeln!(out, "`kind = \"auto\"` will run {}", setup.member.name());
     } else if setup.member != a.member {

@@ -1233,7 +1233,15 @@ pub(crate) fn drive<M: RunModel>(
         if let Some(f) = stop_fraction {
             let ke = model.kinetic_energy();
             ke_peak = ke_peak.max(ke);
-            if ke_peak > 0.0 && ke < f * ke_peak {
+            if ke_peak == 0.0 {
+                // nothing has moved after a whole step: the flow never starts
+                stopped_flow = Some((0.0, 0.0));
+                clear_bar(&mut log);
+                log.line(&format!(
+                    "the flow has stopped at t = {:.6} s: nothing moves (kinetic energy exactly 0 after the first step; friction holds every release) ([time] stop_kinetic_fraction)",
+                    model.time()
+                ));
+            } else if ke < f * ke_peak {
                 stopped_flow = Some((ke, ke_peak));
                 clear_bar(&mut log);
                 log.line(&format!(

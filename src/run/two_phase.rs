@@ -199,8 +199,55 @@ pub struct TwoPhaseSetup {
     pub state: TwoPhaseState,
     /// the releases
     pub releases: Vec<AppliedRelease>,
+    /// where the mesh is too coarse for the released layer on its slope, and what to do
+    pub resolution: Option<String>,
     /// log lines
     pub log: Vec<String>,
+}
+
+/// The first-order hydrostatic reconstruction under-drives a layer thinner than the bed step
+/// between neighbouring cells (the interface thickness max(0, h + b − max(b_L, b_R)) vanishes
+/// on the upper side): a thin sheet on a steep, coarse mesh hardly moves (docs/stress.md, thin
+/// sheets on steep slopes). Checked on the released cells: the warning names how many are
+/// affected and the cell size that would resolve them.
+fn resolution_warning(base: &Base, sol: &[f64], mw: &[f64]) -> Option<String> {
+    let m = &base.mesh;
+    let b = &base.bed;
+    let (mut cells, mut bad, mut worst_step, mut dx_needed) = (0usize, 0usize, 0.0f64, f64::INFINITY);
+    let mut thin = f64::INFINITY;
+    for c in 0..m.n_cells() {
+        let h = sol[c] + mw[c];
+        if h <= 0.0 {
+            continue;
+        }
+        cells += 1;
+        let mut step = 0.0f64;
+        let mut need = f64::INFINITY;
+        for &e in &m.cell_edges[c] {
+            if let Some(nb) = m.neighbour(c, e as usize) {
+                let db = (b[c] - b[nb]).abs();
+                step = step.max(db);
+                if db > h {
+                    let d = {
+                        let (p, q) = (m.cell_centroid[c], m.cell_centroid[nb]);
+                        (p[0] - q[0]).hypot(p[1] - q[1])
+                    };
+                    need = need.min(d * h / db);
+                }
+            }
+        }
+        if step > h {
+            bad += 1;
+            worst_step = worst_step.max(step);
+            dx_needed = dx_needed.min(need);
+            thin = thin.min(h);
+        }
+    }
+    (bad > 0).then(|| {
+        format!(
+            "in {bad} of {cells} released cells the bed step to a neighbour (up to {worst_step:.2} m) exceeds the mixture thickness (down to {thin:.2} m): the first-order hydrostatic reconstruction under-drives a layer thinner than the bed steps of its cells (a frictionless 1 m sheet on a 30° incline with steps of 1.4 m runs 45 % too slow, a 1 cm sheet not at all: docs/stress.md), so the flow is too slow there; refine the mesh at the release to about {dx_needed:.1} m between cell centres, or release a thicker layer"
+        )
+    })
 }
 
 /// Sample a field spec and check every value against `ok`.
@@ -474,6 +521,10 @@ pub fn setup_two_phase(base: &Base) -> Result<TwoPhaseSetup> {
         dilatancy: scene.model.dilatancy != DilatancyKind::Off,
     };
     let advice = advise(&closures, &scales);
+    let resolution = resolution_warning(base, &sol, &mw);
+    if let Some(w) = &resolution {
+        log.push(format!("warning: {w}"));
+    }
     let member = match member_of(scene.model.kind) {
         Some(m) => m,
         None => advice.member,
@@ -593,6 +644,7 @@ pub fn setup_two_phase(base: &Base) -> Result<TwoPhaseSetup> {
         statics,
         state,
         releases,
+        resolution,
         log,
     })
 }
@@ -945,6 +997,7 @@ pub(crate) fn run_two_phase(base: Base, opts: &RunOptions) -> Result<RunSummary>
         statics,
         state,
         releases: _,
+        resolution: _,
         log,
     } = setup;
     let mut base = base;
