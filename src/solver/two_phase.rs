@@ -1549,17 +1549,7 @@ impl UpdateCtx<'_> {
         let (p_e_b, tan_eff) = match ph.dilatancy {
             Dilatancy::Off => (0.0, tan_delta),
             Dilatancy::A => {
-                let st = crate::closures::closure_a_bed_state(
-                    p_hydro,
-                    excess,
-                    k,
-                    gd,
-                    phi,
-                    cl.phi_c_stat,
-                    cl.k2,
-                    cl.eta_f,
-                    tan_delta,
-                );
+                let st = closure_a(cl, p_hydro, excess, gd, phi, tan_delta);
                 (st.p_e_b, st.tan_delta_eff)
             }
             Dilatancy::B(law) => {
@@ -1741,17 +1731,7 @@ impl UpdateCtx<'_> {
             match ph.dilatancy {
                 Dilatancy::Off => {}
                 Dilatancy::A => {
-                    let st = crate::closures::closure_a_bed_state(
-                        p_hydro,
-                        excess,
-                        k,
-                        gd,
-                        phi,
-                        cl.phi_c_stat,
-                        cl.k2,
-                        cl.eta_f,
-                        tan_delta,
-                    );
+                    let st = closure_a(cl, p_hydro, excess, gd, phi, tan_delta);
                     let phi_c = st.phi_ceq.max(self.params.min_critical_fraction);
                     phi_new = implicit_fraction(phi, k * gd, phi_c, dt);
                     p_e_b = st.p_e_b;
@@ -2031,6 +2011,32 @@ impl UpdateCtx<'_> {
             diag,
         )
     }
+}
+
+/// Closure (A) (4.52) coupled to case (I) at the bed: the basal state of a mixture of fraction
+/// φ with hydrostatic solid pressure `p_hydro`, excess-pressure factor `excess` (4.15) and shear
+/// rate γ̇ (the quadratic of [`crate::closures::closure_a_bed_state`] with this scene's K,
+/// φ_c^stat, K₂, η_f).
+#[inline]
+fn closure_a(
+    cl: &ClosureParams,
+    p_hydro: f64,
+    excess: f64,
+    gamma_dot: f64,
+    phi: f64,
+    tan_delta: f64,
+) -> crate::closures::BedState {
+    crate::closures::closure_a_bed_state(
+        p_hydro,
+        excess,
+        cl.dilatancy_k,
+        gamma_dot,
+        phi,
+        cl.phi_c_stat,
+        cl.k2,
+        cl.eta_f,
+        tan_delta,
+    )
 }
 
 /// Backward-Euler step of ∂tφ = −φ·r(φ − φ_c) linearised as φ' − φ = −dt r φ (φ' − φ_c):
