@@ -94,7 +94,11 @@
 //!
 //! 1. explicit: the reduced slope gravity −(1−ρ_f/ρ_s) g sinθ (1,0) on the solid (the rest of
 //!    the slope gravity, −g sinθ on every phase's buoyant share, is the b̃ = x tanθ part (4.40)
-//!    of the column pressure term, see below); the excess-pore-pressure force
+//!    of the column pressure term, see below), on the solid volume **after** the flux update —
+//!    the volume the implicit Coulomb friction acts on (with the start-of-step volume a cell
+//!    filling at a dry front is driven by its old mass and braked by its new one: a front cell
+//!    gaining half its mass in a step lost ~70 % of its net acceleration g(sinθ − cosθ tanδ), a
+//!    lag that CFL-scaled refinement did not reduce); the excess-pore-pressure force
 //!    ±(1−φ)(∇(h_m p̄_e) + p_e|b ∇b) (4.14) from the previous step's p_e, added to the solid and
 //!    removed from the pore fluid (exact cancellation of momentum); the interface momentum
 //!    transfer ∓ρ_f V_f (u + u_f)/2 (numerics §1) with the discrete V_f of this step.
@@ -1676,8 +1680,8 @@ impl UpdateCtx<'_> {
         if !has_mixture {
             // shallow-water path (no closure, no friction on the top layer)
             // the slope gravity of the column is in the pressure (bed b + b̃); the solid's
-            // reduced part −(1−ρ_f/ρ_s) g sinθ stays explicit
-            sv[0] -= dt * ph.reduced * ph.g_t * s0;
+            // reduced part −(1−ρ_f/ρ_s) g sinθ stays explicit (on the post-flux volume)
+            sv[0] -= dt * ph.reduced * ph.g_t * sol;
             diag.v_f = -div_rel;
             diag.limited = limited;
             return (
@@ -1685,8 +1689,9 @@ impl UpdateCtx<'_> {
                 diag,
             );
         }
-        // --- explicit sources: slope gravity and the excess-pore-pressure force (4.14)
-        sv[0] -= dt * ph.reduced * ph.g_t * s0;
+        // --- explicit sources: slope gravity (on the post-flux solid volume, the volume the
+        // implicit friction acts on) and the excess-pore-pressure force (4.14)
+        sv[0] -= dt * ph.reduced * ph.g_t * sol;
         if ph.has_fluid {
             let od = &self.old_diag[c];
             let fluid = 1.0 - p0.phi;
