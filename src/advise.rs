@@ -12,8 +12,12 @@
 //! no dilatancy wanted `submarine-avalanche`, else `two-velocity` (k_i → ∞ is a modelling choice
 //! the advice cannot make: it is proposed when the top fluid is thin, h_f ≤ h); otherwise
 //! `three-velocity`, with the case-(I) relevance warning when the drag number is below 10³.
+//!
+//! [`numerics_advice`]: where the stress suite (`lahar stress`, docs/stress.md) measured that
+//! the default scheme options fail and which option survives (thin layers on steep slopes).
 use crate::closures::ClosureParams;
 use crate::solver::two_phase::Member;
+use crate::solver::{Limiter, Order};
 
 /// Scales of a scene.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -124,6 +128,82 @@ pub fn advise(c: &ClosureParams, s: &SceneScales) -> Advice {
     }
 }
 
+/// What [`numerics_advice`] needs to know about a scene and its scheme options.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct NumericsScene {
+    /// thickness of the thinnest layer that matters (m), e.g. the release thickness
+    pub thickness: f64,
+    /// steepest bed slope |∇b| of the terrain under the flow (tan of the angle)
+    pub bed_slope: f64,
+    /// typical cell size (m)
+    pub cell_size: f64,
+    /// member solved (the two-phase members are first order)
+    pub member: Member,
+    /// order of the shallow-water member
+    pub order: Order,
+    /// limiter of the shallow-water member at order 2
+    pub limiter: Limiter,
+    /// whether a two-phase run uses an inclined reference plane (`slope_angle` ≠ 0) close to
+    /// the terrain's mean slope
+    pub reference_plane: bool,
+}
+
+/// h / (bed step between neighbours) below which the stress suite measured the default
+/// limiter (Venkatakrishnan) to fail: it fails at 0.007 (`sheet-incline-1cm`, 6.2 % error on the
+/// acceleration, tolerance 2 %) and passes at 0.69 (`sheet-incline-1m`, 0.4 %); 0.1 is a
+/// conservative point of that bracket (not measured in between).
+pub const THIN_SHEET_RATIO: f64 = 0.1;
+
+/// Where the default numerics fail for this scene and what survives, from the stress suite
+/// (docs/stress.md). Each message names the failing option, the measured figure and the option
+/// that survives. Empty: the defaults are fine for what the suite measured.
+///
+/// Rules (bed step s = cell size × bed slope, the jump of b between neighbours):
+/// * shallow water, order 1, h < s: the hydrostatic reconstruction truncates the slope force
+///   of a layer thinner than the bed step (`sheet-incline-1m`: −45 % acceleration at h/s = 0.69;
+///   `sheet-incline-1cm`: −99 %): use order 2;
+/// * shallow water, order 2 with Venkatakrishnan, h < [`THIN_SHEET_RATIO`]·s: the default
+///   fails (6.2 % at h/s = 0.007), Barth–Jespersen survives (1.7 %): use
+///   `limiter = "barth-jespersen"` or refine;
+/// * a two-phase member (first order, same hydrostatic reconstruction) with h < s on a DEM
+///   bed: under-driven like the shallow-water order 1; put the slope into an inclined reference
+///   plane (`slope_angle`, the solid's slope gravity is then an explicit source: exact) or
+///   refine to cells smaller than h/slope.
+pub fn numerics_advice(s: &NumericsScene) -> Vec<String> {
+    let step = s.cell_size * s.bed_slope;
+    let ratio = if step > 0.0 {
+        s.thickness / step
+    } else {
+        f64::INFINITY
+    };
+    let mut out = vec![];
+    let cells_needed = |r: f64| s.thickness / (r * s.bed_slope.max(1e-300));
+    if s.member == Member::ShallowWater {
+        match s.order {
+            Order::First if ratio < 1.0 => out.push(format!(
+                "order 1 fails here: the layer ({:.3e} m) is thinner than the bed step between neighbours ({step:.3e} m, h/step = {ratio:.2e}); the hydrostatic reconstruction truncates the slope force (stress scene sheet-incline-1m: acceleration 45 % too small at h/step = 0.69). Use order = 2 (survives: 0.2–0.4 %)",
+                s.thickness
+            )),
+            Order::Second
+                if ratio < THIN_SHEET_RATIO && s.limiter == Limiter::Venkatakrishnan =>
+            {
+                out.push(format!(
+                    "the default limiter (venkatakrishnan) fails here: h/step = {ratio:.2e} < {THIN_SHEET_RATIO} (stress scene sheet-incline-1cm, a 1 cm sheet on a 30° incline: acceleration 6.2 % off, tolerance 2 %); limiter = \"barth-jespersen\" survives (1.7 %), or refine to cells ≤ {:.3e} m",
+                    cells_needed(THIN_SHEET_RATIO)
+                ));
+            }
+            _ => {}
+        }
+    } else if ratio < 1.0 && !s.reference_plane {
+        out.push(format!(
+            "the two-phase solver is first order: a layer of {:.3e} m is thinner than the bed step ({step:.3e} m) and is under-driven by the hydrostatic reconstruction (as the shallow-water order 1 in stress scene sheet-incline-1m). Put the mean slope into an inclined reference plane (slope_angle: the solid's slope gravity is then explicit, exact on a uniform incline — stress scenes coulomb-above-*) or refine to cells ≤ {:.3e} m",
+            s.thickness,
+            cells_needed(1.0)
+        ));
+    }
+    out
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -195,6 +275,47 @@ mod tests {
         let a = advise(&p.closure, &s);
         assert!((a.t_visc / 2.3e-3 - 1.0).abs() < 0.1, "{}", a.t_visc);
         assert!((a.t_rel / 5.5e-6 - 1.0).abs() < 0.1, "{}", a.t_rel);
+    }
+
+    fn sheet(thickness: f64, order: Order, limiter: Limiter, member: Member) -> NumericsScene {
+        // the stress scenes sheet-incline-*: 30° incline, 2.5 m cells
+        NumericsScene {
+            thickness,
+            bed_slope: 30f64.to_radians().tan(),
+            cell_size: 2.5,
+            member,
+            order,
+            limiter,
+            reference_plane: false,
+        }
+    }
+
+    /// The stress suite's DEFAULT_FAILS (tests/stress_suite.rs): 1 cm sheet, default order 2 +
+    /// Venkatakrishnan fails, Barth–Jespersen survives; the 1 m sheet is fine at order 2 and
+    /// fails at order 1; the two-phase members are told to use a reference plane.
+    #[test]
+    fn numerics_advice_matches_the_stress_suite() {
+        let sw = Member::ShallowWater;
+        let a = numerics_advice(&sheet(0.01, Order::Second, Limiter::Venkatakrishnan, sw));
+        assert_eq!(a.len(), 1, "{a:?}");
+        assert!(a[0].contains("barth-jespersen"), "{a:?}");
+        assert!(
+            numerics_advice(&sheet(0.01, Order::Second, Limiter::BarthJespersen, sw)).is_empty()
+        );
+        assert!(
+            numerics_advice(&sheet(1.0, Order::Second, Limiter::Venkatakrishnan, sw)).is_empty()
+        );
+        let a = numerics_advice(&sheet(1.0, Order::First, Limiter::Venkatakrishnan, sw));
+        assert!(a.len() == 1 && a[0].contains("order = 2"), "{a:?}");
+        let mut tp = sheet(0.5, Order::First, Limiter::default(), Member::ThreeVelocity);
+        let a = numerics_advice(&tp);
+        assert!(a.len() == 1 && a[0].contains("reference plane"), "{a:?}");
+        tp.reference_plane = true;
+        assert!(numerics_advice(&tp).is_empty());
+        // flat ground: nothing to say
+        let mut flat = sheet(0.01, Order::Second, Limiter::Venkatakrishnan, sw);
+        flat.bed_slope = 0.0;
+        assert!(numerics_advice(&flat).is_empty());
     }
 
     #[test]

@@ -1,14 +1,16 @@
 //! Adversarial scenes: the known breaking points of depth-averaged schemes, run for every
 //! shipped scheme option, with the figures that say whether the option survived.
 //!
-//! `lahar stress` prints the table (Markdown); `tests/stress_suite.rs` runs it with the
-//! default options and checks the acceptance rules; `tools/stress_table` regenerates
-//! `docs/stress.md`.
+//! `lahar stress` prints the tables (Markdown); `tests/stress_suite.rs` (shallow water) and
+//! `tests/two_phase_stress.rs` (the two-phase scenes of [`two_phase`]) check the acceptance
+//! rules; `tools/stress_table` regenerates `docs/stress.md`.
 //!
 //! Each scene is small (≤ a few thousand cells, a few hundred steps) so the whole suite runs in
 //! CI. For each scene × option the record is: ran to the end or stopped with a message; the
 //! smallest depth; the volume error; the largest velocity where the exact answer is rest; the
 //! error against a reference where the scene has one; wall time.
+
+pub mod two_phase;
 
 use std::fmt::Write as _;
 use std::time::Instant;
@@ -604,5 +606,13 @@ pub fn run(args: &StressArgs) -> anyhow::Result<()> {
         records.push(r);
     }
     println!("{}", table(&records));
+    println!();
+    println!("## Two-phase scenes\n");
+    let tp = two_phase::run_all(args.defaults_only, true);
+    println!("{}", two_phase::two_phase_table(&tp));
+    if !args.defaults_only {
+        println!("### Stiff drag (three-velocity, dilatancy off)\n");
+        println!("{}", two_phase::drag_summary(&tp));
+    }
     Ok(())
 }

@@ -117,6 +117,16 @@
 //! Excess pore pressure: case (I) (4.15) only; case (II) (4.16) needs an implicit elliptic
 //! solve and is not implemented (it would replace [`PorePressure`]).
 //!
+//! # Loss of hyperbolicity (Kelvin–Helmholtz)
+//!
+//! With a shear between the mixture and the top fluid above the classical two-layer limit
+//! F = |U_m − u_f|²/(g'(1−r)(h_m+h_f)) > 1 the internal eigenvalues are complex ([`ShearTreatment`]).
+//! The fluxes need no eigenvalues (the bounds are the external ones), so the scheme runs on;
+//! after every step each such cell is flagged ([`TwoPhaseSolver::hyperbolicity_lost`], counts in
+//! `hyperbolicity_lost_count`). [`ShearTreatment::InterfaceFriction`] adds a
+//! momentum-conserving interface friction just large enough to restore F = 1 there, recorded in
+//! [`TwoPhaseSolver::shear_limited`] / `shear_limit_count`.
+//!
 //! # Scope
 //!
 //! First order in space and time (forward Euler + implicit sources). Boundary conditions:
@@ -303,6 +313,31 @@ pub enum TwoPhaseBoundary {
     /// (4.40)) stays level. For a state independent of x this is the periodic condition with the
     /// linear h_f trend imposed.
     LaterallyUniform,
+}
+
+/// What the solver does where the two-layer system loses hyperbolicity (Kelvin–Helmholtz).
+///
+/// Criterion, per cell with both layers present (thickness > dry depth): the classical
+/// first-order estimate of the internal eigenvalues of two-layer shallow water,
+/// λ = U_c ± √(g'(1−r) h_m h_f/(h_m+h_f) (1 − F)), F = |U_m − u_f|²/(g'(1−r)(h_m+h_f))
+/// (Schijf & Schönfeld 1953; Castro-Díaz, Fernández-Nieto, González-Vida & Parés-Madroñal,
+/// J. Sci. Comput. 48, 2011, 16–40): F > 1 ⇒ complex internal eigenvalues, the system is not
+/// hyperbolic there. U_m = (ρ_sφv + ρ_f(1−φ)u)/ρ_m is the mixture's mass-averaged velocity,
+/// ρ_m = ρ_sφ + ρ_f(1−φ), r = ρ_f/ρ_m, g' = g cosθ; at r = 1 (pure-fluid mixture) any shear
+/// gives F = ∞. The estimate assumes r near 1 and a moderate shear (it is the leading term of
+/// the quartic's discriminant), which is the regime where the instability matters.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ShearTreatment {
+    /// Detect and flag only ([`TwoPhaseSolver::hyperbolicity_lost`]); the HLL fluxes with the
+    /// external-wave bounds keep the scheme bounded (its viscosity damps the grid-scale modes).
+    #[default]
+    Detect,
+    /// Detect, and where F > 1 apply a momentum-conserving interface friction just strong
+    /// enough to bring F back to 1 (the remedy of Castro-Díaz et al. 2011): the shear
+    /// U_m − u_f is scaled by 1/√F about the column's centre-of-mass velocity (the mixture's v
+    /// and u shifted alike); kinetic energy can only decrease. Where it acted is
+    /// [`TwoPhaseSolver::shear_limited`].
+    InterfaceFriction,
 }
 
 /// Static fields: bed and spatially varying material parameters, per cell.
@@ -607,6 +642,17 @@ pub struct TwoPhaseSolver<'m> {
     pub clipped_volume: f64,
     /// number of steps in which each cell had its exchange limited (h_f → 0)
     pub exchange_limit_count: Vec<u32>,
+    /// treatment of the loss of hyperbolicity (default: detect only)
+    pub shear_treatment: ShearTreatment,
+    /// number of steps at the end of which each cell had F > 1 (Kelvin–Helmholtz)
+    pub hyperbolicity_lost_count: Vec<u32>,
+    /// number of steps in which the interface friction of
+    /// [`ShearTreatment::InterfaceFriction`] acted in each cell
+    pub shear_limit_count: Vec<u32>,
+    /// F of [`ShearTreatment`] per cell at the end of the last step (before any intervention)
+    shear_number: Vec<f64>,
+    /// 1 where the interface friction acted in the last step
+    shear_acted: Vec<bool>,
     phys: Physics,
     prim: Vec<Prim>,
     edge: Vec<EdgeRec>,
@@ -754,6 +800,11 @@ impl<'m> TwoPhaseSolver<'m> {
             rejected_steps: 0,
             clipped_volume: 0.0,
             exchange_limit_count: vec![0; n],
+            shear_treatment: ShearTreatment::Detect,
+            hyperbolicity_lost_count: vec![0; n],
+            shear_limit_count: vec![0; n],
+            shear_number: vec![0.0; n],
+            shear_acted: vec![false; n],
             phys,
             prim: vec![Prim::default(); n],
             edge: vec![EdgeRec::default(); mesh.n_edges()],
@@ -975,6 +1026,89 @@ impl<'m> TwoPhaseSolver<'m> {
         self.diag.iter().map(|d| d.limited as u8 as f64).collect()
     }
 
+    /// F = |U_m − u_f|²/(g'(1−r)(h_m+h_f)) per cell at the end of the last step, before any
+    /// intervention (see [`ShearTreatment`]); 0 where a layer is absent (∞ at r = 1 with shear).
+    pub fn shear_number(&self) -> Vec<f64> {
+        self.shear_number.clone()
+    }
+
+    /// 1 where the two-layer system was not hyperbolic (F > 1, Kelvin–Helmholtz) at the end of
+    /// the last step, else 0.
+    pub fn hyperbolicity_lost(&self) -> Vec<f64> {
+        self.shear_number
+            .iter()
+            .map(|&f| (f > 1.0) as u8 as f64)
+            .collect()
+    }
+
+    /// 1 where the interface friction of [`ShearTreatment::InterfaceFriction`] acted in the last
+    /// step, else 0.
+    pub fn shear_limited(&self) -> Vec<f64> {
+        self.shear_acted.iter().map(|&a| a as u8 as f64).collect()
+    }
+
+    /// The shear criterion of [`ShearTreatment`] on the new state, and the interface friction
+    /// where it is selected and F > 1 (momentum conserving: ρ_m h_m ΔU_m + ρ_f h_f Δu_f = 0).
+    fn shear_pass(&mut self) {
+        let ph = self.phys;
+        let dry = self.opts.dry_depth;
+        let fix = self.shear_treatment == ShearTreatment::InterfaceFriction;
+        let st = &mut self.state;
+        for i in 0..st.len() {
+            self.shear_number[i] = 0.0;
+            self.shear_acted[i] = false;
+            if !ph.has_fluid {
+                continue;
+            }
+            let p = primitive(st, i, dry);
+            if p.hm <= dry || p.hf <= dry {
+                continue;
+            }
+            let (sol, mw, hf) = (st.sol[i], st.mw[i], st.hf[i]);
+            let (ms, mf, m2) = (ph.rho_s * sol, ph.rho_f * mw, ph.rho_f * hf);
+            let m1 = ms + mf;
+            let um = [
+                (ms * p.v[0] + mf * p.u[0]) / m1,
+                (ms * p.v[1] + mf * p.u[1]) / m1,
+            ];
+            let d = [um[0] - p.uf[0], um[1] - p.uf[1]];
+            let d2 = d[0] * d[0] + d[1] * d[1];
+            if d2 == 0.0 {
+                continue;
+            }
+            let r = ph.rho_f * p.hm / m1;
+            let denom = ph.g_n * (1.0 - r) * (p.hm + p.hf);
+            let f = if denom > 0.0 {
+                d2 / denom
+            } else {
+                f64::INFINITY
+            };
+            self.shear_number[i] = f;
+            if f > 1.0 {
+                self.hyperbolicity_lost_count[i] += 1;
+                if fix {
+                    let scale = if f.is_finite() { (1.0 / f).sqrt() } else { 0.0 };
+                    let total = m1 + m2;
+                    let mut shift = [0.0; 2];
+                    let mut uf = [0.0; 2];
+                    for k in 0..2 {
+                        let uc = (m1 * um[k] + m2 * p.uf[k]) / total;
+                        let dn = d[k] * scale;
+                        shift[k] = uc + m2 / total * dn - um[k];
+                        uf[k] = uc - m1 / total * dn;
+                    }
+                    for k in 0..2 {
+                        st.sv[k][i] = sol * (p.v[k] + shift[k]);
+                        st.wu[k][i] = mw * (p.u[k] + shift[k]);
+                        st.fu[k][i] = hf * uf[k];
+                    }
+                    self.shear_acted[i] = true;
+                    self.shear_limit_count[i] += 1;
+                }
+            }
+        }
+    }
+
     /// Advance one step of at most `dt_max` (s). Returns the dt taken.
     pub fn step(&mut self, dt_max: f64) -> Result<f64, TwoPhaseStepError> {
         self.q0.copy_from(&self.state);
@@ -1018,6 +1152,7 @@ impl<'m> TwoPhaseSolver<'m> {
         for (c, d) in self.exchange_limit_count.iter_mut().zip(&self.diag) {
             *c += d.limited as u32;
         }
+        self.shear_pass();
         self.time += dt;
         self.steps += 1;
         Ok(dt)
