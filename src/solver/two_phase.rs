@@ -1053,59 +1053,44 @@ impl<'m> TwoPhaseSolver<'m> {
         let ph = self.phys;
         let dry = self.opts.dry_depth;
         let fix = self.shear_treatment == ShearTreatment::InterfaceFriction;
-        let st = &mut self.state;
-        for i in 0..st.len() {
-            self.shear_number[i] = 0.0;
-            self.shear_acted[i] = false;
-            if !ph.has_fluid {
+        self.shear_acted.iter_mut().for_each(|a| *a = false);
+        if !ph.has_fluid {
+            self.shear_number.iter_mut().for_each(|f| *f = 0.0);
+            return;
+        }
+        // F per cell (read-only, in parallel), then the few cells with F > 1 serially
+        let st = &self.state;
+        let f = |(i, out): (usize, &mut f64)| *out = shear_state(st, i, &ph, dry).0;
+        if self.opts.parallel {
+            self.shear_number.par_iter_mut().enumerate().for_each(f);
+        } else {
+            self.shear_number.iter_mut().enumerate().for_each(f);
+        }
+        for i in 0..self.state.len() {
+            if !(self.shear_number[i] > 1.0) {
                 continue;
             }
-            let p = primitive(st, i, dry);
-            if p.hm <= dry || p.hf <= dry {
+            self.hyperbolicity_lost_count[i] += 1;
+            if !fix {
                 continue;
             }
+            let st = &mut self.state;
+            let (f, p, um, m1) = shear_state(st, i, &ph, dry);
             let (sol, mw, hf) = (st.sol[i], st.mw[i], st.hf[i]);
-            let (ms, mf, m2) = (ph.rho_s * sol, ph.rho_f * mw, ph.rho_f * hf);
-            let m1 = ms + mf;
-            let um = [
-                (ms * p.v[0] + mf * p.u[0]) / m1,
-                (ms * p.v[1] + mf * p.u[1]) / m1,
-            ];
-            let d = [um[0] - p.uf[0], um[1] - p.uf[1]];
-            let d2 = d[0] * d[0] + d[1] * d[1];
-            if d2 == 0.0 {
-                continue;
+            let m2 = ph.rho_f * hf;
+            let scale = if f.is_finite() { (1.0 / f).sqrt() } else { 0.0 };
+            let total = m1 + m2;
+            for k in 0..2 {
+                let d = um[k] - p.uf[k];
+                let uc = (m1 * um[k] + m2 * p.uf[k]) / total;
+                let dn = d * scale;
+                let shift = uc + m2 / total * dn - um[k];
+                st.sv[k][i] = sol * (p.v[k] + shift);
+                st.wu[k][i] = mw * (p.u[k] + shift);
+                st.fu[k][i] = hf * (uc - m1 / total * dn);
             }
-            let r = ph.rho_f * p.hm / m1;
-            let denom = ph.g_n * (1.0 - r) * (p.hm + p.hf);
-            let f = if denom > 0.0 {
-                d2 / denom
-            } else {
-                f64::INFINITY
-            };
-            self.shear_number[i] = f;
-            if f > 1.0 {
-                self.hyperbolicity_lost_count[i] += 1;
-                if fix {
-                    let scale = if f.is_finite() { (1.0 / f).sqrt() } else { 0.0 };
-                    let total = m1 + m2;
-                    let mut shift = [0.0; 2];
-                    let mut uf = [0.0; 2];
-                    for k in 0..2 {
-                        let uc = (m1 * um[k] + m2 * p.uf[k]) / total;
-                        let dn = d[k] * scale;
-                        shift[k] = uc + m2 / total * dn - um[k];
-                        uf[k] = uc - m1 / total * dn;
-                    }
-                    for k in 0..2 {
-                        st.sv[k][i] = sol * (p.v[k] + shift[k]);
-                        st.wu[k][i] = mw * (p.u[k] + shift[k]);
-                        st.fu[k][i] = hf * uf[k];
-                    }
-                    self.shear_acted[i] = true;
-                    self.shear_limit_count[i] += 1;
-                }
-            }
+            self.shear_acted[i] = true;
+            self.shear_limit_count[i] += 1;
         }
     }
 
@@ -1450,6 +1435,35 @@ fn primitive(st: &TwoPhaseState, i: usize, dry: f64) -> Prim {
         p.uf = [st.fu[0][i] / hf, st.fu[1][i] / hf];
     }
     p
+}
+
+/// The shear criterion of [`ShearTreatment`] in cell `i`: (F, primitives, mixture velocity
+/// U_m, mixture mass ρ_m h_m). F = 0 where a layer is absent or there is no shear.
+#[inline]
+fn shear_state(st: &TwoPhaseState, i: usize, ph: &Physics, dry: f64) -> (f64, Prim, [f64; 2], f64) {
+    let p = primitive(st, i, dry);
+    if p.hm <= dry || p.hf <= dry {
+        return (0.0, p, [0.0; 2], 0.0);
+    }
+    let (ms, mf) = (ph.rho_s * st.sol[i], ph.rho_f * st.mw[i]);
+    let m1 = ms + mf;
+    let um = [
+        (ms * p.v[0] + mf * p.u[0]) / m1,
+        (ms * p.v[1] + mf * p.u[1]) / m1,
+    ];
+    let d = [um[0] - p.uf[0], um[1] - p.uf[1]];
+    let d2 = d[0] * d[0] + d[1] * d[1];
+    if d2 == 0.0 {
+        return (0.0, p, um, m1);
+    }
+    let r = ph.rho_f * p.hm / m1;
+    let denom = ph.g_n * (1.0 - r) * (p.hm + p.hf);
+    let f = if denom > 0.0 {
+        d2 / denom
+    } else {
+        f64::INFINITY
+    };
+    (f, p, um, m1)
 }
 
 /// HLL flux of one component with bounds (sl, sr).

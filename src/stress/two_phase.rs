@@ -813,7 +813,8 @@ pub fn run_two_phase_scene(
     rec.free_fluid_beyond_mixture = (0..st.len())
         .filter(|&c| st.h_m(c) <= s.opts.dry_depth)
         .map(|c| st.hf[c] * m.cell_area[c])
-        .sum();
+        .sum::<f64>()
+        + 0.0;
     rec.energy_ratio = if e0 != 0.0 { s.energy() / e0 } else { f64::NAN };
     if rec.stopped.is_none() {
         match scene.reference {
