@@ -93,3 +93,48 @@ fn stress_suite_every_option() {
         "{r:?}"
     );
 }
+
+/// Every entry of DEFAULT_FAILS is said by the advisor (`lahar::advise::numerics_advice`) from
+/// the scene's own thickness, bed slope and cell size, naming the surviving option; and the
+/// advisor is silent for the other incline scene where the default survives.
+#[test]
+fn default_fails_are_advised() {
+    use lahar::advise::{numerics_advice, NumericsScene};
+    use lahar::solver::two_phase::Member;
+    let scenes = shallow_water_scenes(None);
+    let default = lahar::solver::SchemeOptions::default();
+    let advice_for = |name: &str| {
+        let sc = scenes.iter().find(|s| s.name == name).unwrap();
+        let m = &sc.mesh;
+        let thickness = sc.state.h.iter().cloned().fold(0.0, f64::max);
+        let mut slope = 0.0f64;
+        for e in 0..m.n_interior {
+            let [a, b] = m.edge_cells[e];
+            let (a, b) = (a as usize, b as usize);
+            let (ca, cb) = (m.cell_centroid[a], m.cell_centroid[b]);
+            slope = slope.max((sc.bed[a] - sc.bed[b]).abs() / (ca[0] - cb[0]).hypot(ca[1] - cb[1]));
+        }
+        let cell_size = (2.0 * m.total_area() / m.n_cells() as f64).sqrt();
+        numerics_advice(&NumericsScene {
+            thickness,
+            bed_slope: slope,
+            cell_size,
+            member: Member::ShallowWater,
+            order: default.order,
+            limiter: default.limiter,
+            reference_plane: false,
+        })
+    };
+    for (scene, survivor) in DEFAULT_FAILS {
+        let a = advice_for(scene);
+        println!("{scene}: {a:?}");
+        let key = if survivor.ends_with("BJ") {
+            "barth-jespersen"
+        } else {
+            survivor
+        };
+        assert!(a.iter().any(|m| m.contains(key)), "{scene}: {a:?}");
+    }
+    let a = advice_for("sheet-incline-1m");
+    assert!(a.is_empty(), "{a:?}");
+}
