@@ -213,7 +213,8 @@ pub struct TwoPhaseSetup {
 fn resolution_warning(base: &Base, sol: &[f64], mw: &[f64]) -> Option<String> {
     let m = &base.mesh;
     let b = &base.bed;
-    let (mut cells, mut bad, mut worst_step, mut dx_needed) = (0usize, 0usize, 0.0f64, f64::INFINITY);
+    let (mut cells, mut bad, mut worst_step, mut dx_needed) =
+        (0usize, 0usize, 0.0f64, f64::INFINITY);
     let mut thin = f64::INFINITY;
     for c in 0..m.n_cells() {
         let h = sol[c] + mw[c];

@@ -94,7 +94,11 @@
 //!
 //! 1. explicit: the reduced slope gravity −(1−ρ_f/ρ_s) g sinθ (1,0) on the solid (the rest of
 //!    the slope gravity, −g sinθ on every phase's buoyant share, is the b̃ = x tanθ part (4.40)
-//!    of the column pressure term, see below); the excess-pore-pressure force
+//!    of the column pressure term, see below), on the solid volume **after** the flux update —
+//!    the volume the implicit Coulomb friction acts on (with the start-of-step volume a cell
+//!    filling at a dry front is driven by its old mass and braked by its new one: a front cell
+//!    gaining half its mass in a step lost ~70 % of its net acceleration g(sinθ − cosθ tanδ), a
+//!    lag that CFL-scaled refinement did not reduce); the excess-pore-pressure force
 //!    ±(1−φ)(∇(h_m p̄_e) + p_e|b ∇b) (4.14) from the previous step's p_e, added to the solid and
 //!    removed from the pore fluid (exact cancellation of momentum); the interface momentum
 //!    transfer ∓ρ_f V_f (u + u_f)/2 (numerics §1) with the discrete V_f of this step.
@@ -112,6 +116,16 @@
 //!
 //! Excess pore pressure: case (I) (4.15) only; case (II) (4.16) needs an implicit elliptic
 //! solve and is not implemented (it would replace [`PorePressure`]).
+//!
+//! # Loss of hyperbolicity (Kelvin–Helmholtz)
+//!
+//! With a shear between the mixture and the top fluid above the classical two-layer limit
+//! F = |U_m − u_f|²/(g'(1−r)(h_m+h_f)) > 1 the internal eigenvalues are complex ([`ShearTreatment`]).
+//! The fluxes need no eigenvalues (the bounds are the external ones), so the scheme runs on;
+//! after every step each such cell is flagged ([`TwoPhaseSolver::hyperbolicity_lost`], counts in
+//! `hyperbolicity_lost_count`). [`ShearTreatment::InterfaceFriction`] adds a
+//! momentum-conserving interface friction just large enough to restore F = 1 there, recorded in
+//! [`TwoPhaseSolver::shear_limited`] / `shear_limit_count`.
 //!
 //! # Scope
 //!
@@ -299,6 +313,31 @@ pub enum TwoPhaseBoundary {
     /// (4.40)) stays level. For a state independent of x this is the periodic condition with the
     /// linear h_f trend imposed.
     LaterallyUniform,
+}
+
+/// What the solver does where the two-layer system loses hyperbolicity (Kelvin–Helmholtz).
+///
+/// Criterion, per cell with both layers present (thickness > dry depth): the classical
+/// first-order estimate of the internal eigenvalues of two-layer shallow water,
+/// λ = U_c ± √(g'(1−r) h_m h_f/(h_m+h_f) (1 − F)), F = |U_m − u_f|²/(g'(1−r)(h_m+h_f))
+/// (Schijf & Schönfeld 1953; Castro-Díaz, Fernández-Nieto, González-Vida & Parés-Madroñal,
+/// J. Sci. Comput. 48, 2011, 16–40): F > 1 ⇒ complex internal eigenvalues, the system is not
+/// hyperbolic there. U_m = (ρ_sφv + ρ_f(1−φ)u)/ρ_m is the mixture's mass-averaged velocity,
+/// ρ_m = ρ_sφ + ρ_f(1−φ), r = ρ_f/ρ_m, g' = g cosθ; at r = 1 (pure-fluid mixture) any shear
+/// gives F = ∞. The estimate assumes r near 1 and a moderate shear (it is the leading term of
+/// the quartic's discriminant), which is the regime where the instability matters.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default)]
+pub enum ShearTreatment {
+    /// Detect and flag only ([`TwoPhaseSolver::hyperbolicity_lost`]); the HLL fluxes with the
+    /// external-wave bounds keep the scheme bounded (its viscosity damps the grid-scale modes).
+    #[default]
+    Detect,
+    /// Detect, and where F > 1 apply a momentum-conserving interface friction just strong
+    /// enough to bring F back to 1 (the remedy of Castro-Díaz et al. 2011): the shear
+    /// U_m − u_f is scaled by 1/√F about the column's centre-of-mass velocity (the mixture's v
+    /// and u shifted alike); kinetic energy can only decrease. Where it acted is
+    /// [`TwoPhaseSolver::shear_limited`].
+    InterfaceFriction,
 }
 
 /// Static fields: bed and spatially varying material parameters, per cell.
@@ -627,6 +666,17 @@ pub struct TwoPhaseSolver<'m> {
     pub clipped_volume: f64,
     /// number of steps in which each cell had its exchange limited (h_f → 0)
     pub exchange_limit_count: Vec<u32>,
+    /// treatment of the loss of hyperbolicity (default: detect only)
+    pub shear_treatment: ShearTreatment,
+    /// number of steps at the end of which each cell had F > 1 (Kelvin–Helmholtz)
+    pub hyperbolicity_lost_count: Vec<u32>,
+    /// number of steps in which the interface friction of
+    /// [`ShearTreatment::InterfaceFriction`] acted in each cell
+    pub shear_limit_count: Vec<u32>,
+    /// F of [`ShearTreatment`] per cell at the end of the last step (before any intervention)
+    shear_number: Vec<f64>,
+    /// 1 where the interface friction acted in the last step
+    shear_acted: Vec<bool>,
     phys: Physics,
     prim: Vec<Prim>,
     edge: Vec<EdgeRec>,
@@ -775,6 +825,11 @@ impl<'m> TwoPhaseSolver<'m> {
             rejected_steps: 0,
             clipped_volume: 0.0,
             exchange_limit_count: vec![0; n],
+            shear_treatment: ShearTreatment::Detect,
+            hyperbolicity_lost_count: vec![0; n],
+            shear_limit_count: vec![0; n],
+            shear_number: vec![0.0; n],
+            shear_acted: vec![false; n],
             phys,
             prim: vec![Prim::default(); n],
             edge: vec![EdgeRec::default(); mesh.n_edges()],
@@ -996,6 +1051,74 @@ impl<'m> TwoPhaseSolver<'m> {
         self.diag.iter().map(|d| d.limited as u8 as f64).collect()
     }
 
+    /// F = |U_m − u_f|²/(g'(1−r)(h_m+h_f)) per cell at the end of the last step, before any
+    /// intervention (see [`ShearTreatment`]); 0 where a layer is absent (∞ at r = 1 with shear).
+    pub fn shear_number(&self) -> Vec<f64> {
+        self.shear_number.clone()
+    }
+
+    /// 1 where the two-layer system was not hyperbolic (F > 1, Kelvin–Helmholtz) at the end of
+    /// the last step, else 0.
+    pub fn hyperbolicity_lost(&self) -> Vec<f64> {
+        self.shear_number
+            .iter()
+            .map(|&f| (f > 1.0) as u8 as f64)
+            .collect()
+    }
+
+    /// 1 where the interface friction of [`ShearTreatment::InterfaceFriction`] acted in the last
+    /// step, else 0.
+    pub fn shear_limited(&self) -> Vec<f64> {
+        self.shear_acted.iter().map(|&a| a as u8 as f64).collect()
+    }
+
+    /// The shear criterion of [`ShearTreatment`] on the new state, and the interface friction
+    /// where it is selected and F > 1 (momentum conserving: ρ_m h_m ΔU_m + ρ_f h_f Δu_f = 0).
+    fn shear_pass(&mut self) {
+        let ph = self.phys;
+        let dry = self.opts.dry_depth;
+        let fix = self.shear_treatment == ShearTreatment::InterfaceFriction;
+        self.shear_acted.iter_mut().for_each(|a| *a = false);
+        if !ph.has_fluid {
+            self.shear_number.iter_mut().for_each(|f| *f = 0.0);
+            return;
+        }
+        // F per cell (read-only, in parallel), then the few cells with F > 1 serially
+        let st = &self.state;
+        let f = |(i, out): (usize, &mut f64)| *out = shear_state(st, i, &ph, dry).0;
+        if self.opts.parallel {
+            self.shear_number.par_iter_mut().enumerate().for_each(f);
+        } else {
+            self.shear_number.iter_mut().enumerate().for_each(f);
+        }
+        for i in 0..self.state.len() {
+            if !(self.shear_number[i] > 1.0) {
+                continue;
+            }
+            self.hyperbolicity_lost_count[i] += 1;
+            if !fix {
+                continue;
+            }
+            let st = &mut self.state;
+            let (f, p, um, m1) = shear_state(st, i, &ph, dry);
+            let (sol, mw, hf) = (st.sol[i], st.mw[i], st.hf[i]);
+            let m2 = ph.rho_f * hf;
+            let scale = if f.is_finite() { (1.0 / f).sqrt() } else { 0.0 };
+            let total = m1 + m2;
+            for k in 0..2 {
+                let d = um[k] - p.uf[k];
+                let uc = (m1 * um[k] + m2 * p.uf[k]) / total;
+                let dn = d * scale;
+                let shift = uc + m2 / total * dn - um[k];
+                st.sv[k][i] = sol * (p.v[k] + shift);
+                st.wu[k][i] = mw * (p.u[k] + shift);
+                st.fu[k][i] = hf * (uc - m1 / total * dn);
+            }
+            self.shear_acted[i] = true;
+            self.shear_limit_count[i] += 1;
+        }
+    }
+
     /// Advance one step of at most `dt_max` (s). Returns the dt taken.
     pub fn step(&mut self, dt_max: f64) -> Result<f64, TwoPhaseStepError> {
         self.q0.copy_from(&self.state);
@@ -1039,6 +1162,7 @@ impl<'m> TwoPhaseSolver<'m> {
         for (c, d) in self.exchange_limit_count.iter_mut().zip(&self.diag) {
             *c += d.limited as u32;
         }
+        self.shear_pass();
         self.time += dt;
         self.steps += 1;
         Ok(dt)
@@ -1347,6 +1471,35 @@ fn primitive(st: &TwoPhaseState, i: usize, dry: f64) -> Prim {
     p
 }
 
+/// The shear criterion of [`ShearTreatment`] in cell `i`: (F, primitives, mixture velocity
+/// U_m, mixture mass ρ_m h_m). F = 0 where a layer is absent or there is no shear.
+#[inline]
+fn shear_state(st: &TwoPhaseState, i: usize, ph: &Physics, dry: f64) -> (f64, Prim, [f64; 2], f64) {
+    let p = primitive(st, i, dry);
+    if p.hm <= dry || p.hf <= dry {
+        return (0.0, p, [0.0; 2], 0.0);
+    }
+    let (ms, mf) = (ph.rho_s * st.sol[i], ph.rho_f * st.mw[i]);
+    let m1 = ms + mf;
+    let um = [
+        (ms * p.v[0] + mf * p.u[0]) / m1,
+        (ms * p.v[1] + mf * p.u[1]) / m1,
+    ];
+    let d = [um[0] - p.uf[0], um[1] - p.uf[1]];
+    let d2 = d[0] * d[0] + d[1] * d[1];
+    if d2 == 0.0 {
+        return (0.0, p, um, m1);
+    }
+    let r = ph.rho_f * p.hm / m1;
+    let denom = ph.g_n * (1.0 - r) * (p.hm + p.hf);
+    let f = if denom > 0.0 {
+        d2 / denom
+    } else {
+        f64::INFINITY
+    };
+    (f, p, um, m1)
+}
+
 /// HLL flux of one component with bounds (sl, sr).
 #[inline(always)]
 fn hll(sl: f64, sr: f64, inv: f64, ql: f64, qr: f64, fl: f64, fr: f64) -> f64 {
@@ -1583,17 +1736,7 @@ impl UpdateCtx<'_> {
         let (p_e_b, tan_eff) = match ph.dilatancy {
             Dilatancy::Off => (0.0, tan_delta),
             Dilatancy::A => {
-                let st = crate::closures::closure_a_bed_state(
-                    p_hydro,
-                    excess,
-                    k,
-                    gd,
-                    phi,
-                    cl.phi_c_stat,
-                    cl.k2,
-                    cl.eta_f,
-                    tan_delta,
-                );
+                let st = closure_a(cl, p_hydro, excess, gd, phi, tan_delta);
                 (st.p_e_b, st.tan_delta_eff)
             }
             Dilatancy::B(law) => {
@@ -1723,8 +1866,8 @@ impl UpdateCtx<'_> {
         if !has_mixture {
             // shallow-water path (no closure, no friction on the top layer)
             // the slope gravity of the column is in the pressure (bed b + b̃); the solid's
-            // reduced part −(1−ρ_f/ρ_s) g sinθ stays explicit
-            sv[0] -= dt * ph.reduced * ph.g_t * s0;
+            // reduced part −(1−ρ_f/ρ_s) g sinθ stays explicit (on the post-flux volume)
+            sv[0] -= dt * ph.reduced * ph.g_t * sol;
             // Manning friction of the top fluid on the bed, implicit:
             // (h u)_new = (h u)* / (1 + dt g n² |u| / h^{4/3})
             let n_m = self.statics.manning[c];
@@ -1741,8 +1884,9 @@ impl UpdateCtx<'_> {
                 diag,
             );
         }
-        // --- explicit sources: slope gravity and the excess-pore-pressure force (4.14)
-        sv[0] -= dt * ph.reduced * ph.g_t * s0;
+        // --- explicit sources: slope gravity (on the post-flux solid volume, the volume the
+        // implicit friction acts on) and the excess-pore-pressure force (4.14)
+        sv[0] -= dt * ph.reduced * ph.g_t * sol;
         if ph.has_fluid {
             let od = &self.old_diag[c];
             let fluid = 1.0 - p0.phi;
@@ -1787,17 +1931,7 @@ impl UpdateCtx<'_> {
             match ph.dilatancy {
                 Dilatancy::Off => {}
                 Dilatancy::A => {
-                    let st = crate::closures::closure_a_bed_state(
-                        p_hydro,
-                        excess,
-                        k,
-                        gd,
-                        phi,
-                        cl.phi_c_stat,
-                        cl.k2,
-                        cl.eta_f,
-                        tan_delta,
-                    );
+                    let st = closure_a(cl, p_hydro, excess, gd, phi, tan_delta);
                     let phi_c = st.phi_ceq.max(self.params.min_critical_fraction);
                     phi_new = implicit_fraction(phi, k * gd, phi_c, dt);
                     p_e_b = st.p_e_b;
@@ -2077,6 +2211,32 @@ impl UpdateCtx<'_> {
             diag,
         )
     }
+}
+
+/// Closure (A) (4.52) coupled to case (I) at the bed: the basal state of a mixture of fraction
+/// φ with hydrostatic solid pressure `p_hydro`, excess-pressure factor `excess` (4.15) and shear
+/// rate γ̇ (the quadratic of [`crate::closures::closure_a_bed_state`] with this scene's K,
+/// φ_c^stat, K₂, η_f).
+#[inline]
+fn closure_a(
+    cl: &ClosureParams,
+    p_hydro: f64,
+    excess: f64,
+    gamma_dot: f64,
+    phi: f64,
+    tan_delta: f64,
+) -> crate::closures::BedState {
+    crate::closures::closure_a_bed_state(
+        p_hydro,
+        excess,
+        cl.dilatancy_k,
+        gamma_dot,
+        phi,
+        cl.phi_c_stat,
+        cl.k2,
+        cl.eta_f,
+        tan_delta,
+    )
 }
 
 /// Backward-Euler step of ∂tφ = −φ·r(φ − φ_c) linearised as φ' − φ = −dt r φ (φ' − φ_c):
