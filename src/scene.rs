@@ -169,6 +169,22 @@ pub struct ModelSection {
     /// lower bound of φ_c^eq in closure (A) (numerical safeguard, default 0.4)
     #[serde(default = "default_min_critical")]
     pub min_critical_fraction: f64,
+    /// where the two-layer shear passes the Kelvin–Helmholtz limit (loss of hyperbolicity):
+    /// `"detect"` (flag only, default) or `"interface-friction"` (bring the shear back to the
+    /// limit, momentum conserved)
+    #[serde(default)]
+    pub shear_treatment: ShearTreatmentKind,
+}
+
+/// `[model] shear_treatment`
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum ShearTreatmentKind {
+    /// flag the cells only
+    #[default]
+    Detect,
+    /// interface friction where F > 1
+    InterfaceFriction,
 }
 
 fn default_kind() -> ModelKind {
@@ -194,6 +210,7 @@ impl Default for ModelSection {
             k_i: FrictionCoefficient::default(),
             k_b: FrictionCoefficient::default(),
             min_critical_fraction: 0.4,
+            shear_treatment: ShearTreatmentKind::Detect,
         }
     }
 }

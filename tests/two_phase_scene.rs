@@ -121,6 +121,7 @@ fn granular_release_stops_conserves_mass_and_writes_its_summary() {
         "tan_delta_eff",
         "V_f",
         "exchange_limited",
+        "hyperbolicity_lost",
     ] {
         assert!(values(&nc, name).iter().all(|x| x.is_finite()), "{name}");
     }

@@ -39,14 +39,15 @@ use crate::closures::{ClosureParams, ExponentialCriticalPressure, PermeabilityLa
 use crate::output::{FieldMeta, MaxMaps, PhaseBalance};
 use crate::scene::{
     DilatancyKind, FieldSpec, FrictionCoefficient, ModelKind, PermeabilitySpec, Scene,
+    ShearTreatmentKind,
 };
 use crate::solver::two_phase::{
-    Dilatancy, FluidFriction, Member, PorePressure, TwoPhaseOptions, TwoPhaseParams,
-    TwoPhaseSolver, TwoPhaseState, TwoPhaseStatics, PHASES,
+    Dilatancy, FluidFriction, Member, PorePressure, ShearTreatment, TwoPhaseOptions,
+    TwoPhaseParams, TwoPhaseSolver, TwoPhaseState, TwoPhaseStatics, PHASES,
 };
 
 /// Output fields of the two-phase members.
-pub const TWO_PHASE_FIELDS: [FieldMeta; 17] = [
+pub const TWO_PHASE_FIELDS: [FieldMeta; 18] = [
     FieldMeta {
         name: "depth",
         long_name: "total flow thickness h_m + h_f",
@@ -147,6 +148,12 @@ pub const TWO_PHASE_FIELDS: [FieldMeta; 17] = [
         name: "exchange_limited",
         long_name:
             "1 where the exchange was limited in the last step because no top fluid was left",
+        units: "1",
+        standard_name: None,
+    },
+    FieldMeta {
+        name: "hyperbolicity_lost",
+        long_name: "1 where the two-layer shear exceeded the Kelvin-Helmholtz limit (F > 1) in the last step",
         units: "1",
         standard_name: None,
     },
@@ -687,6 +694,7 @@ impl RunModel for TpModel<'_> {
         let td = s.tan_delta_eff();
         let vf = s.v_f();
         let lim = s.exchange_limited();
+        let kh = s.hyperbolicity_lost();
         let dry = self.dry();
         for c in 0..bed.len() {
             let hm = s.state.h_m(c);
@@ -713,6 +721,7 @@ impl RunModel for TpModel<'_> {
             f[14][c] = td[c];
             f[15][c] = vf[c];
             f[16][c] = lim[c];
+            f[17][c] = kh[c];
         }
     }
     fn phases(&self) -> Vec<String> {
@@ -847,6 +856,14 @@ impl RunModel for TpModel<'_> {
         c.put_f64("solver/diagnostics", &s.diagnostics_for_checkpoint());
         let cnt: Vec<u64> = s.exchange_limit_count.iter().map(|&x| x as u64).collect();
         c.put_u64("solver/exchange_limit_count", &cnt);
+        let cnt: Vec<u64> = s
+            .hyperbolicity_lost_count
+            .iter()
+            .map(|&x| x as u64)
+            .collect();
+        c.put_u64("solver/hyperbolicity_lost_count", &cnt);
+        let cnt: Vec<u64> = s.shear_limit_count.iter().map(|&x| x as u64).collect();
+        c.put_u64("solver/shear_limit_count", &cnt);
         c.put_f64("maps/max_h_m", &self.max_h_m);
         let ever: Vec<u64> = self.limited_ever.iter().map(|&b| b as u64).collect();
         c.put_u64("maps/exchange_limited_ever", &ever);
@@ -882,6 +899,17 @@ impl RunModel for TpModel<'_> {
             .zip(c.u64s("solver/exchange_limit_count", Some(n))?)
         {
             *dst = *src as u32;
+        }
+        for (name, dst) in [
+            (
+                "solver/hyperbolicity_lost_count",
+                &mut s.hyperbolicity_lost_count,
+            ),
+            ("solver/shear_limit_count", &mut s.shear_limit_count),
+        ] {
+            for (d, v) in dst.iter_mut().zip(c.u64s(name, Some(n))?) {
+                *d = *v as u32;
+            }
         }
         self.max_h_m
             .copy_from_slice(c.f64s("maps/max_h_m", Some(n))?);
@@ -942,6 +970,8 @@ pub struct FlowSummary {
     pub max_speed: f64,
     /// cells where the exchange limit acted at least once (no top fluid left)
     pub exchange_limited_cells: usize,
+    /// cells where the two-layer shear passed the Kelvin–Helmholtz limit at least once
+    pub hyperbolicity_lost_cells: usize,
     /// wall seconds per cell-update of this member
     pub seconds_per_cell_update: f64,
     /// wall seconds per cell-update of the shallow-water member (order 1, same mesh, same
@@ -1025,8 +1055,12 @@ pub(crate) fn run_two_phase(base: Base, opts: &RunOptions) -> Result<RunSummary>
             .map(|c| state.hf[c] * base.mesh.cell_area[c])
             .sum::<f64>(),
     ];
-    let solver = TwoPhaseSolver::new(&base.mesh, statics, params, tp_opts, state)
+    let mut solver = TwoPhaseSolver::new(&base.mesh, statics, params, tp_opts, state)
         .with_context(|| format!("{}: the initial two-phase state", base.scene.path.display()))?;
+    solver.shear_treatment = match base.scene.model.shear_treatment {
+        ShearTreatmentKind::Detect => ShearTreatment::Detect,
+        ShearTreatmentKind::InterfaceFriction => ShearTreatment::InterfaceFriction,
+    };
     let model = TpModel {
         solver,
         why,
@@ -1092,13 +1126,19 @@ pub(crate) fn run_two_phase(base: Base, opts: &RunOptions) -> Result<RunSummary>
             max_thickness: m.max_h_m.iter().cloned().fold(0.0, f64::max),
             max_speed: maps.max_speed.iter().cloned().fold(0.0, f64::max),
             exchange_limited_cells: m.limited_ever.iter().filter(|&&b| b).count(),
+            hyperbolicity_lost_cells: m
+                .solver
+                .hyperbolicity_lost_count
+                .iter()
+                .filter(|&&k| k > 0)
+                .count(),
             seconds_per_cell_update: tp_cost,
             shallow_water_seconds_per_cell_update: sw_cost,
         };
         let mut line = String::from("summary:");
         let _ = write!(
             line,
-            " released solid {:.6e} m³, pore fluid {:.6e} m³, top fluid {:.6e} m³; runout {:.1} m (from the highest released cell, drop {:.1} m, H/L {:.3}); reached area {:.6e} m²; deposit (h_m > {threshold} m) area {:.6e} m², volume {:.6e} m³ (solid {:.6e} m³); max thickness {:.3} m, max speed {:.3} m/s; exchange limited in {} cells",
+            " released solid {:.6e} m³, pore fluid {:.6e} m³, top fluid {:.6e} m³; runout {:.1} m (from the highest released cell, drop {:.1} m, H/L {:.3}); reached area {:.6e} m²; deposit (h_m > {threshold} m) area {:.6e} m², volume {:.6e} m³ (solid {:.6e} m³); max thickness {:.3} m, max speed {:.3} m/s; exchange limited in {} cells; shear past the Kelvin–Helmholtz limit in {} cells",
             s.released_solid_volume,
             s.released_pore_fluid_volume,
             s.initial_top_fluid_volume,
@@ -1111,7 +1151,8 @@ pub(crate) fn run_two_phase(base: Base, opts: &RunOptions) -> Result<RunSummary>
             s.deposit_solid_volume,
             s.max_thickness,
             s.max_speed,
-            s.exchange_limited_cells
+            s.exchange_limited_cells,
+            s.hyperbolicity_lost_cells
         );
         log(&line);
         log(&format!(
