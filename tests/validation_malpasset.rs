@@ -117,7 +117,7 @@ fn small_scene_starts_from_the_slf_state_and_conserves_volume() {
         .state
         .h
         .iter()
-        .zip(&prep.mesh.cell_area)
+        .zip(&prep.base.mesh.cell_area)
         .map(|(h, a)| h * a)
         .sum();
     let rel = (v0 - v_slf).abs() / v_slf;
@@ -128,17 +128,17 @@ fn small_scene_starts_from_the_slf_state_and_conserves_volume() {
     );
     // reservoir cells are at 100 m, the valley below the dam is dry
     let dam = |p: [f64; 2]| (p[0] - 4701.0) * 249.0 + (p[1] - 4143.0) * 46.0; // > 0 downstream
-    let wet_below_dam = (0..prep.mesh.n_cells())
+    let wet_below_dam = (0..prep.base.mesh.n_cells())
         .filter(|&c| {
-            let p = prep.mesh.centroid_world(c);
+            let p = prep.base.mesh.centroid_world(c);
             dam(p) > 0.0 && p[0] < 14_000.0 && prep.state.h[c] > 0.0
         })
         .count();
     assert_eq!(wet_below_dam, 0, "the valley below the dam starts dry");
 
-    let mesh_cells = prep.mesh.n_cells();
+    let mesh_cells = prep.base.mesh.n_cells();
     let centroids: Vec<[f64; 2]> = (0..mesh_cells)
-        .map(|c| prep.mesh.centroid_world(c))
+        .map(|c| prep.base.mesh.centroid_world(c))
         .collect();
     let h0 = prep.state.h.clone();
     let s = run_prepared(

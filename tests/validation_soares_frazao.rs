@@ -101,7 +101,7 @@ fn flume_mesh_and_scene_start_exactly_and_conserve_volume() {
         .state
         .h
         .iter()
-        .zip(&prep.mesh.cell_area)
+        .zip(&prep.base.mesh.cell_area)
         .map(|(h, a)| h * a)
         .sum();
     let reservoir = 6.75 * 3.6 * 0.40 - 2.0 * 6.75 * 0.5 * 0.34 * 0.155;
@@ -112,8 +112,8 @@ fn flume_mesh_and_scene_start_exactly_and_conserve_volume() {
         (v0 - v_exact).abs() < 1e-10 * v_exact,
         "initial volume {v0} m³, expected {v_exact} m³"
     );
-    let n = prep.mesh.n_cells();
-    let centroids: Vec<[f64; 2]> = (0..n).map(|c| prep.mesh.centroid_world(c)).collect();
+    let n = prep.base.mesh.n_cells();
+    let centroids: Vec<[f64; 2]> = (0..n).map(|c| prep.base.mesh.centroid_world(c)).collect();
     let h0 = prep.state.h.clone();
     let s = run_prepared(
         prep,

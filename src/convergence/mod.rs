@@ -428,7 +428,7 @@ fn run_one(scene: &Scene, m: &StudyMesh, run_dir: &Path, keep_outputs: bool) -> 
     let prep = prepare_with_mesh(scene, m.mesh.clone(), &m.build_report)
         .with_context(|| format!("preparing the run on mesh {} ({})", m.label, m.source))?;
     let initial_depth = prep.state.h.clone();
-    let has_gauges = !prep.scene.output.gauges.is_empty();
+    let has_gauges = !prep.base.scene.output.gauges.is_empty();
     let summary = run_prepared(
         prep,
         &RunOptions {

@@ -82,15 +82,15 @@ pub fn advise_scene(scene_path: &Path) -> Result<String> {
             .cloned()
             .filter(|h| *h > numerics.dry_depth)
             .collect();
-        let wet: Vec<usize> = (0..prep.mesh.n_cells())
+        let wet: Vec<usize> = (0..prep.base.mesh.n_cells())
             .filter(|&c| prep.state.h[c] > numerics.dry_depth)
             .collect();
         let ns = NumericsScene {
             thickness: median(depth),
-            bed_slope: steepest_slope(&prep.mesh, &prep.bed, &wet),
+            bed_slope: steepest_slope(&prep.base.mesh, &prep.base.bed, &wet),
             cell_size: median(
                 wet.iter()
-                    .map(|&c| (2.0 * prep.mesh.cell_area[c]).sqrt())
+                    .map(|&c| (2.0 * prep.base.mesh.cell_area[c]).sqrt())
                     .collect(),
             ),
             member: Member::ShallowWater,

@@ -117,26 +117,16 @@ pub const SW_FIELDS: [FieldMeta; 5] = [
     },
 ];
 
-/// Everything a run needs, read and checked.
+/// Everything a shallow-water run needs, read and checked.
 pub struct Prepared {
-    /// the scene
-    pub scene: Scene,
-    /// the mesh
-    pub mesh: Mesh,
-    /// bed per cell
-    pub bed: Vec<f64>,
+    /// mesh, bed, CRS, scene and the log lines gathered while reading them
+    pub base: Base,
     /// friction
     pub friction: Friction,
     /// initial state
     pub state: SwState,
     /// boundary condition per tag
     pub boundaries: Vec<BoundaryCondition>,
-    /// CRS of the run
-    pub crs: Crs,
-    /// cell size of the DEM, if any
-    pub dem_cell: Option<f64>,
-    /// log lines gathered while preparing
-    pub log: Vec<String>,
 }
 
 /// Sample a field spec at every cell centroid.
@@ -425,15 +415,17 @@ pub fn prepare_with_mesh(
         boundaries.push(bc);
     }
     Ok(Prepared {
-        scene,
-        mesh,
-        bed,
+        base: Base {
+            scene,
+            mesh,
+            bed,
+            crs,
+            dem_cell,
+            log,
+        },
         friction,
         state,
         boundaries,
-        crs,
-        dem_cell,
-        log,
     })
 }
 
@@ -737,16 +729,12 @@ pub struct Base {
 /// Run prepared inputs (in the current rayon pool).
 pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
     let Prepared {
-        scene,
-        mesh,
-        bed,
+        base,
         friction,
         state,
         boundaries,
-        crs,
-        dem_cell,
-        log,
     } = prep;
+    let scene = &base.scene;
     let opts_s = SchemeOptions {
         flux: scene.numerics.flux,
         order: scene.numerics.order(),
@@ -755,14 +743,6 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
         dry_depth: scene.numerics.dry_depth,
         g: scene.model.gravity,
         parallel: rayon::current_num_threads() > 1,
-    };
-    let base = Base {
-        scene,
-        mesh,
-        bed,
-        crs,
-        dem_cell,
-        log,
     };
     let solver = ShallowWaterSolver::new(
         &base.mesh,
