@@ -236,7 +236,13 @@ fn negative_depth_from_polygons_names_the_cell() {
         "depth = { polygons = [ { points = [[0, 0], [1, 0], [1, 1]], value = -1.0 } ], default = 0.1 }",
         "",
     );
-    assert_refused(&dir, &s, &["depth is -1", "cell 0", "≥ 0"]);
+    // the cell is named by its element tag and centroid (the cell index is the solver's
+    // own numbering: meshes are renumbered along a Hilbert curve at load)
+    assert_refused(
+        &dir,
+        &s,
+        &["depth is -1", "(element 5)", "(0.667, 0.333)", "≥ 0"],
+    );
 }
 
 #[test]
