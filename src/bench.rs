@@ -24,8 +24,16 @@
 //! [`ShallowWaterSolver::edge_flux_pass_bytes`]: every array streamed once per pass) over
 //! its time, so the fraction is a lower bound of the real traffic's.
 //!
-//! Members ([`Member`]): the shallow-water member. The two-phase members join by adding a
-//! variant and its `setup`/`advance` in [`measure`] (same scenes, same table).
+//! Members ([`Member`]): the shallow-water solver ([`measure`]) and the members of the
+//! two-phase solver ([`crate::solver::two_phase::TwoPhaseSolver`], [`measure_two_phase`]):
+//! kernels `step` and `run` (first order, the two-phase solver's only order) on a dam-break
+//! state chosen with [`TwoPhaseLayers`]; each two-phase row also reports its cost per
+//! cell-update relative to the shallow-water solver at order 1 on the same mesh and thread
+//! count (the reference row is measured alongside), in CPU time and in wall time.
+//!
+//! The CPU time of a configuration is the median of the CPU times of its timed runs (the
+//! wall-time columns are the median and range of the wall times); on a shared machine it is
+//! the steadier of the two, as it does not grow while other processes hold the cores.
 
 use std::path::PathBuf;
 use std::time::Instant;
@@ -38,6 +46,10 @@ use crate::exact::riemann::dam_break;
 use crate::exact::thacker::ThackerPlanar;
 use crate::flux::NumericalFlux;
 use crate::mesh::{Mesh, MeshSource};
+use crate::solver::two_phase::{
+    Dilatancy, FluidFriction, Member as TwoPhaseMember, TwoPhaseOptions, TwoPhaseParams,
+    TwoPhaseSolver, TwoPhaseState, TwoPhaseStatics,
+};
 use crate::solver::{
     Friction, Limiter, Order, SchemeOptions, ShallowWaterSolver, StaticFields, SwState,
 };
@@ -65,8 +77,71 @@ pub enum Case {
 /// Which model member.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
 pub enum Member {
-    /// the shallow-water member
+    /// the shallow-water solver (src/solver/shallow_water.rs)
     ShallowWater,
+    /// the two-phase solver's shallow-water member (φ ≡ 0)
+    TpShallowWater,
+    /// the two-phase solver's two-layer member (φ ≡ 1)
+    TwoLayer,
+    /// the two-phase solver's submarine-avalanche member (β → ∞)
+    SubmarineAvalanche,
+    /// the two-phase solver's dry-granular member (ρ_f = 0)
+    DryGranular,
+    /// the two-phase solver's two-velocity member (k_i → ∞)
+    TwoVelocity,
+    /// the two-phase solver's full three-velocity model
+    ThreeVelocity,
+}
+
+impl Member {
+    /// The two-phase member, `None` for the shallow-water solver.
+    pub fn two_phase(self) -> Option<TwoPhaseMember> {
+        Some(match self {
+            Member::ShallowWater => return None,
+            Member::TpShallowWater => TwoPhaseMember::ShallowWater,
+            Member::TwoLayer => TwoPhaseMember::TwoLayer,
+            Member::SubmarineAvalanche => TwoPhaseMember::SubmarineAvalanche,
+            Member::DryGranular => TwoPhaseMember::DryGranular,
+            Member::TwoVelocity => TwoPhaseMember::TwoVelocity,
+            Member::ThreeVelocity => TwoPhaseMember::ThreeVelocity,
+        })
+    }
+
+    /// Name in tables and CSV.
+    pub fn name(self) -> &'static str {
+        match self {
+            Member::ShallowWater => "shallow-water",
+            Member::TpShallowWater => "tp-shallow-water",
+            m => m.two_phase().map_or("", |t| t.name()),
+        }
+    }
+}
+
+/// Which layers the two-phase dam break holds (the 100 m × 20 m channel, dam at x = 50 m;
+/// φ = 0.6 where there is mixture, except the members that fix φ: 0 for `tp-shallow-water`,
+/// 1 for `two-layer`; the dry-granular member has no top fluid).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, clap::ValueEnum)]
+pub enum TwoPhaseLayers {
+    /// mixture everywhere: h_m = 0.5 | 0.05 m under a top fluid h_f = 0.3 | 0.05 m
+    Mixture,
+    /// no mixture layer (h_m ≡ 0): pure water h_f = 1 | 0.1 m, the shallow-water dam break
+    PureWater,
+    /// every cell dry (all thicknesses 0)
+    Dry,
+    /// mixture h_m = 0.5 m under h_f = 0.3 m for x < 50 m, dry for x > 50 m
+    HalfDry,
+}
+
+impl TwoPhaseLayers {
+    /// Name in tables and CSV.
+    pub fn name(self) -> &'static str {
+        match self {
+            TwoPhaseLayers::Mixture => "mixture",
+            TwoPhaseLayers::PureWater => "pure-water",
+            TwoPhaseLayers::Dry => "dry",
+            TwoPhaseLayers::HalfDry => "half-dry",
+        }
+    }
 }
 
 /// Arguments of `lahar bench`.
@@ -87,9 +162,12 @@ pub struct BenchArgs {
     /// scene
     #[arg(long, value_enum, default_value_t = Case::DamBreak)]
     pub case: Case,
-    /// model member
-    #[arg(long, value_enum, default_value_t = Member::ShallowWater)]
-    pub member: Member,
+    /// model members (two-phase members: kernels `step` and `run`, first order)
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = vec![Member::ShallowWater])]
+    pub member: Vec<Member>,
+    /// layers of the two-phase dam break (two-phase members only)
+    #[arg(long, value_enum, value_delimiter = ',', default_values_t = vec![TwoPhaseLayers::Mixture])]
+    pub layers: Vec<TwoPhaseLayers>,
     /// spatial orders (1, 2)
     #[arg(long, value_delimiter = ',', default_values_t = vec![1u8, 2])]
     pub orders: Vec<u8>,
@@ -145,12 +223,15 @@ pub struct BenchRow {
     pub steps: u64,
     /// median cell-updates per second (wall clock)
     pub cell_updates_per_s: f64,
-    /// CPU seconds of all threads in the median run (None where not measurable)
+    /// median over the timed runs of the CPU seconds of all threads (None where not
+    /// measurable)
     pub cpu_seconds: Option<f64>,
     /// L1 depth error against the exact solution (`run` only), (1/|Ω|) Σ |T| |h − h_exact|
     pub l1: Option<f64>,
-    /// modelled memory traffic per timed run (bytes)
+    /// modelled memory traffic per timed run (bytes; 0 where not modelled: two-phase)
     pub bytes: f64,
+    /// layers of the two-phase dam break (two-phase members)
+    pub layers: Option<TwoPhaseLayers>,
     /// step attempts rejected (negative depth) and retried with half the dt, last run
     pub rejected: u64,
 }
@@ -159,6 +240,17 @@ impl BenchRow {
     /// Modelled bandwidth of the median run (GB/s).
     pub fn gb_per_s(&self) -> f64 {
         self.bytes / self.seconds[0] / 1e9
+    }
+
+    /// CPU seconds per cell-update (median CPU time), `None` where not measurable.
+    pub fn cpu_per_cell_update(&self) -> Option<f64> {
+        self.cpu_seconds
+            .map(|c| c / (self.cells as f64 * self.steps as f64))
+    }
+
+    /// Wall seconds per cell-update (median wall time).
+    pub fn wall_per_cell_update(&self) -> f64 {
+        1.0 / self.cell_updates_per_s
     }
 }
 
@@ -266,7 +358,12 @@ pub fn measure(
     t_end: Option<f64>,
     repeats: usize,
 ) -> Result<BenchRow> {
-    let Member::ShallowWater = member;
+    if member != Member::ShallowWater {
+        bail!(
+            "measure: {} is a two-phase member (use measure_two_phase)",
+            member.name()
+        );
+    }
     let n = mesh.n_cells();
     let sc = scene(case, mesh, opts.g, t_end);
     let pool = rayon::ThreadPoolBuilder::new()
@@ -351,8 +448,7 @@ pub fn measure(
         }
         Ok(())
     })?;
-    secs.sort_by(|a, b| a.0.total_cmp(&b.0));
-    let (median, cpu_seconds) = secs[secs.len() / 2];
+    let (median, cpu_seconds) = medians(&mut secs);
     let stages = if opts.order == Order::Second {
         2.0
     } else {
@@ -376,6 +472,186 @@ pub fn measure(
         cell_updates_per_s,
         l1,
         bytes,
+        layers: None,
+        rejected,
+    })
+}
+
+/// Median wall seconds and median CPU seconds of the timed runs; sorts `secs` by wall time.
+fn medians(secs: &mut [(f64, Option<f64>)]) -> (f64, Option<f64>) {
+    let mut cpu: Vec<f64> = secs.iter().filter_map(|s| s.1).collect();
+    cpu.sort_by(f64::total_cmp);
+    secs.sort_by(|a, b| a.0.total_cmp(&b.0));
+    let cpu_median = if cpu.len() == secs.len() && !cpu.is_empty() {
+        Some(cpu[cpu.len() / 2])
+    } else {
+        None
+    };
+    (secs[secs.len() / 2].0, cpu_median)
+}
+
+/// Time-step bound of the two-phase benchmark steps (s): larger than any CFL step of the
+/// scenes, finite so that an all-dry state (no wave speed) still advances.
+pub const TWO_PHASE_DT_MAX: f64 = 1.0;
+
+/// The two-phase dam-break solver of `lahar bench`: [`TwoPhaseLayers`] on `mesh` (dam at
+/// x = 50 m, world coordinates), flat bed, walls, tan δ = 0.3; the stiff-drag debris of
+/// tests/two_phase_dambreak.rs (ρ_s 2500, ρ_f 1100 kg/m³, η_f 0.01 Pa s, Kozeny–Carman with
+/// d = 0.1 mm, dilatancy closure (A), viscous bed friction, k_i = 0.005 ρ_f |Δu|).
+pub fn two_phase_dam_break(
+    mesh: &Mesh,
+    member: TwoPhaseMember,
+    layers: TwoPhaseLayers,
+    parallel: bool,
+) -> Result<TwoPhaseSolver<'_>> {
+    let n = mesh.n_cells();
+    let phi = match member {
+        TwoPhaseMember::ShallowWater => 0.0,
+        TwoPhaseMember::TwoLayer => 1.0,
+        _ => 0.6,
+    };
+    let top = |h: f64| {
+        if member == TwoPhaseMember::DryGranular {
+            0.0
+        } else {
+            h
+        }
+    };
+    let mut st = TwoPhaseState::zeros(n);
+    for c in 0..n {
+        let left = mesh.centroid_world(c)[0] < 50.0;
+        let (hm, hf) = match (layers, left) {
+            (TwoPhaseLayers::Mixture, true) => (0.5, top(0.3)),
+            (TwoPhaseLayers::Mixture, false) => (0.05, top(0.05)),
+            (TwoPhaseLayers::PureWater, true) => (0.0, 1.0),
+            (TwoPhaseLayers::PureWater, false) => (0.0, 0.1),
+            (TwoPhaseLayers::Dry, _) => (0.0, 0.0),
+            (TwoPhaseLayers::HalfDry, true) => (0.5, top(0.3)),
+            (TwoPhaseLayers::HalfDry, false) => (0.0, 0.0),
+        };
+        st.set(c, phi, hm, hf, [0.0; 2], [0.0; 2], [0.0; 2]);
+    }
+    let params = TwoPhaseParams {
+        member,
+        closures: crate::closures::ClosureParams {
+            rho_s: 2500.0,
+            rho_f: 1100.0,
+            eta_f: 1e-2,
+            permeability: crate::closures::PermeabilityLaw::KozenyCarman {
+                grain_diameter: 1e-4,
+            },
+            ..Default::default()
+        },
+        dilatancy: Dilatancy::A,
+        viscous_friction: true,
+        k_i: FluidFriction::Quadratic(0.005),
+        ..Default::default()
+    };
+    let statics = TwoPhaseStatics::uniform(mesh, vec![0.0; n], 0.3);
+    let opts = TwoPhaseOptions {
+        parallel,
+        ..Default::default()
+    };
+    TwoPhaseSolver::new(mesh, statics, params, opts, st).with_context(|| {
+        format!(
+            "two-phase dam break, member {}, layers {}",
+            member.name(),
+            layers.name()
+        )
+    })
+}
+
+/// Measure a two-phase member (kernels `step` and `run`): one warm-up and `repeats` timed
+/// runs on `threads` threads. `step`: `steps` steps of a solver built beforehand, each
+/// bounded by [`TWO_PHASE_DT_MAX`]; `run`: build the solver and advance to `t_end`
+/// (default 0.5 s).
+#[allow(clippy::too_many_arguments)]
+pub fn measure_two_phase(
+    member: Member,
+    layers: TwoPhaseLayers,
+    kernel: Kernel,
+    mesh: &Mesh,
+    threads: usize,
+    steps: u64,
+    t_end: Option<f64>,
+    repeats: usize,
+) -> Result<BenchRow> {
+    let Some(tp) = member.two_phase() else {
+        bail!(
+            "measure_two_phase: {} is not a two-phase member",
+            member.name()
+        );
+    };
+    if kernel == Kernel::Flux {
+        bail!("--kernels flux: the two-phase solver has no separate flux pass (use step, run)");
+    }
+    let n = mesh.n_cells();
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .context("thread pool")?;
+    let t_end = t_end.unwrap_or(0.5);
+    let mut secs: Vec<(f64, Option<f64>)> = Vec::new();
+    let mut run_steps = steps;
+    let mut rejected = 0;
+    pool.install(|| -> Result<()> {
+        for rep in 0..=repeats {
+            let (sec, cpu) = match kernel {
+                Kernel::Step => {
+                    let mut s = two_phase_dam_break(mesh, tp, layers, threads > 1)?;
+                    let cpu0 = process_cpu_seconds();
+                    let t0 = Instant::now();
+                    for _ in 0..steps {
+                        s.step(TWO_PHASE_DT_MAX)?;
+                    }
+                    let sec = t0.elapsed().as_secs_f64();
+                    let cpu = cpu0.and_then(|a| process_cpu_seconds().map(|b| b - a));
+                    rejected = s.rejected_steps;
+                    (sec, cpu)
+                }
+                _ => {
+                    let cpu0 = process_cpu_seconds();
+                    let t0 = Instant::now();
+                    let mut s = two_phase_dam_break(mesh, tp, layers, threads > 1)?;
+                    while s.time < t_end {
+                        s.step((t_end - s.time).min(TWO_PHASE_DT_MAX))?;
+                        if t_end - s.time < 1e-12 * t_end {
+                            break;
+                        }
+                    }
+                    let sec = t0.elapsed().as_secs_f64();
+                    let cpu = cpu0.and_then(|a| process_cpu_seconds().map(|b| b - a));
+                    run_steps = s.steps;
+                    rejected = s.rejected_steps;
+                    (sec, cpu)
+                }
+            };
+            if rep > 0 || repeats == 0 {
+                secs.push((sec, cpu));
+            }
+        }
+        Ok(())
+    })?;
+    let (median, cpu_seconds) = medians(&mut secs);
+    Ok(BenchRow {
+        member,
+        case: Case::DamBreak,
+        kernel,
+        mesh: mesh.source_name.clone(),
+        cells: n,
+        opts: SchemeOptions {
+            order: Order::First,
+            parallel: threads > 1,
+            ..Default::default()
+        },
+        threads,
+        seconds: [median, secs[0].0, secs[secs.len() - 1].0],
+        cpu_seconds,
+        steps: run_steps,
+        cell_updates_per_s: n as f64 * run_steps as f64 / median,
+        l1: None,
+        bytes: 0.0,
+        layers: Some(layers),
         rejected,
     })
 }
@@ -503,14 +779,13 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         }
     } else {
         for p in &args.mesh {
-            let src = crate::gmsh::read_msh(p)
-                .with_context(|| format!("reading mesh {}", p.display()))?;
-            let src = if args.no_reorder {
-                src
+            let order = if args.no_reorder {
+                crate::mesh_order::CellOrder::File
             } else {
-                crate::mesh_order::hilbert_order(&src)
+                crate::mesh_order::CellOrder::Hilbert
             };
-            let (m, _) = Mesh::build(&src).with_context(|| format!("mesh {}", p.display()))?;
+            let (m, _) = crate::gmsh::load_mesh_in_order(p, order)
+                .with_context(|| format!("reading mesh {}", p.display()))?;
             meshes.push(m);
         }
     }
@@ -519,11 +794,26 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     } else {
         threads.iter().map(|&t| (t, triad_bandwidth(t))).collect()
     };
+    let sw = args.member.contains(&Member::ShallowWater);
+    let two_phase: Vec<Member> = args
+        .member
+        .iter()
+        .copied()
+        .filter(|m| m.two_phase().is_some())
+        .collect();
+    if !two_phase.is_empty() && args.case != Case::DamBreak {
+        bail!(
+            "--case {}: the two-phase members run the dam break only",
+            case_name(args.case)
+        );
+    }
     println!(
         "lahar bench: {} / {}, flux {}, limiter {}, CFL {}, median of {} runs (steps per run: {})",
-        match args.member {
-            Member::ShallowWater => "shallow water",
-        },
+        args.member
+            .iter()
+            .map(|m| m.name())
+            .collect::<Vec<_>>()
+            .join(", "),
         case_name(args.case),
         flux.name(),
         limiter_name(limiter),
@@ -537,26 +827,28 @@ pub fn run(args: &BenchArgs) -> Result<()> {
             b / 1e9
         );
     }
-    println!("| kernel | cells | order | threads | wall s per run (median) | min – max | CPU s | steps | cell-updates/s | per CPU-s | L1(h) | GB/s (model) | % bandwidth |");
-    println!("|:--|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|");
-    let mut rows = Vec::new();
-    for mesh in &meshes {
+    let mut rows: Vec<(BenchRow, Option<f64>, Option<[f64; 2]>)> = Vec::new();
+    let sw_opts = |order| SchemeOptions {
+        order,
+        flux,
+        limiter,
+        cfl: args.cfl,
+        ..Default::default()
+    };
+    if sw {
+        println!("| kernel | cells | order | threads | wall s per run (median) | min – max | CPU s | steps | cell-updates/s | per CPU-s | L1(h) | GB/s (model) | % bandwidth |");
+        println!("|:--|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|");
+    }
+    for mesh in meshes.iter().filter(|_| sw) {
         for &order in &orders {
             for &kernel in &args.kernels {
                 for &t in &threads {
-                    let opts = SchemeOptions {
-                        order,
-                        flux,
-                        limiter,
-                        cfl: args.cfl,
-                        ..Default::default()
-                    };
                     let r = measure(
-                        args.member,
+                        Member::ShallowWater,
                         args.case,
                         kernel,
                         mesh,
-                        opts,
+                        sw_opts(order),
                         t,
                         args.steps,
                         args.t_end,
@@ -573,7 +865,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                         r.seconds[1],
                         r.seconds[2],
                         r.cpu_seconds.map_or("–".into(), |c| format!("{c:.4}")),
-                        if r.rejected > 0 { format!("{} ({} rejected)", r.steps, r.rejected) } else { r.steps.to_string() },
+                        steps_text(&r),
                         r.cell_updates_per_s,
                         r.cpu_seconds.map_or("–".into(), |c| format!(
                             "{:.3e}",
@@ -586,24 +878,117 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                             100.0 * r.gb_per_s() * 1e9 / b
                         )),
                     );
-                    rows.push((r, bw));
+                    rows.push((r, bw, None));
+                }
+            }
+        }
+    }
+    if !two_phase.is_empty() {
+        println!();
+        println!("Two-phase members, first order; × SW = cost per cell-update relative to the shallow-water solver at order 1 (same mesh, kernel and threads; CPU time, wall time)");
+        println!("| member | layers | kernel | cells | threads | wall s per run (median) | min – max | CPU s | steps | cell-updates/s | per CPU-s | × SW (CPU) | × SW (wall) |");
+        println!("|:--|:--|:--|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|");
+    }
+    let kernels: Vec<Kernel> = args
+        .kernels
+        .iter()
+        .copied()
+        .filter(|&k| k != Kernel::Flux)
+        .collect();
+    if !two_phase.is_empty() && kernels.is_empty() {
+        bail!("--kernels: the two-phase members have the kernels step and run");
+    }
+    for mesh in meshes.iter().filter(|_| !two_phase.is_empty()) {
+        for &kernel in &kernels {
+            for &t in &threads {
+                let reference = measure(
+                    Member::ShallowWater,
+                    Case::DamBreak,
+                    kernel,
+                    mesh,
+                    sw_opts(Order::First),
+                    t,
+                    args.steps,
+                    args.t_end,
+                    args.repeats,
+                )?;
+                let mut print = |r: BenchRow, label: &str| {
+                    let ratio = [
+                        r.cpu_per_cell_update()
+                            .zip(reference.cpu_per_cell_update())
+                            .map_or(f64::NAN, |(a, b)| a / b),
+                        r.wall_per_cell_update() / reference.wall_per_cell_update(),
+                    ];
+                    println!(
+                        "| {} | {} | {} | {} | {} | {:.4} | {:.4} – {:.4} | {} | {} | {:.3e} | {} | {:.2} | {:.2} |",
+                        r.member.name(),
+                        label,
+                        kernel_name(kernel),
+                        r.cells,
+                        t,
+                        r.seconds[0],
+                        r.seconds[1],
+                        r.seconds[2],
+                        r.cpu_seconds.map_or("–".into(), |c| format!("{c:.4}")),
+                        steps_text(&r),
+                        r.cell_updates_per_s,
+                        r.cpu_per_cell_update().map_or("–".into(), |c| format!("{:.3e}", 1.0 / c)),
+                        ratio[0],
+                        ratio[1],
+                    );
+                    rows.push((r, None, Some(ratio)));
+                };
+                print(reference.clone(), "(SW solver, order 1)");
+                for &member in &two_phase {
+                    for &layers in &args.layers {
+                        let tp = member.two_phase().expect("two-phase member");
+                        if let Err(e) = two_phase_dam_break(mesh, tp, layers, false) {
+                            println!(
+                                "| {} | {} | {} | {} | {t} | skipped: {:#} |",
+                                member.name(),
+                                layers.name(),
+                                kernel_name(kernel),
+                                mesh.n_cells(),
+                                e
+                            );
+                            continue;
+                        }
+                        let r = measure_two_phase(
+                            member,
+                            layers,
+                            kernel,
+                            mesh,
+                            t,
+                            args.steps,
+                            args.t_end,
+                            args.repeats,
+                        )?;
+                        print(r, layers.name());
+                    }
                 }
             }
         }
     }
     if let Some(path) = &args.csv {
-        let mut s = String::from("member,case,kernel,mesh,cells,order,flux,limiter,cfl,threads,median_s,min_s,max_s,cpu_s,steps,cell_updates_per_s,l1,model_gb_per_s,bandwidth_gb_per_s\n");
-        for (r, bw) in &rows {
+        let mut s = String::from("member,layers,case,kernel,mesh,cells,order,flux,limiter,cfl,threads,median_s,min_s,max_s,cpu_s,steps,cell_updates_per_s,l1,model_gb_per_s,bandwidth_gb_per_s,cost_vs_sw_cpu,cost_vs_sw_wall\n");
+        for (r, bw, ratio) in &rows {
+            let two_phase = r.member != Member::ShallowWater;
             s.push_str(&format!(
-                "shallow-water,{},{},{},{},{},{},{},{},{},{:e},{:e},{:e},{},{},{:e},{},{:e},{}\n",
+                "{},{},{},{},{},{},{},{},{},{},{},{:e},{:e},{:e},{},{},{:e},{},{},{},{},{}\n",
+                r.member.name(),
+                r.layers.map_or("", |l| l.name()),
                 case_name(r.case),
                 kernel_name(r.kernel),
                 r.mesh.replace(',', ";"),
                 r.cells,
                 if r.opts.order == Order::First { 1 } else { 2 },
-                r.opts.flux.name(),
-                limiter_name(r.opts.limiter),
-                r.opts.cfl,
+                if two_phase { "hll" } else { r.opts.flux.name() },
+                if two_phase {
+                    ""
+                } else {
+                    limiter_name(r.opts.limiter)
+                },
+                if two_phase { 0.9 } else { r.opts.cfl },
                 r.threads,
                 r.seconds[0],
                 r.seconds[1],
@@ -612,8 +997,14 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                 r.steps,
                 r.cell_updates_per_s,
                 r.l1.map_or(String::new(), |e| format!("{e:e}")),
-                r.gb_per_s(),
+                if r.bytes > 0.0 {
+                    format!("{:e}", r.gb_per_s())
+                } else {
+                    String::new()
+                },
                 bw.map_or(String::new(), |b| format!("{:e}", b / 1e9)),
+                ratio.map_or(String::new(), |x| format!("{:e}", x[0])),
+                ratio.map_or(String::new(), |x| format!("{:e}", x[1])),
             ));
         }
         let tmp = path.with_extension("csv.tmp");
@@ -621,6 +1012,15 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         std::fs::rename(&tmp, path).with_context(|| format!("writing {}", path.display()))?;
     }
     Ok(())
+}
+
+/// Steps of a row, with the rejected attempts if any.
+fn steps_text(r: &BenchRow) -> String {
+    if r.rejected > 0 {
+        format!("{} ({} rejected)", r.steps, r.rejected)
+    } else {
+        r.steps.to_string()
+    }
 }
 
 #[cfg(test)]
@@ -657,5 +1057,72 @@ mod tests {
         let l1 = r.l1.unwrap();
         assert!(l1 > 0.0 && l1 < 0.05, "L1 {l1}");
         assert!(r.bytes > 0.0);
+    }
+
+    #[test]
+    fn two_phase_rows_for_every_member_and_layer_set() {
+        let mesh = dam_break_mesh(400);
+        for member in [
+            Member::TpShallowWater,
+            Member::TwoLayer,
+            Member::SubmarineAvalanche,
+            Member::DryGranular,
+            Member::TwoVelocity,
+            Member::ThreeVelocity,
+        ] {
+            for layers in [
+                TwoPhaseLayers::Mixture,
+                TwoPhaseLayers::PureWater,
+                TwoPhaseLayers::Dry,
+                TwoPhaseLayers::HalfDry,
+            ] {
+                let tp = member.two_phase().unwrap();
+                if member == Member::DryGranular && layers == TwoPhaseLayers::PureWater {
+                    // the dry-granular member has no fluid to carry
+                    assert!(two_phase_dam_break(&mesh, tp, layers, false).is_err());
+                    continue;
+                }
+                let r =
+                    measure_two_phase(member, layers, Kernel::Step, &mesh, 1, 3, None, 0).unwrap();
+                assert_eq!(r.steps, 3);
+                assert_eq!(r.rejected, 0, "{} {}", member.name(), layers.name());
+                let expect = r.cells as f64 * 3.0 / r.seconds[0];
+                assert!((r.cell_updates_per_s / expect - 1.0).abs() < 1e-12);
+                // the state after the steps is finite and non-negative (an all-dry state
+                // advances by TWO_PHASE_DT_MAX without producing NaN)
+                let mut s = two_phase_dam_break(&mesh, tp, layers, false).unwrap();
+                for _ in 0..3 {
+                    s.step(TWO_PHASE_DT_MAX).unwrap();
+                }
+                assert!(s.time > 0.0 && s.time.is_finite());
+                assert!((0..mesh.n_cells()).all(|i| s.state.sol[i] >= 0.0
+                    && s.state.mw[i] >= 0.0
+                    && s.state.hf[i] >= 0.0
+                    && s.state.sv[0][i].is_finite()));
+            }
+        }
+        let r = measure_two_phase(
+            Member::ThreeVelocity,
+            TwoPhaseLayers::HalfDry,
+            Kernel::Run,
+            &mesh,
+            1,
+            0,
+            Some(0.1),
+            0,
+        )
+        .unwrap();
+        assert!(r.steps > 0);
+        assert!(measure_two_phase(
+            Member::ShallowWater,
+            TwoPhaseLayers::Mixture,
+            Kernel::Step,
+            &mesh,
+            1,
+            1,
+            None,
+            0
+        )
+        .is_err());
     }
 }
