@@ -927,6 +927,9 @@ fn prefetch<T>(r: &T) {
     let _ = r;
 }
 
+/// How many cells ahead the reconstruction prefetches the neighbours' primitive values.
+const RECONSTRUCT_PREFETCH: usize = 8;
+
 /// Cells per task of the reconstruction (the split does not change any value).
 const CELL_CHUNK: usize = 512;
 /// Edges per task of the edge-flux loop (the split does not change any value).
@@ -980,6 +983,15 @@ impl ReconstructConsts<'_> {
     fn run_generic(&self, base: usize, side: &mut [[SideValue; 3]], src: &mut [[f64; 2]]) {
         for (i, (sd, sr)) in side.iter_mut().zip(src.iter_mut()).enumerate() {
             let c = base + i;
+            // the neighbours' primitive values are the loads that miss (neighbours across
+            // a fold of the cell curve are far in memory): fetch those of a cell ahead
+            if let Some(ahead) = self.geom.get(c + RECONSTRUCT_PREFETCH) {
+                for &j in &ahead.nb {
+                    if let Some(p) = self.prim.get(j as usize) {
+                        prefetch(p);
+                    }
+                }
+            }
             reconstruct_cell(
                 &self.geom[c],
                 self.prim,
