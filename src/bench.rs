@@ -478,8 +478,13 @@ pub fn measure(
 }
 
 /// Median wall seconds and median CPU seconds of the timed runs; sorts `secs` by wall time.
+/// The CPU time is `None` unless every run has one above zero (the kernel updates a
+/// running thread's counter only at ticks and switches: a run of a millisecond can read 0).
 fn medians(secs: &mut [(f64, Option<f64>)]) -> (f64, Option<f64>) {
-    let mut cpu: Vec<f64> = secs.iter().filter_map(|s| s.1).collect();
+    let mut cpu: Vec<f64> = secs
+        .iter()
+        .filter_map(|s| s.1.filter(|&c| c > 0.0))
+        .collect();
     cpu.sort_by(f64::total_cmp);
     secs.sort_by(|a, b| a.0.total_cmp(&b.0));
     let cpu_median = if cpu.len() == secs.len() && !cpu.is_empty() {
