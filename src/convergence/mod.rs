@@ -254,7 +254,7 @@ fn scene_hash(scene: &Scene) -> Result<u64> {
 
 fn run_key(scene_hash: u64, mesh_bytes_hash: u64, refinements: usize) -> u64 {
     let mut h = Fnv64::default();
-    h.field(b"lahar convergence run v1")
+    h.field(b"lahar convergence run v2")
         .field(env!("CARGO_PKG_VERSION").as_bytes())
         .field(&scene_hash.to_le_bytes())
         .field(&mesh_bytes_hash.to_le_bytes())
