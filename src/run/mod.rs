@@ -763,6 +763,8 @@ pub(crate) struct RunEnd {
     pub flow_stopped: bool,
     /// cell-updates per wall second of the time loop
     pub cell_updates_per_second: f64,
+    /// steps taken by this process (after a resume: since the checkpoint)
+    pub steps_run: u64,
 }
 
 /// Extra end-of-run reporting of a member (the two-phase run summary).
@@ -1365,6 +1367,7 @@ pub(crate) fn drive<M: RunModel>(
         let end = RunEnd {
             flow_stopped: stopped_flow.is_some(),
             cell_updates_per_second: rate,
+            steps_run,
         };
         ep(&model, &maps, &end, &mut sink)?;
     }

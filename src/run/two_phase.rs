@@ -972,7 +972,8 @@ pub struct FlowSummary {
     pub exchange_limited_cells: usize,
     /// cells where the two-layer shear passed the Kelvin–Helmholtz limit at least once
     pub hyperbolicity_lost_cells: usize,
-    /// wall seconds per cell-update of this member
+    /// wall seconds per cell-update of this member (time in the solver's pipeline phases,
+    /// outputs excluded)
     pub seconds_per_cell_update: f64,
     /// wall seconds per cell-update of the shallow-water member (order 1, same mesh, same
     /// total initial thickness, timed after the run)
@@ -1106,7 +1107,13 @@ pub(crate) fn run_two_phase(base: Base, opts: &RunOptions) -> Result<RunSummary>
             }
         }
         let deposit: Vec<usize> = (0..n).filter(|&c| st.h_m(c) > threshold).collect();
-        let tp_cost = 1.0 / end.cell_updates_per_second.max(1e-300);
+        // solver time only (the pipeline phases), as for the shallow-water timing below
+        let solver_seconds: f64 = m.phase_times().iter().map(|p| p.1).sum();
+        let tp_cost = if end.steps_run > 0 {
+            solver_seconds / (n as f64 * end.steps_run as f64)
+        } else {
+            1.0 / end.cell_updates_per_second.max(1e-300)
+        };
         let sw_cost = shallow_water_cost(mesh, bed, &initial_depth, 20);
         let s = FlowSummary {
             member: m.solver.member().name().to_string(),
