@@ -161,7 +161,7 @@ def draw_hillshade(ax, dem_file, xlim, ylim):
 
 def main():
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
-    ap.add_argument("--scene", choices=("tile5m", "60m"), default="tile5m")
+    ap.add_argument("--scene", choices=("tile5m", "tile5m-fine", "60m"), default="tile5m")
     ap.add_argument("--members", default=",".join(MEMBERS))
     ap.add_argument("--no-run", action="store_true")
     ap.add_argument("--no-maps", action="store_true")

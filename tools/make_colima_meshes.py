@@ -14,6 +14,8 @@ Meshes (MSH 4.1 binary, surface group "domain", boundary group "walls"):
   colima_tile5m.msh  E 642500-645900, N 2155600-2158900 on the 5 m tile: 6 m within 150 m of
                      the release at (644956, 2157970) (TITAN2D's pile centre), growing to 25 m
                      beyond 1.5 km.
+  colima_tile5m-fine.msh  the same, 3 m within 300 m of the release (a refinement check of the
+                     tile runs: the 2 m release is thinner than the bed steps of 6 m cells).
   colima_60m.msh     E 638000-653000, N 2146500-2161500 on the 60 m grid: 20 m within 400 m
                      of the release at (644950, 2157850) (the upper west flank of Volcán de
                      Colima on that grid), growing to 150 m beyond 6 km.
@@ -34,6 +36,7 @@ OUT = os.path.join(ROOT, "out", "colima")
 MESHES = {
     # name: (x0, y0, x1, y1, release point, fine size, fine radius, coarse size, coarse radius)
     "tile5m": (642500.0, 2155600.0, 645900.0, 2158900.0, (644956.0, 2157970.0), 6.0, 150.0, 25.0, 1500.0),
+    "tile5m-fine": (642500.0, 2155600.0, 645900.0, 2158900.0, (644956.0, 2157970.0), 3.0, 300.0, 25.0, 1500.0),
     "60m": (638000.0, 2146500.0, 653000.0, 2161500.0, (644950.0, 2157850.0), 20.0, 400.0, 150.0, 6000.0),
 }
 
