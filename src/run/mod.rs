@@ -544,6 +544,16 @@ pub(crate) struct StepFailure {
     pub cell: Option<usize>,
 }
 
+impl StepFailure {
+    /// From a solver's error and the cell it names.
+    pub(crate) fn new(e: &dyn std::fmt::Display, cell: Option<usize>) -> Self {
+        Self {
+            detail: e.to_string(),
+            cell,
+        }
+    }
+}
+
 /// What the run driver needs from a member of the hierarchy: the solver behind one
 /// interface, so that the outputs, checkpoints, guards, balance and summary are written once.
 pub(crate) trait RunModel {
@@ -633,17 +643,15 @@ impl RunModel for SwModel<'_> {
         self.solver.rejected_steps
     }
     fn step(&mut self, dt_max: f64) -> Result<(), StepFailure> {
+        let failed_cell = |e: &StepError| match e {
+            StepError::Invalid { cell, .. } => Some(*cell),
+            #[allow(unreachable_patterns)]
+            _ => None,
+        };
         self.solver
             .step(dt_max)
             .map(|_| ())
-            .map_err(|e| StepFailure {
-                cell: match &e {
-                    StepError::Invalid { cell, .. } => Some(*cell),
-                    #[allow(unreachable_patterns)]
-                    _ => None,
-                },
-                detail: e.to_string(),
-            })
+            .map_err(|e| StepFailure::new(&e, failed_cell(&e)))
     }
     fn depth_speed(&self, depth: &mut [f64], speed: &mut [f64]) {
         let dry = self.solver.opts.dry_depth;

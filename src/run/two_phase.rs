@@ -768,19 +768,16 @@ impl RunModel for TpModel<'_> {
         self.solver.rejected_steps
     }
     fn step(&mut self, dt_max: f64) -> Result<(), StepFailure> {
+        use crate::solver::two_phase::TwoPhaseStepError;
+        let failed_cell = |e: &TwoPhaseStepError| match e {
+            TwoPhaseStepError::Invalid { cell, .. } => Some(*cell),
+            #[allow(unreachable_patterns)]
+            _ => None,
+        };
         self.solver
             .step(dt_max)
             .map(|_| ())
-            .map_err(|e| StepFailure {
-                cell: match &e {
-                    crate::solver::two_phase::TwoPhaseStepError::Invalid { cell, .. } => {
-                        Some(*cell)
-                    }
-                    #[allow(unreachable_patterns)]
-                    _ => None,
-                },
-                detail: e.to_string(),
-            })
+            .map_err(|e| StepFailure::new(&e, failed_cell(&e)))
     }
     fn after_step(&mut self) {
         let st = &self.solver.state;
