@@ -125,7 +125,9 @@ fn granular_release_stops_conserves_mass_and_writes_its_summary() {
     ] {
         assert!(values(&nc, name).iter().all(|x| x.is_finite()), "{name}");
     }
-    for ph in ["solid", "fluid"] {
+    // dry granular: the solid is the one conserved phase (the pores hold air)
+    assert!(nc.variable("balance_error_fluid").is_none());
+    for ph in ["solid"] {
         let e = values(&nc, &format!("balance_error_{ph}"));
         let worst = e.iter().fold(0.0f64, |a, b| a.max(b.abs()));
         assert!(worst < 1e-12, "{ph}: worst balance error {worst:e}");

@@ -671,6 +671,9 @@ impl TpModel<'_> {
     fn dry(&self) -> f64 {
         self.solver.opts.dry_depth
     }
+    fn dry_granular(&self) -> bool {
+        self.solver.member() == Member::DryGranular
+    }
 }
 
 impl RunModel for TpModel<'_> {
@@ -725,21 +728,32 @@ impl RunModel for TpModel<'_> {
         }
     }
     fn phases(&self) -> Vec<String> {
-        TWO_PHASE_PHASES.iter().map(|s| s.to_string()).collect()
+        // dry granular: the pores hold air, whose volume dilatancy changes (not conserved,
+        // not a phase of the balance)
+        let k = if self.dry_granular() { 1 } else { 2 };
+        TWO_PHASE_PHASES[..k]
+            .iter()
+            .map(|s| s.to_string())
+            .collect()
     }
     fn volumes(&self) -> Vec<f64> {
-        vec![self.solver.solid_volume(), self.solver.fluid_volume()]
+        if self.dry_granular() {
+            vec![self.solver.solid_volume()]
+        } else {
+            vec![self.solver.solid_volume(), self.solver.fluid_volume()]
+        }
     }
     fn balances(&self, v0: &[f64]) -> Vec<PhaseBalance> {
         let nt = self.solver.mesh().boundary_tags.len();
+        let last = v0.len() - 1;
         self.volumes()
             .iter()
             .zip(v0)
             .enumerate()
             .map(|(k, (v, v0))| {
                 // walls only: the volume of each phase is constant; the round-off clipping
-                // (all phases together) is booked with the fluid
-                let clipped = if k == 1 {
+                // (all phases together) is booked with the last phase
+                let clipped = if k == last {
                     self.solver.clipped_volume
                 } else {
                     0.0
