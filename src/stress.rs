@@ -525,18 +525,21 @@ pub fn run_scene(scene: &StressScene, opt: SchemeChoice, parallel: bool) -> Stre
     rec
 }
 
+/// A table figure: one significant decimal in scientific notation, "–" for "not measured" (NaN).
+pub(crate) fn sci(x: f64) -> String {
+    if x.is_nan() {
+        "–".to_string()
+    } else {
+        format!("{x:.1e}")
+    }
+}
+
 /// The Markdown table of records.
 pub fn table(records: &[StressRecord]) -> String {
     let mut t = String::from(
         "| scene | option | result | steps (rejected) | min depth (m) | volume error | spurious velocity (m/s) | reference L1 error (m) | wall (s) |\n|---|---|---|---|---|---|---|---|---|\n",
     );
-    let f = |x: f64| {
-        if x.is_nan() {
-            "–".to_string()
-        } else {
-            format!("{x:.1e}")
-        }
-    };
+    let f = sci;
     for r in records {
         let res = match &r.stopped {
             None if r.survived() => "ok".to_string(),

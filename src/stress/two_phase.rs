@@ -901,13 +901,7 @@ pub fn two_phase_table(records: &[TwoPhaseRecord]) -> String {
     let mut t = String::from(
         "| scene | option | result | steps (rejected) | dt min–max (s) | min volume (m) | φ range | solid / fluid mass error | spurious velocity (m/s) | max \\|u−v\\| (m/s) | reference error (tol) | exchange-limited / KH-lost / KH-friction cell-steps | free fluid beyond mixture (m³) | wall (s) |\n|---|---|---|---|---|---|---|---|---|---|---|---|---|---|\n",
     );
-    let f = |x: f64| {
-        if x.is_nan() {
-            "–".to_string()
-        } else {
-            format!("{x:.1e}")
-        }
-    };
+    let f = super::sci;
     let fphi = |x: f64| {
         if x == 0.0 || x == 1.0 || (1e-3..1.0).contains(&x) {
             format!("{x:.3}")
