@@ -599,6 +599,7 @@ pub fn measure_two_phase(
     let mut secs: Vec<(f64, Option<f64>)> = Vec::new();
     let mut run_steps = steps;
     let mut rejected = 0;
+    let mut l1 = None;
     pool.install(|| -> Result<()> {
         for rep in 0..=repeats {
             let (sec, cpu) = match kernel {
@@ -628,6 +629,17 @@ pub fn measure_two_phase(
                     let cpu = cpu0.and_then(|a| process_cpu_seconds().map(|b| b - a));
                     run_steps = s.steps;
                     rejected = s.rejected_steps;
+                    if layers == TwoPhaseLayers::PureWater {
+                        // pure water in the top layer: the Stoker dam break 1 m | 0.1 m,
+                        // error of the whole column h_m + h_f (h_m stays 0)
+                        let column: Vec<f64> = (0..n)
+                            .map(|c| s.state.h_m(c) + s.state.hf[c])
+                            .collect();
+                        let g = s.params.g;
+                        l1 = Some(l1_error(mesh, &column, s.time, &move |p, t| {
+                            dam_break(1.0, 0.1, g, 50.0, p[0], t).h
+                        }));
+                    }
                     (sec, cpu)
                 }
             };
@@ -654,7 +666,7 @@ pub fn measure_two_phase(
         cpu_seconds,
         steps: run_steps,
         cell_updates_per_s: n as f64 * run_steps as f64 / median,
-        l1: None,
+        l1,
         bytes: 0.0,
         layers: Some(layers),
         rejected,
@@ -891,8 +903,8 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     if !two_phase.is_empty() {
         println!();
         println!("Two-phase members, first order; × SW = cost per cell-update relative to the shallow-water solver at order 1 (same mesh, kernel and threads; CPU time, wall time)");
-        println!("| member | layers | kernel | cells | threads | wall s per run (median) | min – max | CPU s | steps | cell-updates/s | per CPU-s | × SW (CPU) | × SW (wall) |");
-        println!("|:--|:--|:--|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|");
+        println!("| member | layers | kernel | cells | threads | wall s per run (median) | min – max | CPU s | steps | cell-updates/s | per CPU-s | L1(h) | × SW (CPU) | × SW (wall) |");
+        println!("|:--|:--|:--|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|");
     }
     let kernels: Vec<Kernel> = args
         .kernels
@@ -925,7 +937,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                         r.wall_per_cell_update() / reference.wall_per_cell_update(),
                     ];
                     println!(
-                        "| {} | {} | {} | {} | {} | {:.4} | {:.4} – {:.4} | {} | {} | {:.3e} | {} | {:.2} | {:.2} |",
+                        "| {} | {} | {} | {} | {} | {:.4} | {:.4} – {:.4} | {} | {} | {:.3e} | {} | {} | {:.2} | {:.2} |",
                         r.member.name(),
                         label,
                         kernel_name(kernel),
@@ -938,6 +950,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                         steps_text(&r),
                         r.cell_updates_per_s,
                         r.cpu_per_cell_update().map_or("–".into(), |c| format!("{:.3e}", 1.0 / c)),
+                        r.l1.map_or("–".into(), |e| format!("{e:.3e}")),
                         ratio[0],
                         ratio[1],
                     );
@@ -1118,6 +1131,38 @@ mod tests {
         )
         .unwrap();
         assert!(r.steps > 0);
+        assert!(r.l1.is_none(), "no exact solution for a mixture dam break");
+        // pure water in the three-velocity member is the shallow-water dam break: its L1
+        // error against Stoker equals the SW solver's at order 1 (same scheme, same steps)
+        let tp = measure_two_phase(
+            Member::ThreeVelocity,
+            TwoPhaseLayers::PureWater,
+            Kernel::Run,
+            &mesh,
+            1,
+            0,
+            Some(1.0),
+            0,
+        )
+        .unwrap();
+        let sw = measure(
+            Member::ShallowWater,
+            Case::DamBreak,
+            Kernel::Run,
+            &mesh,
+            SchemeOptions {
+                order: Order::First,
+                ..Default::default()
+            },
+            1,
+            0,
+            Some(1.0),
+            0,
+        )
+        .unwrap();
+        let (a, b) = (tp.l1.unwrap(), sw.l1.unwrap());
+        assert!(a > 1e-4 && (a / b - 1.0).abs() < 1e-9, "L1 {a} vs {b}");
+        assert_eq!(tp.steps, sw.steps);
         assert!(measure_two_phase(
             Member::ShallowWater,
             TwoPhaseLayers::Mixture,
