@@ -571,15 +571,51 @@ impl Prim {
     }
 }
 
-/// The cell and all its neighbours are empty: every flux through its edges is zero and its
-/// update is the empty state ("a dry cell costs next to nothing").
+/// Occupancy bit of a cell: some material in it ([`Prim::is_empty`] is false).
+const OCC_MATERIAL: u8 = 1;
+/// Occupancy bit of a cell: mixture in it (h_m > 0).
+const OCC_MIXTURE: u8 = 2;
+
+/// Occupancy bits of a cell's primitives.
 #[inline]
-fn quiet(prim: &[Prim], m: &Mesh, c: usize) -> bool {
-    prim[c].is_empty()
-        && m.cell_edges[c].iter().all(|&e| {
-            m.neighbour(c, e as usize)
-                .is_none_or(|nb| prim[nb].is_empty())
-        })
+fn occupancy(p: &Prim) -> u8 {
+    (!p.is_empty() as u8) * OCC_MATERIAL | ((p.hm != 0.0) as u8) * OCC_MIXTURE
+}
+
+/// Static connectivity of one cell for the gathers (built once from the mesh).
+#[derive(Debug, Clone, Copy, Default)]
+struct CellLink {
+    /// the three edges
+    edges: [u32; 3],
+    /// the cell across each edge (the cell itself at a boundary edge)
+    nb: [u32; 3],
+    /// bit k: the cell is `edge_cells[edges[k]][0]` (the normal points out of it)
+    first: u8,
+    /// bit k: edge k is a boundary edge
+    boundary: u8,
+}
+
+impl CellLink {
+    fn of(m: &Mesh, c: usize) -> Self {
+        let mut l = CellLink::default();
+        for (k, &e) in m.cell_edges[c].iter().enumerate() {
+            let e = e as usize;
+            l.edges[k] = e as u32;
+            l.nb[k] = m.neighbour(c, e).unwrap_or(c) as u32;
+            if m.edge_cells[e][0] as usize == c {
+                l.first |= 1 << k;
+            }
+            if e >= m.n_interior {
+                l.boundary |= 1 << k;
+            }
+        }
+        l
+    }
+    /// Whether the cell is the first cell of its edge `k`.
+    #[inline(always)]
+    fn is_first(&self, k: usize) -> bool {
+        self.first & (1 << k) != 0
+    }
 }
 
 /// Per-edge record (each flux computed once). Scalars along the edge normal; momentum
@@ -689,6 +725,14 @@ pub struct TwoPhaseSolver<'m> {
     /// b̃ = x tanθ per cell (mesh-local x)
     tilt: Vec<f64>,
     cell_rate: Vec<f64>,
+    /// static per-cell connectivity of the gathers
+    links: Vec<CellLink>,
+    /// static per-edge distance of the granular-rest test ([`EdgeFriction::dist`])
+    edge_dist: Vec<f64>,
+    /// occupancy bits ([`OCC_MATERIAL`], [`OCC_MIXTURE`]) of each cell at the start of the step
+    occ: Vec<u8>,
+    /// occupancy bits of each cell or any of its neighbours
+    near: Vec<u8>,
 }
 
 impl<'m> TwoPhaseSolver<'m> {
@@ -842,6 +886,22 @@ impl<'m> TwoPhaseSolver<'m> {
                 .map(|c| phys.tan_theta * mesh.cell_centroid[c][0])
                 .collect(),
             cell_rate: vec![0.0; n],
+            links: (0..n).map(|c| CellLink::of(mesh, c)).collect(),
+            edge_dist: (0..mesh.n_edges())
+                .map(|e| {
+                    let a = mesh.edge_cells[e][0] as usize;
+                    let ca = mesh.cell_centroid[a];
+                    if e < mesh.n_interior {
+                        let cb = mesh.cell_centroid[mesh.edge_cells[e][1] as usize];
+                        (ca[0] - cb[0]).hypot(ca[1] - cb[1])
+                    } else {
+                        let mid = mesh.edge_midpoint[e];
+                        2.0 * (ca[0] - mid[0]).hypot(ca[1] - mid[1])
+                    }
+                })
+                .collect(),
+            occ: vec![0; n],
+            near: vec![0; n],
         })
     }
 
@@ -1179,37 +1239,58 @@ impl<'m> TwoPhaseSolver<'m> {
         r
     }
 
+    /// Primitives and occupancy bits of every cell, then the occupancy of each neighbourhood.
     fn primitives(&mut self) {
         let st = &self.state;
         let dry = self.opts.dry_depth;
-        let f = |(i, p): (usize, &mut Prim)| *p = primitive(st, i, dry);
+        let f = |(i, (p, o)): (usize, (&mut Prim, &mut u8))| {
+            *p = primitive(st, i, dry);
+            *o = occupancy(p);
+        };
         if self.opts.parallel {
-            self.prim.par_iter_mut().enumerate().for_each(f);
+            self.prim
+                .par_iter_mut()
+                .zip(self.occ.par_iter_mut())
+                .enumerate()
+                .for_each(f);
         } else {
-            self.prim.iter_mut().enumerate().for_each(f);
+            self.prim
+                .iter_mut()
+                .zip(self.occ.iter_mut())
+                .enumerate()
+                .for_each(f);
+        }
+        let (occ, links) = (&self.occ, &self.links);
+        let g = |(c, x): (usize, &mut u8)| {
+            let nb = links[c].nb;
+            *x = occ[c] | occ[nb[0] as usize] | occ[nb[1] as usize] | occ[nb[2] as usize];
+        };
+        if self.opts.parallel {
+            self.near.par_iter_mut().enumerate().for_each(g);
+        } else {
+            self.near.iter_mut().enumerate().for_each(g);
         }
     }
 
     fn edge_fluxes(&mut self) {
         let m = self.mesh;
         let (prim, bed, tan_d) = (&self.prim, &self.statics.bed, &self.statics.tan_delta);
-        let tilt = &self.tilt;
+        let (tilt, occ, dist) = (&self.tilt, &self.occ, &self.edge_dist);
         let ph = self.phys;
         let f = |(e, out): (usize, &mut EdgeRec)| {
             let [a, b] = m.edge_cells[e];
             let (a, b) = (a as usize, b as usize);
-            if prim[a].is_empty() && prim[b].is_empty() {
+            if occ[a] | occ[b] == 0 {
                 *out = EdgeRec::default();
                 return;
             }
-            let (ca, cb) = (m.cell_centroid[a], m.cell_centroid[b]);
             let fr = EdgeFriction {
                 tan_delta: if ph.coulomb {
                     tan_d[a].min(tan_d[b]).max(0.0)
                 } else {
                     0.0
                 },
-                dist: (ca[0] - cb[0]).hypot(ca[1] - cb[1]),
+                dist: dist[e],
             };
             *out = edge_flux(
                 &ph,
@@ -1274,7 +1355,7 @@ impl<'m> TwoPhaseSolver<'m> {
                 } else {
                     0.0
                 },
-                dist: 2.0 * (cc[0] - mid[0]).hypot(cc[1] - mid[1]),
+                dist: self.edge_dist[e],
             };
             self.edge[e] = edge_flux(&ph, n, &inside, (b, tilt_c), &ghost, (b, tilt_g), fr);
         }
@@ -1282,10 +1363,10 @@ impl<'m> TwoPhaseSolver<'m> {
 
     fn max_rate(&mut self) -> f64 {
         let m = self.mesh;
-        let edge = &self.edge;
+        let (edge, links) = (&self.edge, &self.links);
         let f = |(c, r): (usize, &mut f64)| {
             let mut x: f64 = 0.0;
-            for &e in &m.cell_edges[c] {
+            for &e in &links[c].edges {
                 let e = e as usize;
                 x = x.max(m.edge_length[e] * edge[e].speed);
             }
@@ -1304,17 +1385,20 @@ impl<'m> TwoPhaseSolver<'m> {
     fn exchange_limiter(&mut self, dt: f64) {
         let m = self.mesh;
         let (edge, hf) = (&self.edge, &self.q0.hf);
-        let prim = &self.prim;
+        let (near, links) = (&self.near, &self.links);
         let has_fluid = self.phys.has_fluid;
         let f = |(c, a): (usize, &mut f64)| {
             *a = 1.0;
-            if !has_fluid || quiet(prim, m, c) {
+            // no mixture in the cell or next to it: no relative flux through its edges
+            if !has_fluid || near[c] & OCC_MIXTURE == 0 {
                 return;
             }
             let (mut out_f, mut out_r) = (0.0, 0.0);
-            for &e in &m.cell_edges[c] {
+            let lk = &links[c];
+            for (k, &e) in lk.edges.iter().enumerate() {
                 let e = e as usize;
-                let s = m.normal_sign(c, e) * m.edge_length[e];
+                let sign = if lk.is_first(k) { 1.0 } else { -1.0 };
+                let s = sign * m.edge_length[e];
                 out_f += (s * edge[e].hf).max(0.0);
                 out_r += (s * edge[e].rel).max(0.0);
             }
@@ -1337,6 +1421,8 @@ impl<'m> TwoPhaseSolver<'m> {
     fn update_cells(&mut self, dt: f64) {
         let ctx = UpdateCtx {
             m: self.mesh,
+            links: &self.links,
+            near: &self.near,
             edge: &self.edge,
             alpha: &self.alpha,
             prim: &self.prim,
@@ -1690,6 +1776,8 @@ fn edge_flux(
 /// Read-only context of the per-cell update.
 struct UpdateCtx<'a> {
     m: &'a Mesh,
+    links: &'a [CellLink],
+    near: &'a [u8],
     edge: &'a [EdgeRec],
     alpha: &'a [f64],
     prim: &'a [Prim],
@@ -1774,7 +1862,9 @@ impl UpdateCtx<'_> {
     /// New conserved values of cell `c` and its diagnostics.
     fn cell(&self, c: usize) -> ([f64; 9], CellDiag) {
         let m = self.m;
-        if quiet(self.prim, m, c) {
+        // the cell and all its neighbours are empty: every flux through its edges is zero
+        // and its update is the empty state ("a dry cell costs next to nothing")
+        if self.near[c] & OCC_MATERIAL == 0 {
             return ([0.0; 9], CellDiag::default());
         }
         let ph = &self.ph;
@@ -1790,27 +1880,24 @@ impl UpdateCtx<'_> {
         let mut grad_pe = [0.0f64; 2];
         let mut limited = self.alpha[c] < 1.0;
         let pe_c = self.old_diag[c].p_e_mean * p0.hm;
-        for &e in &m.cell_edges[c] {
-            let e = e as usize;
+        let lk = &self.links[c];
+        for k in 0..3 {
+            let e = lk.edges[k] as usize;
+            let nb = lk.nb[k] as usize;
             let r = &self.edge[e];
             let l = m.edge_length[e];
             let n = m.edge_normal[e];
-            let first = m.edge_cells[e][0] as usize == c;
+            let first = lk.is_first(k);
             let s = if first { -l } else { l }; // sign for "into the cell"
             let side = if first { 0 } else { 1 };
-            // relative flux, limited by its donor
+            // relative flux, limited by its donor (the first cell of the edge if R > 0)
             let rel = if r.rel != 0.0 {
-                let donor = if r.rel > 0.0 {
-                    m.edge_cells[e][0] as usize
-                } else if e < m.n_interior {
-                    m.edge_cells[e][1] as usize
-                } else {
-                    usize::MAX
-                };
-                let a = if donor == usize::MAX {
+                let a = if (r.rel > 0.0) == first {
+                    self.alpha[c]
+                } else if lk.boundary & (1 << k) != 0 {
                     1.0
                 } else {
-                    self.alpha[donor]
+                    self.alpha[nb]
                 };
                 a * r.rel
             } else {
@@ -1833,7 +1920,6 @@ impl UpdateCtx<'_> {
             f_sol[0] += s * ps * n[0];
             f_sol[1] += s * ps * n[1];
             // Green–Gauss gradient of h_m p̄_e (previous step), outward normal
-            let nb = m.neighbour(c, e).unwrap_or(c);
             let pe_e = 0.5 * (pe_c + self.old_diag[nb].p_e_mean * self.prim[nb].hm);
             grad_pe[0] -= s * pe_e * n[0];
             grad_pe[1] -= s * pe_e * n[1];
