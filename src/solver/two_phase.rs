@@ -1649,6 +1649,9 @@ fn edge_flux(
     (br, tr): (f64, f64),
     fr_edge: EdgeFriction,
 ) -> EdgeRec {
+    if l.hm == 0.0 && r.hm == 0.0 {
+        return edge_flux_top(ph, n, l, (bl, tl), r, (br, tr));
+    }
     let friction = fr_edge.tan_delta > 0.0;
     let g = ph.g_n;
     let bstar = bl.max(br);
@@ -1773,6 +1776,78 @@ fn edge_flux(
     rec
 }
 
+/// The edge record of [`edge_flux`] where neither side has mixture (h_m = 0 on both): the
+/// top layer alone, shallow water with hydrostatic reconstruction over b + b̃. The same
+/// arithmetic as the general path with the mixture terms (exactly zero there) left out, so
+/// the record is bitwise the one of the general path.
+#[inline(always)]
+fn edge_flux_top(
+    ph: &Physics,
+    n: [f64; 2],
+    l: &Prim,
+    (bl, tl): (f64, f64),
+    r: &Prim,
+    (br, tr): (f64, f64),
+) -> EdgeRec {
+    let g = ph.g_n;
+    let bstar = bl.max(br);
+    let (col_l, col_r) = (l.hm + l.hf, r.hm + r.hf);
+    let hcl0 = (col_l + bl - bstar).max(0.0);
+    let hcr0 = (col_r + br - bstar).max(0.0);
+    let (btl, btr) = (bl + tl, br + tr);
+    let btstar = btl.max(btr);
+    let hcl = (col_l + btl - btstar).max(0.0);
+    let hcr = (col_r + btr - btstar).max(0.0);
+    let (bfl, bfr) = (btl + l.hm, btr + r.hm);
+    let bfs = bfl.max(bfr);
+    let hfl = (l.hf + bfl - bfs).max(0.0);
+    let hfr = (r.hf + bfr - bfs).max(0.0);
+    let rot = |w: [f64; 2]| (w[0] * n[0] + w[1] * n[1], -w[0] * n[1] + w[1] * n[0]);
+    let mut rec = EdgeRec {
+        corr_col: [
+            0.5 * g * (col_l * col_l - hcl * hcl),
+            0.5 * g * (col_r * col_r - hcr * hcr),
+        ],
+        ..Default::default()
+    };
+    if hcl0 <= 0.0 && hcr0 <= 0.0 || !(l.hf > 0.0 || r.hf > 0.0) {
+        return rec;
+    }
+    let (fl, fr) = (rot(l.uf), rot(r.uf));
+    let (x, y) = wave_speeds(
+        &Sw1d {
+            h: hcl0,
+            un: fl.0,
+            ut: 0.0,
+        },
+        &Sw1d {
+            h: hcr0,
+            un: fr.0,
+            ut: 0.0,
+        },
+        g,
+    );
+    let (sl, sr) = (f64::INFINITY.min(x), f64::NEG_INFINITY.max(y));
+    if !(sl < sr) {
+        return rec;
+    }
+    let inv = 1.0 / (sr - sl);
+    rec.speed = sl.abs().max(sr.abs());
+    rec.p_col = hll(
+        sl,
+        sr,
+        inv,
+        0.0,
+        0.0,
+        0.5 * g * hcl * hcl,
+        0.5 * g * hcr * hcr,
+    );
+    let f = layer_flux(sl, sr, inv, hfl, hfr, fl, fr, false);
+    rec.hf = f[0];
+    rec.mfu = [f[1] * n[0] - f[2] * n[1], f[1] * n[1] + f[2] * n[0]];
+    rec
+}
+
 /// Read-only context of the per-cell update.
 struct UpdateCtx<'a> {
     m: &'a Mesh,
@@ -1859,6 +1934,75 @@ impl UpdateCtx<'_> {
         }
     }
 
+    /// [`Self::cell`] for a cell with no mixture in it or next to it: every mixture flux and
+    /// R through its edges is zero, h_m stays 0, and the update is the shallow-water path of
+    /// the general code for the top layer (the same arithmetic, with the zero mixture terms
+    /// kept where they could change a signed zero, so bitwise the same result).
+    fn cell_top(&self, c: usize) -> ([f64; 9], CellDiag) {
+        let m = self.m;
+        let ph = &self.ph;
+        let dt = self.dt;
+        let q0 = self.q0;
+        let lk = &self.links[c];
+        let mut d_hf = 0.0f64;
+        let mut d_fu = [0.0f64; 2];
+        let mut f_col = [0.0f64; 2];
+        for k in 0..3 {
+            let e = lk.edges[k] as usize;
+            let r = &self.edge[e];
+            let l = m.edge_length[e];
+            let n = m.edge_normal[e];
+            let first = lk.is_first(k);
+            let s = if first { -l } else { l }; // sign for "into the cell"
+            let side = if first { 0 } else { 1 };
+            d_hf += s * r.hf;
+            d_fu[0] += s * r.mfu[0];
+            d_fu[1] += s * r.mfu[1];
+            let pc = r.p_col + r.corr_col[side];
+            f_col[0] += s * pc * n[0];
+            f_col[1] += s * pc * n[1];
+        }
+        let inv = 1.0 / m.cell_area[c];
+        // the gathered mixture fluxes (exactly +0) as the general path scales them
+        let zero = 0.0 * inv;
+        let sol = q0.sol[c] + dt * zero;
+        let mw = q0.mw[c] + dt * zero;
+        let hf = q0.hf[c] + dt * (d_hf * inv);
+        let (s0, w0, h0) = (q0.sol[c], q0.mw[c], q0.hf[c]);
+        let col0 = s0 + w0 + h0;
+        let (a_s, a_w, a_f) = if col0 > 0.0 {
+            (ph.rho_ratio * s0 / col0, w0 / col0, h0 / col0)
+        } else {
+            (0.0, 0.0, 0.0)
+        };
+        let mut sv = [0.0; 2];
+        let mut wu = [0.0; 2];
+        let mut fu = [0.0; 2];
+        for k in 0..2 {
+            let fc = f_col[k] * inv;
+            sv[k] = q0.sv[k][c] + dt * (zero + a_s * fc + zero);
+            wu[k] = q0.wu[k][c] + dt * (zero + a_w * fc);
+            fu[k] = q0.fu[k][c] + dt * (d_fu[k] * inv + a_f * fc);
+        }
+        sv[0] -= dt * ph.reduced * ph.g_t * sol;
+        let n_m = self.statics.manning[c];
+        if n_m > 0.0 && hf > self.dry {
+            let speed = (fu[0] * fu[0] + fu[1] * fu[1]).sqrt() / hf;
+            let k = 1.0 / (1.0 + dt * self.params.g * n_m * n_m * speed / hf.powf(4.0 / 3.0));
+            fu[0] *= k;
+            fu[1] *= k;
+        }
+        let diag = CellDiag {
+            v_f: -zero,
+            limited: self.alpha[c] < 1.0,
+            ..Default::default()
+        };
+        (
+            [sol, mw, hf, sv[0], sv[1], wu[0], wu[1], fu[0], fu[1]],
+            diag,
+        )
+    }
+
     /// New conserved values of cell `c` and its diagnostics.
     fn cell(&self, c: usize) -> ([f64; 9], CellDiag) {
         let m = self.m;
@@ -1866,6 +2010,9 @@ impl UpdateCtx<'_> {
         // and its update is the empty state ("a dry cell costs next to nothing")
         if self.near[c] & OCC_MATERIAL == 0 {
             return ([0.0; 9], CellDiag::default());
+        }
+        if self.near[c] & OCC_MIXTURE == 0 && !(0.0 > self.dry) {
+            return self.cell_top(c);
         }
         let ph = &self.ph;
         let dt = self.dt;
