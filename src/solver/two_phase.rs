@@ -445,16 +445,6 @@ impl TwoPhaseState {
             0.0
         }
     }
-    fn copy_from(&mut self, o: &TwoPhaseState) {
-        self.sol.copy_from_slice(&o.sol);
-        self.mw.copy_from_slice(&o.mw);
-        self.hf.copy_from_slice(&o.hf);
-        for k in 0..2 {
-            self.sv[k].copy_from_slice(&o.sv[k]);
-            self.wu[k].copy_from_slice(&o.wu[k]);
-            self.fu[k].copy_from_slice(&o.fu[k]);
-        }
-    }
 }
 
 /// Why the solver could not be built.
@@ -724,7 +714,8 @@ pub struct TwoPhaseSolver<'m> {
     grad_b: Vec<[f64; 2]>,
     /// b̃ = x tanθ per cell (mesh-local x)
     tilt: Vec<f64>,
-    cell_rate: Vec<f64>,
+    /// static per-edge smaller area of the cells of the edge (the time-step rate)
+    edge_min_area: Vec<f64>,
     /// static per-cell connectivity of the gathers
     links: Vec<CellLink>,
     /// static per-edge distance of the granular-rest test ([`EdgeFriction::dist`])
@@ -885,7 +876,17 @@ impl<'m> TwoPhaseSolver<'m> {
             tilt: (0..n)
                 .map(|c| phys.tan_theta * mesh.cell_centroid[c][0])
                 .collect(),
-            cell_rate: vec![0.0; n],
+            edge_min_area: (0..mesh.n_edges())
+                .map(|e| {
+                    let [a, b] = mesh.edge_cells[e];
+                    let area_a = mesh.cell_area[a as usize];
+                    if e < mesh.n_interior {
+                        area_a.min(mesh.cell_area[b as usize])
+                    } else {
+                        area_a
+                    }
+                })
+                .collect(),
             links: (0..n).map(|c| CellLink::of(mesh, c)).collect(),
             edge_dist: (0..mesh.n_edges())
                 .map(|e| {
@@ -1181,15 +1182,15 @@ impl<'m> TwoPhaseSolver<'m> {
 
     /// Advance one step of at most `dt_max` (s). Returns the dt taken.
     pub fn step(&mut self, dt_max: f64) -> Result<f64, TwoPhaseStepError> {
-        self.q0.copy_from(&self.state);
+        // q0 := the start-of-step state; every attempt rewrites all of `state` from q0
+        std::mem::swap(&mut self.q0, &mut self.state);
         let t = Instant::now();
         self.primitives();
         let t = self.timers.add(Phase::Primitives, t);
-        self.edge_fluxes();
+        let rate_interior = self.edge_fluxes();
         let t = self.timers.add(Phase::EdgeFluxes, t);
-        self.boundary_fluxes();
+        let rate = self.boundary_fluxes().max(rate_interior);
         self.timers.add(Phase::Boundaries, t);
-        let rate = self.max_rate();
         let mut dt = if rate > 0.0 {
             (self.opts.cfl / rate).min(dt_max)
         } else {
@@ -1214,7 +1215,6 @@ impl<'m> TwoPhaseSolver<'m> {
                         });
                     }
                     dt *= 0.5;
-                    self.state.copy_from(&self.q0);
                 }
             }
         }
@@ -1241,7 +1241,7 @@ impl<'m> TwoPhaseSolver<'m> {
 
     /// Primitives and occupancy bits of every cell, then the occupancy of each neighbourhood.
     fn primitives(&mut self) {
-        let st = &self.state;
+        let st = &self.q0;
         let dry = self.opts.dry_depth;
         let f = |(i, (p, o)): (usize, (&mut Prim, &mut u8))| {
             *p = primitive(st, i, dry);
@@ -1272,17 +1272,20 @@ impl<'m> TwoPhaseSolver<'m> {
         }
     }
 
-    fn edge_fluxes(&mut self) {
+    /// Interior edge records; returns the largest time-step rate 3 l_e s_e/|T| of these
+    /// edges over both of their cells (the CFL condition of the module doc).
+    fn edge_fluxes(&mut self) -> f64 {
         let m = self.mesh;
+        let min_area = &self.edge_min_area;
         let (prim, bed, tan_d) = (&self.prim, &self.statics.bed, &self.statics.tan_delta);
         let (tilt, occ, dist) = (&self.tilt, &self.occ, &self.edge_dist);
         let ph = self.phys;
-        let f = |(e, out): (usize, &mut EdgeRec)| {
+        let f = |(e, out): (usize, &mut EdgeRec)| -> f64 {
             let [a, b] = m.edge_cells[e];
             let (a, b) = (a as usize, b as usize);
             if occ[a] | occ[b] == 0 {
                 *out = EdgeRec::default();
-                return;
+                return 0.0;
             }
             let fr = EdgeFriction {
                 tan_delta: if ph.coulomb {
@@ -1301,18 +1304,29 @@ impl<'m> TwoPhaseSolver<'m> {
                 (bed[b], tilt[b]),
                 fr,
             );
+            edge_rate(m.edge_length[e], out.speed, min_area[e])
         };
         let ni = m.n_interior;
         if self.opts.parallel {
-            self.edge[..ni].par_iter_mut().enumerate().for_each(f);
+            self.edge[..ni]
+                .par_iter_mut()
+                .enumerate()
+                .map(f)
+                .reduce(|| 0.0, f64::max)
         } else {
-            self.edge[..ni].iter_mut().enumerate().for_each(f);
+            self.edge[..ni]
+                .iter_mut()
+                .enumerate()
+                .map(f)
+                .fold(0.0, f64::max)
         }
     }
 
-    fn boundary_fluxes(&mut self) {
+    /// Boundary edge records; returns their largest time-step rate (as [`Self::edge_fluxes`]).
+    fn boundary_fluxes(&mut self) -> f64 {
         let m = self.mesh;
         let ph = self.phys;
+        let mut rate: f64 = 0.0;
         for e in m.n_interior..m.n_edges() {
             let c = m.edge_cells[e][0] as usize;
             let n = m.edge_normal[e];
@@ -1358,26 +1372,13 @@ impl<'m> TwoPhaseSolver<'m> {
                 dist: self.edge_dist[e],
             };
             self.edge[e] = edge_flux(&ph, n, &inside, (b, tilt_c), &ghost, (b, tilt_g), fr);
+            rate = rate.max(edge_rate(
+                m.edge_length[e],
+                self.edge[e].speed,
+                self.edge_min_area[e],
+            ));
         }
-    }
-
-    fn max_rate(&mut self) -> f64 {
-        let m = self.mesh;
-        let (edge, links) = (&self.edge, &self.links);
-        let f = |(c, r): (usize, &mut f64)| {
-            let mut x: f64 = 0.0;
-            for &e in &links[c].edges {
-                let e = e as usize;
-                x = x.max(m.edge_length[e] * edge[e].speed);
-            }
-            *r = 3.0 * x / m.cell_area[c];
-        };
-        if self.opts.parallel {
-            self.cell_rate.par_iter_mut().enumerate().for_each(f);
-        } else {
-            self.cell_rate.iter_mut().enumerate().for_each(f);
-        }
-        self.cell_rate.iter().cloned().fold(0.0, f64::max)
+        rate
     }
 
     /// Scale factor α ≤ 1 of each cell's outgoing relative flux so that its top layer stays
@@ -1516,6 +1517,14 @@ impl<'m> TwoPhaseSolver<'m> {
         self.clipped_volume += clipped;
         Ok(())
     }
+}
+
+/// Time-step rate 3 l s/|T| of an edge of length `l` and wave speed `s` for its smaller cell
+/// (|T| = `min_area`). The largest over all edges is the largest over all cells of
+/// 3 max_e(l_e s_e)/|T| (rounding is monotone), so dt = CFL/rate is that of the per-cell form.
+#[inline(always)]
+fn edge_rate(l: f64, speed: f64, min_area: f64) -> f64 {
+    3.0 * (l * speed) / min_area
 }
 
 fn dot_area(x: &[f64], a: &[f64]) -> f64 {
