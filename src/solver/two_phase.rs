@@ -709,7 +709,12 @@ pub struct TwoPhaseSolver<'m> {
     alpha: Vec<f64>,
     diag: Vec<CellDiag>,
     new_diag: Vec<CellDiag>,
-    out: Vec<[f64; 9]>,
+    /// F of the attempt in progress (becomes `shear_number` when the step is accepted)
+    new_shear: Vec<f64>,
+    /// per cell: [`FINISH_CLIPPED`] / [`FINISH_BAD`] of the attempt in progress
+    finish_flag: Vec<u8>,
+    /// per cell: the values (sol, mw, h_f) before clipping, written where the flag is set
+    unclipped: Vec<[f64; 3]>,
     q0: TwoPhaseState,
     grad_b: Vec<[f64; 2]>,
     /// b̃ = x tanθ per cell (mesh-local x)
@@ -871,7 +876,9 @@ impl<'m> TwoPhaseSolver<'m> {
             alpha: vec![1.0; n],
             diag: vec![CellDiag::default(); n],
             new_diag: vec![CellDiag::default(); n],
-            out: vec![[0.0; 9]; n],
+            new_shear: vec![0.0; n],
+            finish_flag: vec![0; n],
+            unclipped: vec![[0.0; 3]; n],
             grad_b,
             tilt: (0..n)
                 .map(|c| phys.tan_theta * mesh.cell_centroid[c][0])
@@ -1140,17 +1147,11 @@ impl<'m> TwoPhaseSolver<'m> {
         let dry = self.opts.dry_depth;
         let fix = self.shear_treatment == ShearTreatment::InterfaceFriction;
         self.shear_acted.iter_mut().for_each(|a| *a = false);
+        // F per cell was computed by the cell update of the accepted attempt (`new_shear`);
+        // the few cells with F > 1 serially
+        std::mem::swap(&mut self.shear_number, &mut self.new_shear);
         if !ph.has_fluid {
-            self.shear_number.iter_mut().for_each(|f| *f = 0.0);
             return;
-        }
-        // F per cell (read-only, in parallel), then the few cells with F > 1 serially
-        let st = &self.state;
-        let f = |(i, out): (usize, &mut f64)| *out = shear_state(st, i, &ph, dry).0;
-        if self.opts.parallel {
-            self.shear_number.par_iter_mut().enumerate().for_each(f);
-        } else {
-            self.shear_number.iter_mut().enumerate().for_each(f);
         }
         for i in 0..self.state.len() {
             if !(self.shear_number[i] > 1.0) {
@@ -1232,11 +1233,75 @@ impl<'m> TwoPhaseSolver<'m> {
         let t = Instant::now();
         self.exchange_limiter(dt);
         let t = self.timers.add(Phase::ExchangeLimit, t);
-        self.update_cells(dt);
+        let flags = self.update_cells(dt);
         let t = self.timers.add(Phase::Sources, t);
-        let r = self.check_and_clean();
+        let r = self.finish_positivity(flags, dt);
         self.timers.add(Phase::Positivity, t);
         r
+    }
+
+    /// After [`Self::update_cells`]: book the clipped volume (cell order, as the serial
+    /// [`Self::check_and_clean`] would) or, where a cell failed, redo the attempt with the
+    /// plain update and the serial check, so that the rejected cell, its message and the state
+    /// left behind are exactly those of that check.
+    fn finish_positivity(&mut self, flags: u8, dt: f64) -> Result<(), (usize, String)> {
+        if flags & FINISH_BAD != 0 {
+            self.update_cells_raw(dt);
+            return self.check_and_clean();
+        }
+        if flags & FINISH_CLIPPED != 0 {
+            let a = &self.mesh.cell_area;
+            let mut clipped = 0.0;
+            for (i, (&f, raw)) in self.finish_flag.iter().zip(&self.unclipped).enumerate() {
+                if f & FINISH_CLIPPED != 0 {
+                    for &x in raw {
+                        if x < 0.0 {
+                            clipped -= x * a[i];
+                        }
+                    }
+                }
+            }
+            self.clipped_volume += clipped;
+        }
+        Ok(())
+    }
+
+    fn update_ctx(&self, dt: f64) -> UpdateCtx<'_> {
+        UpdateCtx {
+            m: self.mesh,
+            links: &self.links,
+            near: &self.near,
+            edge: &self.edge,
+            alpha: &self.alpha,
+            prim: &self.prim,
+            q0: &self.q0,
+            old_diag: &self.diag,
+            statics: &self.statics,
+            grad_b: &self.grad_b,
+            ph: self.phys,
+            params: &self.params,
+            dry: self.opts.dry_depth,
+            dt,
+        }
+    }
+
+    /// The cell update without the positivity pass (serial; only to reproduce a failing
+    /// attempt for [`Self::check_and_clean`]).
+    fn update_cells_raw(&mut self, dt: f64) {
+        let n = self.state.len();
+        for c in 0..n {
+            let (o, _) = self.update_ctx(dt).cell(c);
+            let st = &mut self.state;
+            st.sol[c] = o[0];
+            st.mw[c] = o[1];
+            st.hf[c] = o[2];
+            st.sv[0][c] = o[3];
+            st.sv[1][c] = o[4];
+            st.wu[0][c] = o[5];
+            st.wu[1][c] = o[6];
+            st.fu[0][c] = o[7];
+            st.fu[1][c] = o[8];
+        }
     }
 
     /// Primitives and occupancy bits of every cell, then the occupancy of each neighbourhood.
@@ -1419,7 +1484,7 @@ impl<'m> TwoPhaseSolver<'m> {
 
     /// Gather of the edge fluxes, explicit sources, dilatancy, implicit friction: new
     /// conserved values of every cell into `out`, diagnostics into `new_diag`.
-    fn update_cells(&mut self, dt: f64) {
+    fn update_cells(&mut self, dt: f64) -> u8 {
         let ctx = UpdateCtx {
             m: self.mesh,
             links: &self.links,
@@ -1436,33 +1501,85 @@ impl<'m> TwoPhaseSolver<'m> {
             dry: self.opts.dry_depth,
             dt,
         };
-        let f = |(c, (o, d)): (usize, (&mut [f64; 9], &mut CellDiag))| {
-            (*o, *d) = ctx.cell(c);
+        let dry = self.opts.dry_depth;
+        let ph = self.phys;
+        let q0 = &self.q0;
+        // new values, positivity and dry-layer cleanup (as [`Self::check_and_clean`]) and the
+        // shear number F of the cleaned values, written straight into the state
+        let g = |c: usize,
+                 x: [&mut f64; 9],
+                 d: &mut CellDiag,
+                 sh: &mut f64,
+                 fl: &mut u8,
+                 raw: &mut [f64; 3]|
+         -> u8 {
+            let (mut o, diag) = ctx.cell(c);
+            *d = diag;
+            let flag = finish_cell(&mut o, q0.sol[c] + q0.mw[c] + q0.hf[c], dry, raw);
+            *fl = flag;
+            *sh = if ph.has_fluid {
+                shear_of(&o, &ph, dry)
+            } else {
+                0.0
+            };
+            for (x, v) in x.into_iter().zip(o) {
+                *x = v;
+            }
+            flag
         };
-        if self.opts.parallel {
-            self.out
-                .par_iter_mut()
-                .zip(self.new_diag.par_iter_mut())
-                .enumerate()
-                .for_each(f);
-        } else {
-            self.out
-                .iter_mut()
-                .zip(self.new_diag.iter_mut())
-                .enumerate()
-                .for_each(f);
-        }
         let st = &mut self.state;
-        for (i, o) in self.out.iter().enumerate() {
-            st.sol[i] = o[0];
-            st.mw[i] = o[1];
-            st.hf[i] = o[2];
-            st.sv[0][i] = o[3];
-            st.sv[1][i] = o[4];
-            st.wu[0][i] = o[5];
-            st.wu[1][i] = o[6];
-            st.fu[0][i] = o[7];
-            st.fu[1][i] = o[8];
+        let [sv0, sv1] = &mut st.sv;
+        let [wu0, wu1] = &mut st.wu;
+        let [fu0, fu1] = &mut st.fu;
+        if self.opts.parallel {
+            (
+                (
+                    &mut st.sol,
+                    &mut st.mw,
+                    &mut st.hf,
+                    sv0,
+                    sv1,
+                    wu0,
+                    wu1,
+                    fu0,
+                    fu1,
+                ),
+                &mut self.new_diag,
+                &mut self.new_shear,
+                &mut self.finish_flag,
+                &mut self.unclipped,
+            )
+                .into_par_iter()
+                .enumerate()
+                .map(
+                    |(c, ((a0, a1, a2, a3, a4, a5, a6, a7, a8), d, sh, fl, raw))| {
+                        g(c, [a0, a1, a2, a3, a4, a5, a6, a7, a8], d, sh, fl, raw)
+                    },
+                )
+                .reduce(|| 0, |a, b| a | b)
+        } else {
+            let mut flags = 0;
+            for c in 0..st.sol.len() {
+                flags |= g(
+                    c,
+                    [
+                        &mut st.sol[c],
+                        &mut st.mw[c],
+                        &mut st.hf[c],
+                        &mut sv0[c],
+                        &mut sv1[c],
+                        &mut wu0[c],
+                        &mut wu1[c],
+                        &mut fu0[c],
+                        &mut fu1[c],
+                    ],
+                    &mut self.new_diag[c],
+                    &mut self.new_shear[c],
+                    &mut self.finish_flag[c],
+                    &mut self.unclipped[c],
+                );
+            }
+            flags
         }
     }
 
@@ -1527,6 +1644,47 @@ fn edge_rate(l: f64, speed: f64, min_area: f64) -> f64 {
     3.0 * (l * speed) / min_area
 }
 
+/// [`finish_cell`]: a round-off negative thickness was set to zero.
+const FINISH_CLIPPED: u8 = 1;
+/// [`finish_cell`]: a non-finite value or a thickness negative beyond round-off.
+const FINISH_BAD: u8 = 2;
+
+/// The per-cell part of [`TwoPhaseSolver::check_and_clean`] on the new values `o` of a cell
+/// whose start-of-step column was `col0`: round-off negative thicknesses set to zero (their
+/// values kept in `raw`), momentum of dry layers removed; returns [`FINISH_CLIPPED`] /
+/// [`FINISH_BAD`].
+#[inline(always)]
+fn finish_cell(o: &mut [f64; 9], col0: f64, dry: f64, raw: &mut [f64; 3]) -> u8 {
+    if o.iter().any(|x| !x.is_finite()) {
+        return FINISH_BAD;
+    }
+    let scale = col0.max(1e-3);
+    let mut flag = 0;
+    if o[0] < 0.0 || o[1] < 0.0 || o[2] < 0.0 {
+        *raw = [o[0], o[1], o[2]];
+        for x in &mut o[..3] {
+            if *x < 0.0 {
+                if *x < -1e-10 * scale {
+                    return FINISH_BAD;
+                }
+                *x = 0.0;
+                flag = FINISH_CLIPPED;
+            }
+        }
+    }
+    if o[0] + o[1] <= dry {
+        o[3] = 0.0;
+        o[4] = 0.0;
+        o[5] = 0.0;
+        o[6] = 0.0;
+    }
+    if o[2] <= dry {
+        o[7] = 0.0;
+        o[8] = 0.0;
+    }
+    flag
+}
+
 fn dot_area(x: &[f64], a: &[f64]) -> f64 {
     x.iter().zip(a).map(|(x, a)| x * a).sum()
 }
@@ -1535,7 +1693,36 @@ fn dot_area(x: &[f64], a: &[f64]) -> f64 {
 /// v := u without solid (the interface is then carried by the fluid).
 #[inline]
 fn primitive(st: &TwoPhaseState, i: usize, dry: f64) -> Prim {
-    let (sol, mw, hf) = (st.sol[i], st.mw[i], st.hf[i]);
+    primitive_with(
+        (st.sol[i], st.mw[i], st.hf[i]),
+        || [st.sv[0][i], st.sv[1][i]],
+        || [st.wu[0][i], st.wu[1][i]],
+        || [st.fu[0][i], st.fu[1][i]],
+        dry,
+    )
+}
+
+/// [`primitive`] of the conserved values of one cell (sol, mw, h_f, sv, wu, fu).
+#[inline(always)]
+fn primitive_of(o: &[f64; 9], dry: f64) -> Prim {
+    primitive_with(
+        (o[0], o[1], o[2]),
+        || [o[3], o[4]],
+        || [o[5], o[6]],
+        || [o[7], o[8]],
+        dry,
+    )
+}
+
+/// [`primitive`] with the momenta fetched only where they are needed.
+#[inline(always)]
+fn primitive_with(
+    (sol, mw, hf): (f64, f64, f64),
+    sv: impl Fn() -> [f64; 2],
+    wu: impl Fn() -> [f64; 2],
+    fu: impl Fn() -> [f64; 2],
+    dry: f64,
+) -> Prim {
     let hm = sol + mw;
     let mut p = Prim {
         hm,
@@ -1548,10 +1735,12 @@ fn primitive(st: &TwoPhaseState, i: usize, dry: f64) -> Prim {
         let has_s = sol > tiny;
         let has_w = mw > tiny;
         if has_s {
-            p.v = [st.sv[0][i] / sol, st.sv[1][i] / sol];
+            let q = sv();
+            p.v = [q[0] / sol, q[1] / sol];
         }
         if has_w {
-            p.u = [st.wu[0][i] / mw, st.wu[1][i] / mw];
+            let q = wu();
+            p.u = [q[0] / mw, q[1] / mw];
         }
         if !has_s {
             p.v = p.u;
@@ -1561,7 +1750,8 @@ fn primitive(st: &TwoPhaseState, i: usize, dry: f64) -> Prim {
         }
     }
     if hf > dry {
-        p.uf = [st.fu[0][i] / hf, st.fu[1][i] / hf];
+        let q = fu();
+        p.uf = [q[0] / hf, q[1] / hf];
     }
     p
 }
@@ -1570,11 +1760,24 @@ fn primitive(st: &TwoPhaseState, i: usize, dry: f64) -> Prim {
 /// U_m, mixture mass ρ_m h_m). F = 0 where a layer is absent or there is no shear.
 #[inline]
 fn shear_state(st: &TwoPhaseState, i: usize, ph: &Physics, dry: f64) -> (f64, Prim, [f64; 2], f64) {
-    let p = primitive(st, i, dry);
+    shear_core(primitive(st, i, dry), st.sol[i], st.mw[i], ph, dry)
+}
+
+/// [`shear_state`] of the conserved values of one cell; F only.
+#[inline(always)]
+fn shear_of(o: &[f64; 9], ph: &Physics, dry: f64) -> f64 {
+    if o[0] + o[1] <= dry || o[2] <= dry {
+        return 0.0;
+    }
+    shear_core(primitive_of(o, dry), o[0], o[1], ph, dry).0
+}
+
+#[inline(always)]
+fn shear_core(p: Prim, sol: f64, mw: f64, ph: &Physics, dry: f64) -> (f64, Prim, [f64; 2], f64) {
     if p.hm <= dry || p.hf <= dry {
         return (0.0, p, [0.0; 2], 0.0);
     }
-    let (ms, mf) = (ph.rho_s * st.sol[i], ph.rho_f * st.mw[i]);
+    let (ms, mf) = (ph.rho_s * sol, ph.rho_f * mw);
     let m1 = ms + mf;
     let um = [
         (ms * p.v[0] + mf * p.u[0]) / m1,
