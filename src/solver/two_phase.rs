@@ -1513,6 +1513,16 @@ impl<'m> TwoPhaseSolver<'m> {
                  fl: &mut u8,
                  raw: &mut [f64; 3]|
          -> u8 {
+            if ctx.near[c] & OCC_MATERIAL == 0 && dry >= 0.0 {
+                // empty cell with empty neighbours: the empty state, nothing to check
+                *d = CellDiag::default();
+                *sh = 0.0;
+                *fl = 0;
+                for x in x {
+                    *x = 0.0;
+                }
+                return 0;
+            }
             let (mut o, diag) = ctx.cell(c);
             *d = diag;
             let flag = finish_cell(&mut o, q0.sol[c] + q0.mw[c] + q0.hf[c], dry, raw);
@@ -2078,6 +2088,18 @@ struct UpdateCtx<'a> {
     dt: f64,
 }
 
+/// The material state of a mixture column entering its basal closure: h_m, φ, tan δ, the
+/// hydrostatic solid pressure, the drag β and the excess-pressure factor of (4.15).
+#[derive(Debug, Clone, Copy)]
+struct BedMaterial {
+    hm: f64,
+    phi: f64,
+    tan_delta: f64,
+    p_hydro: f64,
+    beta: f64,
+    excess: f64,
+}
+
 /// Basal state of the mixture for the friction: (p_fm^e)|b, tan δ_eff, p_s|b.
 #[derive(Debug, Clone, Copy)]
 struct BedClosure {
@@ -2087,8 +2109,9 @@ struct BedClosure {
 }
 
 impl UpdateCtx<'_> {
-    /// The basal closure of cell `c` with volumes (sol, mw) at shear rate γ̇ (case (I)).
-    fn bed_closure(&self, c: usize, sol: f64, mw: f64, gd: f64) -> BedClosure {
+    /// The shear-rate independent part of the basal closure of cell `c` with volumes
+    /// (sol, mw).
+    fn bed_material(&self, c: usize, sol: f64, mw: f64) -> BedMaterial {
         let ph = &self.ph;
         let cl = &self.params.closures;
         let hm = sol + mw;
@@ -2107,6 +2130,28 @@ impl UpdateCtx<'_> {
         } else {
             0.0
         };
+        BedMaterial {
+            hm,
+            phi,
+            tan_delta,
+            p_hydro,
+            beta,
+            excess,
+        }
+    }
+
+    /// The basal closure of a mixture ([`Self::bed_material`]) at shear rate γ̇ (case (I)).
+    fn bed_closure(&self, b: &BedMaterial, gd: f64) -> BedClosure {
+        let ph = &self.ph;
+        let cl = &self.params.closures;
+        let BedMaterial {
+            hm,
+            phi,
+            tan_delta,
+            p_hydro,
+            beta,
+            excess,
+        } = *b;
         let k = cl.dilatancy_k;
         let (p_e_b, tan_eff) = match ph.dilatancy {
             Dilatancy::Off => (0.0, tan_delta),
@@ -2367,6 +2412,16 @@ impl UpdateCtx<'_> {
         } else {
             0.0
         };
+        // the material before the dilatancy step (reused by the friction if mw is unchanged)
+        let material0 = BedMaterial {
+            hm,
+            phi,
+            tan_delta,
+            p_hydro,
+            beta,
+            excess,
+        };
+        let mw0 = mw;
         let mut phi_new = phi;
         let mut rate = 0.0; // Φ
         let mut p_e_b = 0.0;
@@ -2465,13 +2520,23 @@ impl UpdateCtx<'_> {
         // the dilatancy closure and the excess pore pressure (4.15): that feedback is stiff
         // (its rate ~ tanδ K γ̇' βh_m/(ρ_sφ(1−φ)²) reaches 10⁴ s⁻¹ in the §5 data), so it is
         // evaluated at the end-of-step speed (backward Euler, scalar root in |v|).
+        // the friction's material: the same as before unless the dilatancy changed mw
+        let material = if ph.coulomb && sol > 0.0 {
+            if mw.to_bits() == mw0.to_bits() {
+                material0
+            } else {
+                self.bed_material(c, sol, mw)
+            }
+        } else {
+            material0 // not used
+        };
         let bed_at = |speed: f64| {
             let gd = if hm > self.dry && sol > 0.0 {
                 cl.shear_rate(speed, hm)
             } else {
                 0.0
             };
-            self.bed_closure(c, sol, mw, gd)
+            self.bed_closure(&material, gd)
         };
         let friction_of = |b: &BedClosure| {
             if ph.coulomb {
