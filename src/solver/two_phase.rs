@@ -667,6 +667,9 @@ struct Physics {
     dilatancy: Dilatancy,
     coulomb: bool,
     viscous: bool,
+    /// take the single-layer edge/cell paths and the empty-neighbourhood shortcuts (bitwise
+    /// the results of the general path; off only in the test that checks exactly that)
+    fast_paths: bool,
 }
 
 /// The two-phase two-layer solver. Owns its work arrays (no allocation inside a step).
@@ -834,6 +837,7 @@ impl<'m> TwoPhaseSolver<'m> {
             },
             coulomb: params.coulomb && member != Member::ShallowWater,
             viscous: params.viscous_friction && rho_f > 0.0,
+            fast_paths: true,
         };
         // Green–Gauss bed gradient (for the p_e|b ∇b term of (4.14))
         let grad_b = (0..n)
@@ -1453,10 +1457,16 @@ impl<'m> TwoPhaseSolver<'m> {
         let (edge, hf) = (&self.edge, &self.q0.hf);
         let (near, links) = (&self.near, &self.links);
         let has_fluid = self.phys.has_fluid;
+        // no mixture in the cell or next to it: no relative flux through its edges (without
+        // the fast paths: only an empty neighbourhood is skipped)
+        let skip = if self.phys.fast_paths {
+            OCC_MIXTURE
+        } else {
+            OCC_MATERIAL
+        };
         let f = |(c, a): (usize, &mut f64)| {
             *a = 1.0;
-            // no mixture in the cell or next to it: no relative flux through its edges
-            if !has_fluid || near[c] & OCC_MIXTURE == 0 {
+            if !has_fluid || near[c] & skip == 0 {
                 return;
             }
             let (mut out_f, mut out_r) = (0.0, 0.0);
@@ -1513,7 +1523,7 @@ impl<'m> TwoPhaseSolver<'m> {
                  fl: &mut u8,
                  raw: &mut [f64; 3]|
          -> u8 {
-            if ctx.near[c] & OCC_MATERIAL == 0 && dry >= 0.0 {
+            if ph.fast_paths && ctx.near[c] & OCC_MATERIAL == 0 && dry >= 0.0 {
                 // empty cell with empty neighbours: the empty state, nothing to check
                 *d = CellDiag::default();
                 *sh = 0.0;
@@ -1871,7 +1881,7 @@ fn edge_flux(
     (br, tr): (f64, f64),
     fr_edge: EdgeFriction,
 ) -> EdgeRec {
-    if l.hm == 0.0 && r.hm == 0.0 {
+    if ph.fast_paths && l.hm == 0.0 && r.hm == 0.0 {
         return edge_flux_top(ph, n, l, (bl, tl), r, (br, tr));
     }
     let friction = fr_edge.tan_delta > 0.0;
@@ -2268,7 +2278,7 @@ impl UpdateCtx<'_> {
         if self.near[c] & OCC_MATERIAL == 0 {
             return ([0.0; 9], CellDiag::default());
         }
-        if self.near[c] & OCC_MIXTURE == 0 && !(0.0 > self.dry) {
+        if self.ph.fast_paths && self.near[c] & OCC_MIXTURE == 0 && !(0.0 > self.dry) {
             return self.cell_top(c);
         }
         let ph = &self.ph;
@@ -2818,5 +2828,104 @@ impl TwoPhaseSolver<'_> {
             d.limited = c[7] != 0.0;
         }
         true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! The fast paths (single-layer edge flux and cell update where no mixture is on either
+    //! side, the empty-neighbourhood shortcuts) against the general path: bitwise equal.
+    use super::*;
+    use crate::bench::{dam_break_mesh, two_phase_dam_break, TwoPhaseLayers};
+
+    /// Every conserved value, diagnostic and counter of a solver, as bits.
+    fn bits(s: &TwoPhaseSolver) -> Vec<u64> {
+        let st = &s.state;
+        let mut v: Vec<u64> = [
+            &st.sol, &st.mw, &st.hf, &st.sv[0], &st.sv[1], &st.wu[0], &st.wu[1], &st.fu[0],
+            &st.fu[1],
+        ]
+        .iter()
+        .flat_map(|x| x.iter().map(|y| y.to_bits()))
+        .collect();
+        v.extend(s.diagnostics_for_checkpoint().iter().map(|x| x.to_bits()));
+        v.extend(s.shear_number().iter().map(|x| x.to_bits()));
+        v.extend(s.exchange_limit_count.iter().map(|&x| x as u64));
+        v.extend(s.hyperbolicity_lost_count.iter().map(|&x| x as u64));
+        v.push(s.clipped_volume.to_bits());
+        v.push(s.time.to_bits());
+        v.push(s.rejected_steps);
+        v
+    }
+
+    /// The half-dry and pure-water dam breaks (fronts running into dry cells, cells with and
+    /// without mixture next to each other), on a tilted bumpy bed with open and wall
+    /// boundaries and Manning friction on the top fluid, with the fast paths on and off.
+    #[test]
+    fn fast_paths_are_bitwise_the_general_path() {
+        let mesh = dam_break_mesh(1500);
+        let n = mesh.n_cells();
+        let mut fast_cells = 0;
+        for layers in [
+            TwoPhaseLayers::HalfDry,
+            TwoPhaseLayers::PureWater,
+            TwoPhaseLayers::Mixture,
+        ] {
+            for member in [
+                Member::ThreeVelocity,
+                Member::TwoVelocity,
+                Member::ShallowWater,
+            ] {
+                for parallel in [false, true] {
+                    let run = |fast: bool| {
+                        let base = two_phase_dam_break(&mesh, member, layers, parallel).unwrap();
+                        let mut statics = base.statics.clone();
+                        let mut params = base.params;
+                        params.slope_angle = -0.1;
+                        let mut state = base.state.clone();
+                        for c in 0..n {
+                            let x = mesh.cell_centroid[c];
+                            statics.bed[c] = 0.05 * (0.3 * x[0]).sin() + 0.02 * (0.7 * x[1]).cos();
+                            statics.manning[c] = if x[1] > 10.0 { 0.03 } else { 0.0 };
+                            // a thin pure-water sheet ahead of the mixture
+                            if x[0] > 60.0 && x[0] < 70.0 && state.hf[c] == 0.0 {
+                                state.hf[c] = 0.02;
+                                state.fu[0][c] = 0.01;
+                            }
+                        }
+                        for (i, b) in statics.boundaries.iter_mut().enumerate() {
+                            if i % 2 == 0 {
+                                *b = TwoPhaseBoundary::Open;
+                            }
+                        }
+                        let opts = base.opts;
+                        let mut s =
+                            TwoPhaseSolver::new(&mesh, statics, params, opts, state).unwrap();
+                        s.phys.fast_paths = fast;
+                        let mut cells = 0;
+                        for _ in 0..60 {
+                            s.step(1.0).unwrap();
+                            cells += s.near.iter().filter(|&&o| o & OCC_MIXTURE == 0).count();
+                        }
+                        (bits(&s), cells, s.time)
+                    };
+                    let (general, _, t) = run(false);
+                    let (fast, cells, _) = run(true);
+                    assert!(t > 0.0);
+                    assert!(
+                        general == fast,
+                        "{} {} parallel={parallel}: fast paths differ from the general path",
+                        member.name(),
+                        layers.name()
+                    );
+                    fast_cells += cells;
+                }
+            }
+        }
+        // the scenes do exercise the fast paths
+        assert!(
+            fast_cells > 100_000,
+            "only {fast_cells} cell-steps took a fast path"
+        );
     }
 }
