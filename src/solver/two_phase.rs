@@ -1924,20 +1924,10 @@ fn edge_flux(
     let mixture = l.hm > 0.0 || r.hm > 0.0;
     let top = l.hf > 0.0 || r.hf > 0.0;
     let (mut sl, mut sr) = (f64::INFINITY, f64::NEG_INFINITY);
+    // the celerities of the column, once for the (up to three) layer velocities
+    let (cel_l, cel_r) = ((g * hcl0).sqrt(), (g * hcr0).sqrt());
     let mut bound = |a: f64, b: f64| {
-        let (x, y) = wave_speeds(
-            &Sw1d {
-                h: hcl0,
-                un: a,
-                ut: 0.0,
-            },
-            &Sw1d {
-                h: hcr0,
-                un: b,
-                ut: 0.0,
-            },
-            g,
-        );
+        let (x, y) = column_wave_speeds(hcl0, hcr0, cel_l, cel_r, a, b);
         sl = sl.min(x);
         sr = sr.max(y);
     };
@@ -2006,6 +1996,23 @@ fn edge_flux(
         }
     }
     rec
+}
+
+/// [`crate::flux::wave_speeds`] of columns of depths `hl`, `hr` with celerities
+/// `cl` = √(g hl), `cr` = √(g hr) given (the same arithmetic) and normal velocities
+/// `ul`, `ur`.
+#[inline(always)]
+fn column_wave_speeds(hl: f64, hr: f64, cl: f64, cr: f64, ul: f64, ur: f64) -> (f64, f64) {
+    if hl <= 0.0 {
+        return (ur - 2.0 * cr, ur + cr);
+    }
+    if hr <= 0.0 {
+        return (ul - cl, ul + 2.0 * cl);
+    }
+    let cs = 0.5 * (cl + cr) + 0.25 * (ul - ur);
+    let us = 0.5 * (ul + ur) + cl - cr;
+    let cs = cs.max(0.0);
+    ((ul - cl).min(us - cs), (ur + cr).max(us + cs))
 }
 
 /// The edge record of [`edge_flux`] where neither side has mixture (h_m = 0 on both): the
