@@ -506,9 +506,10 @@ pub enum Phase {
     Boundaries,
     /// limiter of the relative (exchange) flux
     ExchangeLimit,
-    /// cell gather, explicit and implicit sources
+    /// cell gather, explicit and implicit sources, positivity check, dry-layer cleanup and
+    /// the shear number of the new state (one parallel pass)
     Sources,
-    /// positivity check and dry-cell cleanup
+    /// booking of clipped round-off volumes; replay of a rejected attempt
     Positivity,
 }
 
