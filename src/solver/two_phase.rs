@@ -445,16 +445,6 @@ impl TwoPhaseState {
             0.0
         }
     }
-    fn copy_from(&mut self, o: &TwoPhaseState) {
-        self.sol.copy_from_slice(&o.sol);
-        self.mw.copy_from_slice(&o.mw);
-        self.hf.copy_from_slice(&o.hf);
-        for k in 0..2 {
-            self.sv[k].copy_from_slice(&o.sv[k]);
-            self.wu[k].copy_from_slice(&o.wu[k]);
-            self.fu[k].copy_from_slice(&o.fu[k]);
-        }
-    }
 }
 
 /// Why the solver could not be built.
@@ -516,9 +506,10 @@ pub enum Phase {
     Boundaries,
     /// limiter of the relative (exchange) flux
     ExchangeLimit,
-    /// cell gather, explicit and implicit sources
+    /// cell gather, explicit and implicit sources, positivity check, dry-layer cleanup and
+    /// the shear number of the new state (one parallel pass)
     Sources,
-    /// positivity check and dry-cell cleanup
+    /// booking of clipped round-off volumes; replay of a rejected attempt
     Positivity,
 }
 
@@ -571,15 +562,51 @@ impl Prim {
     }
 }
 
-/// The cell and all its neighbours are empty: every flux through its edges is zero and its
-/// update is the empty state ("a dry cell costs next to nothing").
+/// Occupancy bit of a cell: some material in it ([`Prim::is_empty`] is false).
+const OCC_MATERIAL: u8 = 1;
+/// Occupancy bit of a cell: mixture in it (h_m > 0).
+const OCC_MIXTURE: u8 = 2;
+
+/// Occupancy bits of a cell's primitives.
 #[inline]
-fn quiet(prim: &[Prim], m: &Mesh, c: usize) -> bool {
-    prim[c].is_empty()
-        && m.cell_edges[c].iter().all(|&e| {
-            m.neighbour(c, e as usize)
-                .is_none_or(|nb| prim[nb].is_empty())
-        })
+fn occupancy(p: &Prim) -> u8 {
+    (!p.is_empty() as u8) * OCC_MATERIAL | ((p.hm != 0.0) as u8) * OCC_MIXTURE
+}
+
+/// Static connectivity of one cell for the gathers (built once from the mesh).
+#[derive(Debug, Clone, Copy, Default)]
+struct CellLink {
+    /// the three edges
+    edges: [u32; 3],
+    /// the cell across each edge (the cell itself at a boundary edge)
+    nb: [u32; 3],
+    /// bit k: the cell is `edge_cells[edges[k]][0]` (the normal points out of it)
+    first: u8,
+    /// bit k: edge k is a boundary edge
+    boundary: u8,
+}
+
+impl CellLink {
+    fn of(m: &Mesh, c: usize) -> Self {
+        let mut l = CellLink::default();
+        for (k, &e) in m.cell_edges[c].iter().enumerate() {
+            let e = e as usize;
+            l.edges[k] = e as u32;
+            l.nb[k] = m.neighbour(c, e).unwrap_or(c) as u32;
+            if m.edge_cells[e][0] as usize == c {
+                l.first |= 1 << k;
+            }
+            if e >= m.n_interior {
+                l.boundary |= 1 << k;
+            }
+        }
+        l
+    }
+    /// Whether the cell is the first cell of its edge `k`.
+    #[inline(always)]
+    fn is_first(&self, k: usize) -> bool {
+        self.first & (1 << k) != 0
+    }
 }
 
 /// Per-edge record (each flux computed once). Scalars along the edge normal; momentum
@@ -641,6 +668,9 @@ struct Physics {
     dilatancy: Dilatancy,
     coulomb: bool,
     viscous: bool,
+    /// take the single-layer edge/cell paths and the empty-neighbourhood shortcuts (bitwise
+    /// the results of the general path; off only in the test that checks exactly that)
+    fast_paths: bool,
 }
 
 /// The two-phase two-layer solver. Owns its work arrays (no allocation inside a step).
@@ -683,12 +713,26 @@ pub struct TwoPhaseSolver<'m> {
     alpha: Vec<f64>,
     diag: Vec<CellDiag>,
     new_diag: Vec<CellDiag>,
-    out: Vec<[f64; 9]>,
+    /// F of the attempt in progress (becomes `shear_number` when the step is accepted)
+    new_shear: Vec<f64>,
+    /// per cell: [`FINISH_CLIPPED`] / [`FINISH_BAD`] of the attempt in progress
+    finish_flag: Vec<u8>,
+    /// per cell: the values (sol, mw, h_f) before clipping, written where the flag is set
+    unclipped: Vec<[f64; 3]>,
     q0: TwoPhaseState,
     grad_b: Vec<[f64; 2]>,
     /// b̃ = x tanθ per cell (mesh-local x)
     tilt: Vec<f64>,
-    cell_rate: Vec<f64>,
+    /// static per-edge smaller area of the cells of the edge (the time-step rate)
+    edge_min_area: Vec<f64>,
+    /// static per-cell connectivity of the gathers
+    links: Vec<CellLink>,
+    /// static per-edge distance of the granular-rest test ([`EdgeFriction::dist`])
+    edge_dist: Vec<f64>,
+    /// occupancy bits ([`OCC_MATERIAL`], [`OCC_MIXTURE`]) of each cell at the start of the step
+    occ: Vec<u8>,
+    /// occupancy bits of each cell or any of its neighbours
+    near: Vec<u8>,
 }
 
 impl<'m> TwoPhaseSolver<'m> {
@@ -794,6 +838,7 @@ impl<'m> TwoPhaseSolver<'m> {
             },
             coulomb: params.coulomb && member != Member::ShallowWater,
             viscous: params.viscous_friction && rho_f > 0.0,
+            fast_paths: true,
         };
         // Green–Gauss bed gradient (for the p_e|b ∇b term of (4.14))
         let grad_b = (0..n)
@@ -836,12 +881,40 @@ impl<'m> TwoPhaseSolver<'m> {
             alpha: vec![1.0; n],
             diag: vec![CellDiag::default(); n],
             new_diag: vec![CellDiag::default(); n],
-            out: vec![[0.0; 9]; n],
+            new_shear: vec![0.0; n],
+            finish_flag: vec![0; n],
+            unclipped: vec![[0.0; 3]; n],
             grad_b,
             tilt: (0..n)
                 .map(|c| phys.tan_theta * mesh.cell_centroid[c][0])
                 .collect(),
-            cell_rate: vec![0.0; n],
+            edge_min_area: (0..mesh.n_edges())
+                .map(|e| {
+                    let [a, b] = mesh.edge_cells[e];
+                    let area_a = mesh.cell_area[a as usize];
+                    if e < mesh.n_interior {
+                        area_a.min(mesh.cell_area[b as usize])
+                    } else {
+                        area_a
+                    }
+                })
+                .collect(),
+            links: (0..n).map(|c| CellLink::of(mesh, c)).collect(),
+            edge_dist: (0..mesh.n_edges())
+                .map(|e| {
+                    let a = mesh.edge_cells[e][0] as usize;
+                    let ca = mesh.cell_centroid[a];
+                    if e < mesh.n_interior {
+                        let cb = mesh.cell_centroid[mesh.edge_cells[e][1] as usize];
+                        (ca[0] - cb[0]).hypot(ca[1] - cb[1])
+                    } else {
+                        let mid = mesh.edge_midpoint[e];
+                        2.0 * (ca[0] - mid[0]).hypot(ca[1] - mid[1])
+                    }
+                })
+                .collect(),
+            occ: vec![0; n],
+            near: vec![0; n],
         })
     }
 
@@ -1079,17 +1152,11 @@ impl<'m> TwoPhaseSolver<'m> {
         let dry = self.opts.dry_depth;
         let fix = self.shear_treatment == ShearTreatment::InterfaceFriction;
         self.shear_acted.iter_mut().for_each(|a| *a = false);
+        // F per cell was computed by the cell update of the accepted attempt (`new_shear`);
+        // the few cells with F > 1 serially
+        std::mem::swap(&mut self.shear_number, &mut self.new_shear);
         if !ph.has_fluid {
-            self.shear_number.iter_mut().for_each(|f| *f = 0.0);
             return;
-        }
-        // F per cell (read-only, in parallel), then the few cells with F > 1 serially
-        let st = &self.state;
-        let f = |(i, out): (usize, &mut f64)| *out = shear_state(st, i, &ph, dry).0;
-        if self.opts.parallel {
-            self.shear_number.par_iter_mut().enumerate().for_each(f);
-        } else {
-            self.shear_number.iter_mut().enumerate().for_each(f);
         }
         for i in 0..self.state.len() {
             if !(self.shear_number[i] > 1.0) {
@@ -1121,15 +1188,15 @@ impl<'m> TwoPhaseSolver<'m> {
 
     /// Advance one step of at most `dt_max` (s). Returns the dt taken.
     pub fn step(&mut self, dt_max: f64) -> Result<f64, TwoPhaseStepError> {
-        self.q0.copy_from(&self.state);
+        // q0 := the start-of-step state; every attempt rewrites all of `state` from q0
+        std::mem::swap(&mut self.q0, &mut self.state);
         let t = Instant::now();
         self.primitives();
         let t = self.timers.add(Phase::Primitives, t);
-        self.edge_fluxes();
+        let rate_interior = self.edge_fluxes();
         let t = self.timers.add(Phase::EdgeFluxes, t);
-        self.boundary_fluxes();
+        let rate = self.boundary_fluxes().max(rate_interior);
         self.timers.add(Phase::Boundaries, t);
-        let rate = self.max_rate();
         let mut dt = if rate > 0.0 {
             (self.opts.cfl / rate).min(dt_max)
         } else {
@@ -1154,7 +1221,6 @@ impl<'m> TwoPhaseSolver<'m> {
                         });
                     }
                     dt *= 0.5;
-                    self.state.copy_from(&self.q0);
                 }
             }
         }
@@ -1172,44 +1238,132 @@ impl<'m> TwoPhaseSolver<'m> {
         let t = Instant::now();
         self.exchange_limiter(dt);
         let t = self.timers.add(Phase::ExchangeLimit, t);
-        self.update_cells(dt);
+        let flags = self.update_cells(dt);
         let t = self.timers.add(Phase::Sources, t);
-        let r = self.check_and_clean();
+        let r = self.finish_positivity(flags, dt);
         self.timers.add(Phase::Positivity, t);
         r
     }
 
-    fn primitives(&mut self) {
-        let st = &self.state;
-        let dry = self.opts.dry_depth;
-        let f = |(i, p): (usize, &mut Prim)| *p = primitive(st, i, dry);
-        if self.opts.parallel {
-            self.prim.par_iter_mut().enumerate().for_each(f);
-        } else {
-            self.prim.iter_mut().enumerate().for_each(f);
+    /// After [`Self::update_cells`]: book the clipped volume (cell order, as the serial
+    /// [`Self::check_and_clean`] would) or, where a cell failed, redo the attempt with the
+    /// plain update and the serial check, so that the rejected cell, its message and the state
+    /// left behind are exactly those of that check.
+    fn finish_positivity(&mut self, flags: u8, dt: f64) -> Result<(), (usize, String)> {
+        if flags & FINISH_BAD != 0 {
+            self.update_cells_raw(dt);
+            return self.check_and_clean();
+        }
+        if flags & FINISH_CLIPPED != 0 {
+            let a = &self.mesh.cell_area;
+            let mut clipped = 0.0;
+            for (i, (&f, raw)) in self.finish_flag.iter().zip(&self.unclipped).enumerate() {
+                if f & FINISH_CLIPPED != 0 {
+                    for &x in raw {
+                        if x < 0.0 {
+                            clipped -= x * a[i];
+                        }
+                    }
+                }
+            }
+            self.clipped_volume += clipped;
+        }
+        Ok(())
+    }
+
+    fn update_ctx(&self, dt: f64) -> UpdateCtx<'_> {
+        UpdateCtx {
+            m: self.mesh,
+            links: &self.links,
+            near: &self.near,
+            edge: &self.edge,
+            alpha: &self.alpha,
+            prim: &self.prim,
+            q0: &self.q0,
+            old_diag: &self.diag,
+            statics: &self.statics,
+            grad_b: &self.grad_b,
+            ph: self.phys,
+            params: &self.params,
+            dry: self.opts.dry_depth,
+            dt,
         }
     }
 
-    fn edge_fluxes(&mut self) {
+    /// The cell update without the positivity pass (serial; only to reproduce a failing
+    /// attempt for [`Self::check_and_clean`]).
+    fn update_cells_raw(&mut self, dt: f64) {
+        let n = self.state.len();
+        for c in 0..n {
+            let (o, _) = self.update_ctx(dt).cell(c);
+            let st = &mut self.state;
+            st.sol[c] = o[0];
+            st.mw[c] = o[1];
+            st.hf[c] = o[2];
+            st.sv[0][c] = o[3];
+            st.sv[1][c] = o[4];
+            st.wu[0][c] = o[5];
+            st.wu[1][c] = o[6];
+            st.fu[0][c] = o[7];
+            st.fu[1][c] = o[8];
+        }
+    }
+
+    /// Primitives and occupancy bits of every cell, then the occupancy of each neighbourhood.
+    fn primitives(&mut self) {
+        let st = &self.q0;
+        let dry = self.opts.dry_depth;
+        let f = |(i, (p, o)): (usize, (&mut Prim, &mut u8))| {
+            *p = primitive(st, i, dry);
+            *o = occupancy(p);
+        };
+        if self.opts.parallel {
+            self.prim
+                .par_iter_mut()
+                .zip(self.occ.par_iter_mut())
+                .enumerate()
+                .for_each(f);
+        } else {
+            self.prim
+                .iter_mut()
+                .zip(self.occ.iter_mut())
+                .enumerate()
+                .for_each(f);
+        }
+        let (occ, links) = (&self.occ, &self.links);
+        let g = |(c, x): (usize, &mut u8)| {
+            let nb = links[c].nb;
+            *x = occ[c] | occ[nb[0] as usize] | occ[nb[1] as usize] | occ[nb[2] as usize];
+        };
+        if self.opts.parallel {
+            self.near.par_iter_mut().enumerate().for_each(g);
+        } else {
+            self.near.iter_mut().enumerate().for_each(g);
+        }
+    }
+
+    /// Interior edge records; returns the largest time-step rate 3 l_e s_e/|T| of these
+    /// edges over both of their cells (the CFL condition of the module doc).
+    fn edge_fluxes(&mut self) -> f64 {
         let m = self.mesh;
+        let min_area = &self.edge_min_area;
         let (prim, bed, tan_d) = (&self.prim, &self.statics.bed, &self.statics.tan_delta);
-        let tilt = &self.tilt;
+        let (tilt, occ, dist) = (&self.tilt, &self.occ, &self.edge_dist);
         let ph = self.phys;
-        let f = |(e, out): (usize, &mut EdgeRec)| {
+        let f = |(e, out): (usize, &mut EdgeRec)| -> f64 {
             let [a, b] = m.edge_cells[e];
             let (a, b) = (a as usize, b as usize);
-            if prim[a].is_empty() && prim[b].is_empty() {
+            if occ[a] | occ[b] == 0 {
                 *out = EdgeRec::default();
-                return;
+                return 0.0;
             }
-            let (ca, cb) = (m.cell_centroid[a], m.cell_centroid[b]);
             let fr = EdgeFriction {
                 tan_delta: if ph.coulomb {
                     tan_d[a].min(tan_d[b]).max(0.0)
                 } else {
                     0.0
                 },
-                dist: (ca[0] - cb[0]).hypot(ca[1] - cb[1]),
+                dist: dist[e],
             };
             *out = edge_flux(
                 &ph,
@@ -1220,18 +1374,29 @@ impl<'m> TwoPhaseSolver<'m> {
                 (bed[b], tilt[b]),
                 fr,
             );
+            edge_rate(m.edge_length[e], out.speed, min_area[e])
         };
         let ni = m.n_interior;
         if self.opts.parallel {
-            self.edge[..ni].par_iter_mut().enumerate().for_each(f);
+            self.edge[..ni]
+                .par_iter_mut()
+                .enumerate()
+                .map(f)
+                .reduce(|| 0.0, f64::max)
         } else {
-            self.edge[..ni].iter_mut().enumerate().for_each(f);
+            self.edge[..ni]
+                .iter_mut()
+                .enumerate()
+                .map(f)
+                .fold(0.0, f64::max)
         }
     }
 
-    fn boundary_fluxes(&mut self) {
+    /// Boundary edge records; returns their largest time-step rate (as [`Self::edge_fluxes`]).
+    fn boundary_fluxes(&mut self) -> f64 {
         let m = self.mesh;
         let ph = self.phys;
+        let mut rate: f64 = 0.0;
         for e in m.n_interior..m.n_edges() {
             let c = m.edge_cells[e][0] as usize;
             let n = m.edge_normal[e];
@@ -1274,29 +1439,16 @@ impl<'m> TwoPhaseSolver<'m> {
                 } else {
                     0.0
                 },
-                dist: 2.0 * (cc[0] - mid[0]).hypot(cc[1] - mid[1]),
+                dist: self.edge_dist[e],
             };
             self.edge[e] = edge_flux(&ph, n, &inside, (b, tilt_c), &ghost, (b, tilt_g), fr);
+            rate = rate.max(edge_rate(
+                m.edge_length[e],
+                self.edge[e].speed,
+                self.edge_min_area[e],
+            ));
         }
-    }
-
-    fn max_rate(&mut self) -> f64 {
-        let m = self.mesh;
-        let edge = &self.edge;
-        let f = |(c, r): (usize, &mut f64)| {
-            let mut x: f64 = 0.0;
-            for &e in &m.cell_edges[c] {
-                let e = e as usize;
-                x = x.max(m.edge_length[e] * edge[e].speed);
-            }
-            *r = 3.0 * x / m.cell_area[c];
-        };
-        if self.opts.parallel {
-            self.cell_rate.par_iter_mut().enumerate().for_each(f);
-        } else {
-            self.cell_rate.iter_mut().enumerate().for_each(f);
-        }
-        self.cell_rate.iter().cloned().fold(0.0, f64::max)
+        rate
     }
 
     /// Scale factor α ≤ 1 of each cell's outgoing relative flux so that its top layer stays
@@ -1304,17 +1456,26 @@ impl<'m> TwoPhaseSolver<'m> {
     fn exchange_limiter(&mut self, dt: f64) {
         let m = self.mesh;
         let (edge, hf) = (&self.edge, &self.q0.hf);
-        let prim = &self.prim;
+        let (near, links) = (&self.near, &self.links);
         let has_fluid = self.phys.has_fluid;
+        // no mixture in the cell or next to it: no relative flux through its edges (without
+        // the fast paths: only an empty neighbourhood is skipped)
+        let skip = if self.phys.fast_paths {
+            OCC_MIXTURE
+        } else {
+            OCC_MATERIAL
+        };
         let f = |(c, a): (usize, &mut f64)| {
             *a = 1.0;
-            if !has_fluid || quiet(prim, m, c) {
+            if !has_fluid || near[c] & skip == 0 {
                 return;
             }
             let (mut out_f, mut out_r) = (0.0, 0.0);
-            for &e in &m.cell_edges[c] {
+            let lk = &links[c];
+            for (k, &e) in lk.edges.iter().enumerate() {
                 let e = e as usize;
-                let s = m.normal_sign(c, e) * m.edge_length[e];
+                let sign = if lk.is_first(k) { 1.0 } else { -1.0 };
+                let s = sign * m.edge_length[e];
                 out_f += (s * edge[e].hf).max(0.0);
                 out_r += (s * edge[e].rel).max(0.0);
             }
@@ -1334,9 +1495,11 @@ impl<'m> TwoPhaseSolver<'m> {
 
     /// Gather of the edge fluxes, explicit sources, dilatancy, implicit friction: new
     /// conserved values of every cell into `out`, diagnostics into `new_diag`.
-    fn update_cells(&mut self, dt: f64) {
+    fn update_cells(&mut self, dt: f64) -> u8 {
         let ctx = UpdateCtx {
             m: self.mesh,
+            links: &self.links,
+            near: &self.near,
             edge: &self.edge,
             alpha: &self.alpha,
             prim: &self.prim,
@@ -1349,33 +1512,95 @@ impl<'m> TwoPhaseSolver<'m> {
             dry: self.opts.dry_depth,
             dt,
         };
-        let f = |(c, (o, d)): (usize, (&mut [f64; 9], &mut CellDiag))| {
-            (*o, *d) = ctx.cell(c);
+        let dry = self.opts.dry_depth;
+        let ph = self.phys;
+        let q0 = &self.q0;
+        // new values, positivity and dry-layer cleanup (as [`Self::check_and_clean`]) and the
+        // shear number F of the cleaned values, written straight into the state
+        let g = |c: usize,
+                 x: [&mut f64; 9],
+                 d: &mut CellDiag,
+                 sh: &mut f64,
+                 fl: &mut u8,
+                 raw: &mut [f64; 3]|
+         -> u8 {
+            if ph.fast_paths && ctx.near[c] & OCC_MATERIAL == 0 && dry >= 0.0 {
+                // empty cell with empty neighbours: the empty state, nothing to check
+                *d = CellDiag::default();
+                *sh = 0.0;
+                *fl = 0;
+                for x in x {
+                    *x = 0.0;
+                }
+                return 0;
+            }
+            let (mut o, diag) = ctx.cell(c);
+            *d = diag;
+            let flag = finish_cell(&mut o, q0.sol[c] + q0.mw[c] + q0.hf[c], dry, raw);
+            *fl = flag;
+            *sh = if ph.has_fluid {
+                shear_of(&o, &ph, dry)
+            } else {
+                0.0
+            };
+            for (x, v) in x.into_iter().zip(o) {
+                *x = v;
+            }
+            flag
         };
-        if self.opts.parallel {
-            self.out
-                .par_iter_mut()
-                .zip(self.new_diag.par_iter_mut())
-                .enumerate()
-                .for_each(f);
-        } else {
-            self.out
-                .iter_mut()
-                .zip(self.new_diag.iter_mut())
-                .enumerate()
-                .for_each(f);
-        }
         let st = &mut self.state;
-        for (i, o) in self.out.iter().enumerate() {
-            st.sol[i] = o[0];
-            st.mw[i] = o[1];
-            st.hf[i] = o[2];
-            st.sv[0][i] = o[3];
-            st.sv[1][i] = o[4];
-            st.wu[0][i] = o[5];
-            st.wu[1][i] = o[6];
-            st.fu[0][i] = o[7];
-            st.fu[1][i] = o[8];
+        let [sv0, sv1] = &mut st.sv;
+        let [wu0, wu1] = &mut st.wu;
+        let [fu0, fu1] = &mut st.fu;
+        if self.opts.parallel {
+            (
+                (
+                    &mut st.sol,
+                    &mut st.mw,
+                    &mut st.hf,
+                    sv0,
+                    sv1,
+                    wu0,
+                    wu1,
+                    fu0,
+                    fu1,
+                ),
+                &mut self.new_diag,
+                &mut self.new_shear,
+                &mut self.finish_flag,
+                &mut self.unclipped,
+            )
+                .into_par_iter()
+                .enumerate()
+                .map(
+                    |(c, ((a0, a1, a2, a3, a4, a5, a6, a7, a8), d, sh, fl, raw))| {
+                        g(c, [a0, a1, a2, a3, a4, a5, a6, a7, a8], d, sh, fl, raw)
+                    },
+                )
+                .reduce(|| 0, |a, b| a | b)
+        } else {
+            let mut flags = 0;
+            for c in 0..st.sol.len() {
+                flags |= g(
+                    c,
+                    [
+                        &mut st.sol[c],
+                        &mut st.mw[c],
+                        &mut st.hf[c],
+                        &mut sv0[c],
+                        &mut sv1[c],
+                        &mut wu0[c],
+                        &mut wu1[c],
+                        &mut fu0[c],
+                        &mut fu1[c],
+                    ],
+                    &mut self.new_diag[c],
+                    &mut self.new_shear[c],
+                    &mut self.finish_flag[c],
+                    &mut self.unclipped[c],
+                );
+            }
+            flags
         }
     }
 
@@ -1432,6 +1657,55 @@ impl<'m> TwoPhaseSolver<'m> {
     }
 }
 
+/// Time-step rate 3 l s/|T| of an edge of length `l` and wave speed `s` for its smaller cell
+/// (|T| = `min_area`). The largest over all edges is the largest over all cells of
+/// 3 max_e(l_e s_e)/|T| (rounding is monotone), so dt = CFL/rate is that of the per-cell form.
+#[inline(always)]
+fn edge_rate(l: f64, speed: f64, min_area: f64) -> f64 {
+    3.0 * (l * speed) / min_area
+}
+
+/// [`finish_cell`]: a round-off negative thickness was set to zero.
+const FINISH_CLIPPED: u8 = 1;
+/// [`finish_cell`]: a non-finite value or a thickness negative beyond round-off.
+const FINISH_BAD: u8 = 2;
+
+/// The per-cell part of [`TwoPhaseSolver::check_and_clean`] on the new values `o` of a cell
+/// whose start-of-step column was `col0`: round-off negative thicknesses set to zero (their
+/// values kept in `raw`), momentum of dry layers removed; returns [`FINISH_CLIPPED`] /
+/// [`FINISH_BAD`].
+#[inline(always)]
+fn finish_cell(o: &mut [f64; 9], col0: f64, dry: f64, raw: &mut [f64; 3]) -> u8 {
+    if o.iter().any(|x| !x.is_finite()) {
+        return FINISH_BAD;
+    }
+    let scale = col0.max(1e-3);
+    let mut flag = 0;
+    if o[0] < 0.0 || o[1] < 0.0 || o[2] < 0.0 {
+        *raw = [o[0], o[1], o[2]];
+        for x in &mut o[..3] {
+            if *x < 0.0 {
+                if *x < -1e-10 * scale {
+                    return FINISH_BAD;
+                }
+                *x = 0.0;
+                flag = FINISH_CLIPPED;
+            }
+        }
+    }
+    if o[0] + o[1] <= dry {
+        o[3] = 0.0;
+        o[4] = 0.0;
+        o[5] = 0.0;
+        o[6] = 0.0;
+    }
+    if o[2] <= dry {
+        o[7] = 0.0;
+        o[8] = 0.0;
+    }
+    flag
+}
+
 fn dot_area(x: &[f64], a: &[f64]) -> f64 {
     x.iter().zip(a).map(|(x, a)| x * a).sum()
 }
@@ -1440,7 +1714,36 @@ fn dot_area(x: &[f64], a: &[f64]) -> f64 {
 /// v := u without solid (the interface is then carried by the fluid).
 #[inline]
 fn primitive(st: &TwoPhaseState, i: usize, dry: f64) -> Prim {
-    let (sol, mw, hf) = (st.sol[i], st.mw[i], st.hf[i]);
+    primitive_with(
+        (st.sol[i], st.mw[i], st.hf[i]),
+        || [st.sv[0][i], st.sv[1][i]],
+        || [st.wu[0][i], st.wu[1][i]],
+        || [st.fu[0][i], st.fu[1][i]],
+        dry,
+    )
+}
+
+/// [`primitive`] of the conserved values of one cell (sol, mw, h_f, sv, wu, fu).
+#[inline(always)]
+fn primitive_of(o: &[f64; 9], dry: f64) -> Prim {
+    primitive_with(
+        (o[0], o[1], o[2]),
+        || [o[3], o[4]],
+        || [o[5], o[6]],
+        || [o[7], o[8]],
+        dry,
+    )
+}
+
+/// [`primitive`] with the momenta fetched only where they are needed.
+#[inline(always)]
+fn primitive_with(
+    (sol, mw, hf): (f64, f64, f64),
+    sv: impl Fn() -> [f64; 2],
+    wu: impl Fn() -> [f64; 2],
+    fu: impl Fn() -> [f64; 2],
+    dry: f64,
+) -> Prim {
     let hm = sol + mw;
     let mut p = Prim {
         hm,
@@ -1453,10 +1756,12 @@ fn primitive(st: &TwoPhaseState, i: usize, dry: f64) -> Prim {
         let has_s = sol > tiny;
         let has_w = mw > tiny;
         if has_s {
-            p.v = [st.sv[0][i] / sol, st.sv[1][i] / sol];
+            let q = sv();
+            p.v = [q[0] / sol, q[1] / sol];
         }
         if has_w {
-            p.u = [st.wu[0][i] / mw, st.wu[1][i] / mw];
+            let q = wu();
+            p.u = [q[0] / mw, q[1] / mw];
         }
         if !has_s {
             p.v = p.u;
@@ -1466,7 +1771,8 @@ fn primitive(st: &TwoPhaseState, i: usize, dry: f64) -> Prim {
         }
     }
     if hf > dry {
-        p.uf = [st.fu[0][i] / hf, st.fu[1][i] / hf];
+        let q = fu();
+        p.uf = [q[0] / hf, q[1] / hf];
     }
     p
 }
@@ -1475,11 +1781,24 @@ fn primitive(st: &TwoPhaseState, i: usize, dry: f64) -> Prim {
 /// U_m, mixture mass ρ_m h_m). F = 0 where a layer is absent or there is no shear.
 #[inline]
 fn shear_state(st: &TwoPhaseState, i: usize, ph: &Physics, dry: f64) -> (f64, Prim, [f64; 2], f64) {
-    let p = primitive(st, i, dry);
+    shear_core(primitive(st, i, dry), st.sol[i], st.mw[i], ph, dry)
+}
+
+/// [`shear_state`] of the conserved values of one cell; F only.
+#[inline(always)]
+fn shear_of(o: &[f64; 9], ph: &Physics, dry: f64) -> f64 {
+    if o[0] + o[1] <= dry || o[2] <= dry {
+        return 0.0;
+    }
+    shear_core(primitive_of(o, dry), o[0], o[1], ph, dry).0
+}
+
+#[inline(always)]
+fn shear_core(p: Prim, sol: f64, mw: f64, ph: &Physics, dry: f64) -> (f64, Prim, [f64; 2], f64) {
     if p.hm <= dry || p.hf <= dry {
         return (0.0, p, [0.0; 2], 0.0);
     }
-    let (ms, mf) = (ph.rho_s * st.sol[i], ph.rho_f * st.mw[i]);
+    let (ms, mf) = (ph.rho_s * sol, ph.rho_f * mw);
     let m1 = ms + mf;
     let um = [
         (ms * p.v[0] + mf * p.u[0]) / m1,
@@ -1563,6 +1882,9 @@ fn edge_flux(
     (br, tr): (f64, f64),
     fr_edge: EdgeFriction,
 ) -> EdgeRec {
+    if ph.fast_paths && l.hm == 0.0 && r.hm == 0.0 {
+        return edge_flux_top(ph, n, l, (bl, tl), r, (br, tr));
+    }
     let friction = fr_edge.tan_delta > 0.0;
     let g = ph.g_n;
     let bstar = bl.max(br);
@@ -1603,20 +1925,10 @@ fn edge_flux(
     let mixture = l.hm > 0.0 || r.hm > 0.0;
     let top = l.hf > 0.0 || r.hf > 0.0;
     let (mut sl, mut sr) = (f64::INFINITY, f64::NEG_INFINITY);
+    // the celerities of the column, once for the (up to three) layer velocities
+    let (cel_l, cel_r) = ((g * hcl0).sqrt(), (g * hcr0).sqrt());
     let mut bound = |a: f64, b: f64| {
-        let (x, y) = wave_speeds(
-            &Sw1d {
-                h: hcl0,
-                un: a,
-                ut: 0.0,
-            },
-            &Sw1d {
-                h: hcr0,
-                un: b,
-                ut: 0.0,
-            },
-            g,
-        );
+        let (x, y) = column_wave_speeds(hcl0, hcr0, cel_l, cel_r, a, b);
         sl = sl.min(x);
         sr = sr.max(y);
     };
@@ -1687,9 +1999,100 @@ fn edge_flux(
     rec
 }
 
+/// [`crate::flux::wave_speeds`] of columns of depths `hl`, `hr` with celerities
+/// `cl` = √(g hl), `cr` = √(g hr) given (the same arithmetic) and normal velocities
+/// `ul`, `ur`.
+#[inline(always)]
+fn column_wave_speeds(hl: f64, hr: f64, cl: f64, cr: f64, ul: f64, ur: f64) -> (f64, f64) {
+    if hl <= 0.0 {
+        return (ur - 2.0 * cr, ur + cr);
+    }
+    if hr <= 0.0 {
+        return (ul - cl, ul + 2.0 * cl);
+    }
+    let cs = 0.5 * (cl + cr) + 0.25 * (ul - ur);
+    let us = 0.5 * (ul + ur) + cl - cr;
+    let cs = cs.max(0.0);
+    ((ul - cl).min(us - cs), (ur + cr).max(us + cs))
+}
+
+/// The edge record of [`edge_flux`] where neither side has mixture (h_m = 0 on both): the
+/// top layer alone, shallow water with hydrostatic reconstruction over b + b̃. The same
+/// arithmetic as the general path with the mixture terms (exactly zero there) left out, so
+/// the record is bitwise the one of the general path.
+#[inline(always)]
+fn edge_flux_top(
+    ph: &Physics,
+    n: [f64; 2],
+    l: &Prim,
+    (bl, tl): (f64, f64),
+    r: &Prim,
+    (br, tr): (f64, f64),
+) -> EdgeRec {
+    let g = ph.g_n;
+    let bstar = bl.max(br);
+    let (col_l, col_r) = (l.hm + l.hf, r.hm + r.hf);
+    let hcl0 = (col_l + bl - bstar).max(0.0);
+    let hcr0 = (col_r + br - bstar).max(0.0);
+    let (btl, btr) = (bl + tl, br + tr);
+    let btstar = btl.max(btr);
+    let hcl = (col_l + btl - btstar).max(0.0);
+    let hcr = (col_r + btr - btstar).max(0.0);
+    let (bfl, bfr) = (btl + l.hm, btr + r.hm);
+    let bfs = bfl.max(bfr);
+    let hfl = (l.hf + bfl - bfs).max(0.0);
+    let hfr = (r.hf + bfr - bfs).max(0.0);
+    let rot = |w: [f64; 2]| (w[0] * n[0] + w[1] * n[1], -w[0] * n[1] + w[1] * n[0]);
+    let mut rec = EdgeRec {
+        corr_col: [
+            0.5 * g * (col_l * col_l - hcl * hcl),
+            0.5 * g * (col_r * col_r - hcr * hcr),
+        ],
+        ..Default::default()
+    };
+    if hcl0 <= 0.0 && hcr0 <= 0.0 || !(l.hf > 0.0 || r.hf > 0.0) {
+        return rec;
+    }
+    let (fl, fr) = (rot(l.uf), rot(r.uf));
+    let (x, y) = wave_speeds(
+        &Sw1d {
+            h: hcl0,
+            un: fl.0,
+            ut: 0.0,
+        },
+        &Sw1d {
+            h: hcr0,
+            un: fr.0,
+            ut: 0.0,
+        },
+        g,
+    );
+    let (sl, sr) = (f64::INFINITY.min(x), f64::NEG_INFINITY.max(y));
+    if !(sl < sr) {
+        return rec;
+    }
+    let inv = 1.0 / (sr - sl);
+    rec.speed = sl.abs().max(sr.abs());
+    rec.p_col = hll(
+        sl,
+        sr,
+        inv,
+        0.0,
+        0.0,
+        0.5 * g * hcl * hcl,
+        0.5 * g * hcr * hcr,
+    );
+    let f = layer_flux(sl, sr, inv, hfl, hfr, fl, fr, false);
+    rec.hf = f[0];
+    rec.mfu = [f[1] * n[0] - f[2] * n[1], f[1] * n[1] + f[2] * n[0]];
+    rec
+}
+
 /// Read-only context of the per-cell update.
 struct UpdateCtx<'a> {
     m: &'a Mesh,
+    links: &'a [CellLink],
+    near: &'a [u8],
     edge: &'a [EdgeRec],
     alpha: &'a [f64],
     prim: &'a [Prim],
@@ -1703,6 +2106,18 @@ struct UpdateCtx<'a> {
     dt: f64,
 }
 
+/// The material state of a mixture column entering its basal closure: h_m, φ, tan δ, the
+/// hydrostatic solid pressure, the drag β and the excess-pressure factor of (4.15).
+#[derive(Debug, Clone, Copy)]
+struct BedMaterial {
+    hm: f64,
+    phi: f64,
+    tan_delta: f64,
+    p_hydro: f64,
+    beta: f64,
+    excess: f64,
+}
+
 /// Basal state of the mixture for the friction: (p_fm^e)|b, tan δ_eff, p_s|b.
 #[derive(Debug, Clone, Copy)]
 struct BedClosure {
@@ -1712,8 +2127,9 @@ struct BedClosure {
 }
 
 impl UpdateCtx<'_> {
-    /// The basal closure of cell `c` with volumes (sol, mw) at shear rate γ̇ (case (I)).
-    fn bed_closure(&self, c: usize, sol: f64, mw: f64, gd: f64) -> BedClosure {
+    /// The shear-rate independent part of the basal closure of cell `c` with volumes
+    /// (sol, mw).
+    fn bed_material(&self, c: usize, sol: f64, mw: f64) -> BedMaterial {
         let ph = &self.ph;
         let cl = &self.params.closures;
         let hm = sol + mw;
@@ -1732,6 +2148,28 @@ impl UpdateCtx<'_> {
         } else {
             0.0
         };
+        BedMaterial {
+            hm,
+            phi,
+            tan_delta,
+            p_hydro,
+            beta,
+            excess,
+        }
+    }
+
+    /// The basal closure of a mixture ([`Self::bed_material`]) at shear rate γ̇ (case (I)).
+    fn bed_closure(&self, b: &BedMaterial, gd: f64) -> BedClosure {
+        let ph = &self.ph;
+        let cl = &self.params.closures;
+        let BedMaterial {
+            hm,
+            phi,
+            tan_delta,
+            p_hydro,
+            beta,
+            excess,
+        } = *b;
         let k = cl.dilatancy_k;
         let (p_e_b, tan_eff) = match ph.dilatancy {
             Dilatancy::Off => (0.0, tan_delta),
@@ -1771,11 +2209,85 @@ impl UpdateCtx<'_> {
         }
     }
 
+    /// [`Self::cell`] for a cell with no mixture in it or next to it: every mixture flux and
+    /// R through its edges is zero, h_m stays 0, and the update is the shallow-water path of
+    /// the general code for the top layer (the same arithmetic, with the zero mixture terms
+    /// kept where they could change a signed zero, so bitwise the same result).
+    fn cell_top(&self, c: usize) -> ([f64; 9], CellDiag) {
+        let m = self.m;
+        let ph = &self.ph;
+        let dt = self.dt;
+        let q0 = self.q0;
+        let lk = &self.links[c];
+        let mut d_hf = 0.0f64;
+        let mut d_fu = [0.0f64; 2];
+        let mut f_col = [0.0f64; 2];
+        for k in 0..3 {
+            let e = lk.edges[k] as usize;
+            let r = &self.edge[e];
+            let l = m.edge_length[e];
+            let n = m.edge_normal[e];
+            let first = lk.is_first(k);
+            let s = if first { -l } else { l }; // sign for "into the cell"
+            let side = if first { 0 } else { 1 };
+            d_hf += s * r.hf;
+            d_fu[0] += s * r.mfu[0];
+            d_fu[1] += s * r.mfu[1];
+            let pc = r.p_col + r.corr_col[side];
+            f_col[0] += s * pc * n[0];
+            f_col[1] += s * pc * n[1];
+        }
+        let inv = 1.0 / m.cell_area[c];
+        // the gathered mixture fluxes (exactly +0) as the general path scales them
+        let zero = 0.0 * inv;
+        let sol = q0.sol[c] + dt * zero;
+        let mw = q0.mw[c] + dt * zero;
+        let hf = q0.hf[c] + dt * (d_hf * inv);
+        let (s0, w0, h0) = (q0.sol[c], q0.mw[c], q0.hf[c]);
+        let col0 = s0 + w0 + h0;
+        let (a_s, a_w, a_f) = if col0 > 0.0 {
+            (ph.rho_ratio * s0 / col0, w0 / col0, h0 / col0)
+        } else {
+            (0.0, 0.0, 0.0)
+        };
+        let mut sv = [0.0; 2];
+        let mut wu = [0.0; 2];
+        let mut fu = [0.0; 2];
+        for k in 0..2 {
+            let fc = f_col[k] * inv;
+            sv[k] = q0.sv[k][c] + dt * (zero + a_s * fc + zero);
+            wu[k] = q0.wu[k][c] + dt * (zero + a_w * fc);
+            fu[k] = q0.fu[k][c] + dt * (d_fu[k] * inv + a_f * fc);
+        }
+        sv[0] -= dt * ph.reduced * ph.g_t * sol;
+        let n_m = self.statics.manning[c];
+        if n_m > 0.0 && hf > self.dry {
+            let speed = (fu[0] * fu[0] + fu[1] * fu[1]).sqrt() / hf;
+            let k = 1.0 / (1.0 + dt * self.params.g * n_m * n_m * speed / hf.powf(4.0 / 3.0));
+            fu[0] *= k;
+            fu[1] *= k;
+        }
+        let diag = CellDiag {
+            v_f: -zero,
+            limited: self.alpha[c] < 1.0,
+            ..Default::default()
+        };
+        (
+            [sol, mw, hf, sv[0], sv[1], wu[0], wu[1], fu[0], fu[1]],
+            diag,
+        )
+    }
+
     /// New conserved values of cell `c` and its diagnostics.
     fn cell(&self, c: usize) -> ([f64; 9], CellDiag) {
         let m = self.m;
-        if quiet(self.prim, m, c) {
+        // the cell and all its neighbours are empty: every flux through its edges is zero
+        // and its update is the empty state ("a dry cell costs next to nothing")
+        if self.near[c] & OCC_MATERIAL == 0 {
             return ([0.0; 9], CellDiag::default());
+        }
+        if self.ph.fast_paths && self.near[c] & OCC_MIXTURE == 0 && !(0.0 > self.dry) {
+            return self.cell_top(c);
         }
         let ph = &self.ph;
         let dt = self.dt;
@@ -1790,27 +2302,24 @@ impl UpdateCtx<'_> {
         let mut grad_pe = [0.0f64; 2];
         let mut limited = self.alpha[c] < 1.0;
         let pe_c = self.old_diag[c].p_e_mean * p0.hm;
-        for &e in &m.cell_edges[c] {
-            let e = e as usize;
+        let lk = &self.links[c];
+        for k in 0..3 {
+            let e = lk.edges[k] as usize;
+            let nb = lk.nb[k] as usize;
             let r = &self.edge[e];
             let l = m.edge_length[e];
             let n = m.edge_normal[e];
-            let first = m.edge_cells[e][0] as usize == c;
+            let first = lk.is_first(k);
             let s = if first { -l } else { l }; // sign for "into the cell"
             let side = if first { 0 } else { 1 };
-            // relative flux, limited by its donor
+            // relative flux, limited by its donor (the first cell of the edge if R > 0)
             let rel = if r.rel != 0.0 {
-                let donor = if r.rel > 0.0 {
-                    m.edge_cells[e][0] as usize
-                } else if e < m.n_interior {
-                    m.edge_cells[e][1] as usize
-                } else {
-                    usize::MAX
-                };
-                let a = if donor == usize::MAX {
+                let a = if (r.rel > 0.0) == first {
+                    self.alpha[c]
+                } else if lk.boundary & (1 << k) != 0 {
                     1.0
                 } else {
-                    self.alpha[donor]
+                    self.alpha[nb]
                 };
                 a * r.rel
             } else {
@@ -1833,7 +2342,6 @@ impl UpdateCtx<'_> {
             f_sol[0] += s * ps * n[0];
             f_sol[1] += s * ps * n[1];
             // Green–Gauss gradient of h_m p̄_e (previous step), outward normal
-            let nb = m.neighbour(c, e).unwrap_or(c);
             let pe_e = 0.5 * (pe_c + self.old_diag[nb].p_e_mean * self.prim[nb].hm);
             grad_pe[0] -= s * pe_e * n[0];
             grad_pe[1] -= s * pe_e * n[1];
@@ -1922,6 +2430,16 @@ impl UpdateCtx<'_> {
         } else {
             0.0
         };
+        // the material before the dilatancy step (reused by the friction if mw is unchanged)
+        let material0 = BedMaterial {
+            hm,
+            phi,
+            tan_delta,
+            p_hydro,
+            beta,
+            excess,
+        };
+        let mw0 = mw;
         let mut phi_new = phi;
         let mut rate = 0.0; // Φ
         let mut p_e_b = 0.0;
@@ -2020,13 +2538,23 @@ impl UpdateCtx<'_> {
         // the dilatancy closure and the excess pore pressure (4.15): that feedback is stiff
         // (its rate ~ tanδ K γ̇' βh_m/(ρ_sφ(1−φ)²) reaches 10⁴ s⁻¹ in the §5 data), so it is
         // evaluated at the end-of-step speed (backward Euler, scalar root in |v|).
+        // the friction's material: the same as before unless the dilatancy changed mw
+        let material = if ph.coulomb && sol > 0.0 {
+            if mw.to_bits() == mw0.to_bits() {
+                material0
+            } else {
+                self.bed_material(c, sol, mw)
+            }
+        } else {
+            material0 // not used
+        };
         let bed_at = |speed: f64| {
             let gd = if hm > self.dry && sol > 0.0 {
                 cl.shear_rate(speed, hm)
             } else {
                 0.0
             };
-            self.bed_closure(c, sol, mw, gd)
+            self.bed_closure(&material, gd)
         };
         let friction_of = |b: &BedClosure| {
             if ph.coulomb {
@@ -2308,5 +2836,104 @@ impl TwoPhaseSolver<'_> {
             d.limited = c[7] != 0.0;
         }
         true
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    //! The fast paths (single-layer edge flux and cell update where no mixture is on either
+    //! side, the empty-neighbourhood shortcuts) against the general path: bitwise equal.
+    use super::*;
+    use crate::bench::{dam_break_mesh, two_phase_dam_break, TwoPhaseLayers};
+
+    /// Every conserved value, diagnostic and counter of a solver, as bits.
+    fn bits(s: &TwoPhaseSolver) -> Vec<u64> {
+        let st = &s.state;
+        let mut v: Vec<u64> = [
+            &st.sol, &st.mw, &st.hf, &st.sv[0], &st.sv[1], &st.wu[0], &st.wu[1], &st.fu[0],
+            &st.fu[1],
+        ]
+        .iter()
+        .flat_map(|x| x.iter().map(|y| y.to_bits()))
+        .collect();
+        v.extend(s.diagnostics_for_checkpoint().iter().map(|x| x.to_bits()));
+        v.extend(s.shear_number().iter().map(|x| x.to_bits()));
+        v.extend(s.exchange_limit_count.iter().map(|&x| x as u64));
+        v.extend(s.hyperbolicity_lost_count.iter().map(|&x| x as u64));
+        v.push(s.clipped_volume.to_bits());
+        v.push(s.time.to_bits());
+        v.push(s.rejected_steps);
+        v
+    }
+
+    /// The half-dry and pure-water dam breaks (fronts running into dry cells, cells with and
+    /// without mixture next to each other), on a tilted bumpy bed with open and wall
+    /// boundaries and Manning friction on the top fluid, with the fast paths on and off.
+    #[test]
+    fn fast_paths_are_bitwise_the_general_path() {
+        let mesh = dam_break_mesh(1500);
+        let n = mesh.n_cells();
+        let mut fast_cells = 0;
+        for layers in [
+            TwoPhaseLayers::HalfDry,
+            TwoPhaseLayers::PureWater,
+            TwoPhaseLayers::Mixture,
+        ] {
+            for member in [
+                Member::ThreeVelocity,
+                Member::TwoVelocity,
+                Member::ShallowWater,
+            ] {
+                for parallel in [false, true] {
+                    let run = |fast: bool| {
+                        let base = two_phase_dam_break(&mesh, member, layers, parallel).unwrap();
+                        let mut statics = base.statics.clone();
+                        let mut params = base.params;
+                        params.slope_angle = -0.1;
+                        let mut state = base.state.clone();
+                        for c in 0..n {
+                            let x = mesh.cell_centroid[c];
+                            statics.bed[c] = 0.05 * (0.3 * x[0]).sin() + 0.02 * (0.7 * x[1]).cos();
+                            statics.manning[c] = if x[1] > 10.0 { 0.03 } else { 0.0 };
+                            // a thin pure-water sheet ahead of the mixture
+                            if x[0] > 60.0 && x[0] < 70.0 && state.hf[c] == 0.0 {
+                                state.hf[c] = 0.02;
+                                state.fu[0][c] = 0.01;
+                            }
+                        }
+                        for (i, b) in statics.boundaries.iter_mut().enumerate() {
+                            if i % 2 == 0 {
+                                *b = TwoPhaseBoundary::Open;
+                            }
+                        }
+                        let opts = base.opts;
+                        let mut s =
+                            TwoPhaseSolver::new(&mesh, statics, params, opts, state).unwrap();
+                        s.phys.fast_paths = fast;
+                        let mut cells = 0;
+                        for _ in 0..60 {
+                            s.step(1.0).unwrap();
+                            cells += s.near.iter().filter(|&&o| o & OCC_MIXTURE == 0).count();
+                        }
+                        (bits(&s), cells, s.time)
+                    };
+                    let (general, _, t) = run(false);
+                    let (fast, cells, _) = run(true);
+                    assert!(t > 0.0);
+                    assert!(
+                        general == fast,
+                        "{} {} parallel={parallel}: fast paths differ from the general path",
+                        member.name(),
+                        layers.name()
+                    );
+                    fast_cells += cells;
+                }
+            }
+        }
+        // the scenes do exercise the fast paths
+        assert!(
+            fast_cells > 100_000,
+            "only {fast_cells} cell-steps took a fast path"
+        );
     }
 }
