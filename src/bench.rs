@@ -51,7 +51,7 @@ use crate::solver::two_phase::{
     TwoPhaseSolver, TwoPhaseState, TwoPhaseStatics,
 };
 use crate::solver::{
-    Friction, Limiter, Order, SchemeOptions, ShallowWaterSolver, StaticFields, SwState,
+    Friction, Limiter, Order, SchemeOptions, ShallowWaterSolver, StaticFields, Stepping, SwState,
 };
 
 /// Which kernel to time.
@@ -192,6 +192,9 @@ pub struct BenchArgs {
     /// CFL number
     #[arg(long, default_value_t = 0.9)]
     pub cfl: f64,
+    /// time integrations of order 2: runge-kutta, hancock (order 1 is forward Euler)
+    #[arg(long, value_delimiter = ',', default_values_t = vec!["runge-kutta".to_string()])]
+    pub stepping: Vec<String>,
     /// skip the memory-bandwidth measurement
     #[arg(long)]
     pub no_bandwidth: bool,
@@ -449,10 +452,9 @@ pub fn measure(
         Ok(())
     })?;
     let (median, cpu_seconds) = medians(&mut secs);
-    let stages = if opts.order == Order::Second {
-        2.0
-    } else {
-        1.0
+    let stages = match (opts.order, opts.stepping) {
+        (Order::Second, Stepping::RungeKutta) => 2.0,
+        _ => 1.0,
     };
     let cell_updates_per_s = match kernel {
         Kernel::Flux => n as f64 * steps as f64 / (stages * median),
@@ -719,6 +721,24 @@ pub fn parse_flux(s: &str) -> Result<NumericalFlux> {
     })
 }
 
+/// Parse one `--stepping` value.
+pub fn parse_stepping(s: &str) -> Result<Stepping> {
+    Ok(match s {
+        "runge-kutta" | "rk2" => Stepping::RungeKutta,
+        "hancock" => Stepping::Hancock,
+        t => bail!("--stepping {t}: expected runge-kutta or hancock"),
+    })
+}
+
+/// Order column of the tables: `1`, `2`, `2 hancock`.
+fn order_text(o: &SchemeOptions) -> &'static str {
+    match (o.order, o.stepping) {
+        (Order::First, _) => "1",
+        (Order::Second, Stepping::RungeKutta) => "2",
+        (Order::Second, Stepping::Hancock) => "2 hancock",
+    }
+}
+
 /// Parse `--limiter`.
 pub fn parse_limiter(s: &str) -> Result<Limiter> {
     Ok(match s {
@@ -754,6 +774,11 @@ fn limiter_name(l: Limiter) -> &'static str {
 pub fn run(args: &BenchArgs) -> Result<()> {
     let flux = parse_flux(&args.flux)?;
     let limiter = parse_limiter(&args.limiter)?;
+    let steppings = args
+        .stepping
+        .iter()
+        .map(|s| parse_stepping(s))
+        .collect::<Result<Vec<_>>>()?;
     let all = std::thread::available_parallelism()
         .map(|n| n.get())
         .unwrap_or(1);
@@ -833,19 +858,29 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         );
     }
     let mut rows: Vec<(BenchRow, Option<f64>, Option<[f64; 2]>)> = Vec::new();
-    let sw_opts = |order| SchemeOptions {
+    let sw_opts = |order, stepping| SchemeOptions {
         order,
         flux,
         limiter,
+        stepping,
         cfl: args.cfl,
         ..Default::default()
     };
+    // the order-1 rows once (forward Euler whatever the stepping), order 2 per stepping
+    let mut schemes: Vec<(Order, Stepping)> = Vec::new();
+    for &order in &orders {
+        if order == Order::First {
+            schemes.push((order, Stepping::RungeKutta));
+        } else {
+            schemes.extend(steppings.iter().map(|&s| (order, s)));
+        }
+    }
     if sw {
         println!("| kernel | cells | order | threads | wall s per run (median) | min – max | CPU s | steps | cell-updates/s | per CPU-s | L1(h) | GB/s (model) | % bandwidth |");
         println!("|:--|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|--:|");
     }
     for mesh in meshes.iter().filter(|_| sw) {
-        for &order in &orders {
+        for &(order, stepping) in &schemes {
             for &kernel in &args.kernels {
                 for &t in &threads {
                     let r = measure(
@@ -853,7 +888,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                         args.case,
                         kernel,
                         mesh,
-                        sw_opts(order),
+                        sw_opts(order, stepping),
                         t,
                         args.steps,
                         args.t_end,
@@ -864,7 +899,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                         "| {} | {} | {} | {} | {:.4} | {:.4} – {:.4} | {} | {} | {:.3e} | {} | {} | {:.2} | {} |",
                         kernel_name(kernel),
                         r.cells,
-                        if order == Order::First { 1 } else { 2 },
+                        order_text(&r.opts),
                         t,
                         r.seconds[0],
                         r.seconds[1],
@@ -911,7 +946,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                     Case::DamBreak,
                     kernel,
                     mesh,
-                    sw_opts(Order::First),
+                    sw_opts(Order::First, Stepping::RungeKutta),
                     t,
                     args.steps,
                     args.t_end,
@@ -975,11 +1010,11 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         }
     }
     if let Some(path) = &args.csv {
-        let mut s = String::from("member,layers,case,kernel,mesh,cells,order,flux,limiter,cfl,threads,median_s,min_s,max_s,cpu_s,steps,cell_updates_per_s,l1,model_gb_per_s,bandwidth_gb_per_s,cost_vs_sw_cpu,cost_vs_sw_wall\n");
+        let mut s = String::from("member,layers,case,kernel,mesh,cells,order,flux,limiter,cfl,threads,median_s,min_s,max_s,cpu_s,steps,cell_updates_per_s,l1,model_gb_per_s,bandwidth_gb_per_s,cost_vs_sw_cpu,cost_vs_sw_wall,stepping,rejected\n");
         for (r, bw, ratio) in &rows {
             let two_phase = r.member != Member::ShallowWater;
             s.push_str(&format!(
-                "{},{},{},{},{},{},{},{},{},{},{},{:e},{:e},{:e},{},{},{:e},{},{},{},{},{}\n",
+                "{},{},{},{},{},{},{},{},{},{},{},{:e},{:e},{:e},{},{},{:e},{},{},{},{},{},{},{}\n",
                 r.member.name(),
                 r.layers.map_or("", |l| l.name()),
                 case_name(r.case),
@@ -1010,6 +1045,12 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                 bw.map_or(String::new(), |b| format!("{:e}", b / 1e9)),
                 ratio.map_or(String::new(), |x| format!("{:e}", x[0])),
                 ratio.map_or(String::new(), |x| format!("{:e}", x[1])),
+                if r.opts.order == Order::Second {
+                    r.opts.stepping.name()
+                } else {
+                    ""
+                },
+                r.rejected,
             ));
         }
         let tmp = path.with_extension("csv.tmp");

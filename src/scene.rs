@@ -27,7 +27,7 @@ use serde::Deserialize;
 use thiserror::Error;
 
 use crate::flux::NumericalFlux;
-use crate::solver::{Limiter, Order};
+use crate::solver::{Limiter, Order, Stepping};
 
 /// Error reading a scene file.
 #[derive(Debug, Error)]
@@ -456,6 +456,10 @@ pub struct NumericsSection {
     /// slope limiter of order 2: `"venkatakrishnan"` (default) or `"barth-jespersen"`
     #[serde(default)]
     pub limiter: Limiter,
+    /// time integration of order 2: `"runge-kutta"` (SSP-RK2, default) or `"hancock"`
+    /// (MUSCL–Hancock: one flux evaluation per step); order 1 is forward Euler either way
+    #[serde(default)]
+    pub stepping: Stepping,
     /// depth below which a cell is dry (m, default 1e-6)
     #[serde(default = "default_dry")]
     pub dry_depth: f64,
@@ -481,6 +485,7 @@ impl Default for NumericsSection {
             order: 2,
             cfl: 0.9,
             limiter: Limiter::Venkatakrishnan,
+            stepping: Stepping::RungeKutta,
             dry_depth: 1e-6,
             threads: 0,
         }
@@ -1148,6 +1153,28 @@ mod tests {
                 "{bad}: {e}"
             );
         }
+    }
+
+    #[test]
+    fn stepping_key() {
+        let s = Scene::from_str(BASE, Path::new("s.toml")).unwrap();
+        assert_eq!(s.numerics.stepping, Stepping::RungeKutta);
+        for (text, want) in [
+            ("runge-kutta", Stepping::RungeKutta),
+            ("hancock", Stepping::Hancock),
+        ] {
+            let t = format!("{BASE}[numerics]\nstepping = \"{text}\"\n");
+            let s = Scene::from_str(&t, Path::new("s.toml")).unwrap();
+            assert_eq!(s.numerics.stepping, want);
+        }
+        let t = format!("{BASE}[numerics]\nstepping = \"rk4\"\n");
+        let e = Scene::from_str(&t, Path::new("s.toml"))
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("stepping") || (e.contains("runge-kutta") && e.contains("hancock")),
+            "{e}"
+        );
     }
 
     #[test]

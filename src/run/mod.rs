@@ -748,6 +748,7 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
         order: scene.numerics.order(),
         cfl: scene.numerics.cfl,
         limiter: scene.numerics.limiter,
+        stepping: scene.numerics.stepping,
         dry_depth: scene.numerics.dry_depth,
         g: scene.model.gravity,
         parallel: rayon::current_num_threads() > 1,

@@ -5,7 +5,7 @@ pub mod shallow_water;
 pub mod two_phase;
 
 pub use shallow_water::{
-    Friction, Limiter, Order, SchemeOptions, ShallowWaterSolver, StaticFields, SwState,
+    Friction, Limiter, Order, SchemeOptions, ShallowWaterSolver, StaticFields, Stepping, SwState,
 };
 pub use two_phase::{
     Member, TwoPhaseOptions, TwoPhaseParams, TwoPhaseSolver, TwoPhaseState, TwoPhaseStatics,

@@ -13,7 +13,8 @@
 //! fluxes plus the second-order well-balanced bed-slope term) → **friction** (implicit
 //! Manning, cannot reverse the flow) → **positivity** (dry cells lose their velocity; a
 //! negative depth beyond round-off rejects the step, which is retried with half the dt).
-//! Time integration: forward Euler (first order) or SSP-RK2 (Heun; second order).
+//! Time integration: forward Euler (first order); second order SSP-RK2 (Heun, default) or
+//! MUSCL–Hancock ([`Stepping`]).
 //!
 //! Hydrostatic reconstruction at an edge with left/right reconstructed values
 //! `(h, b = η − h, u)`: `b* = max(b_L, b_R)`, `h*_{L,R} = max(0, h_{L,R} + b_{L,R} − b*)`;
@@ -27,6 +28,36 @@
 //! signal speed. With CFL ≤ 1 this bounds the outflow of every edge by a third of the cell,
 //! which is the positivity condition of both the first-order scheme and the midpoint
 //! reconstruction (the cell mean is the mean of the three edge values).
+//!
+//! **MUSCL–Hancock** (`stepping = "hancock"`, second order only): one reconstruction per
+//! step (the same limited gradients and midpoint values as a Runge–Kutta stage), then
+//!
+//! 1. *time step*: a speed-only pass over the edges computes the rate of the unpredicted
+//!    midpoint values — the same signal speeds, hence bit for bit the same dt, as the first
+//!    Runge–Kutta stage would give;
+//! 2. *predictor*: every cell advances its three midpoint values by dt/2 with its own
+//!    gradients, in primitive variables (the cell-centre time derivatives, constant over
+//!    the cell):
+//!    ```text
+//!      ∂t h = ∂t η = −(u ∂x h + v ∂y h + h (∂x u + ∂y v))
+//!      ∂t u = −(u ∂x u + v ∂y u + g ∂x η),   ∂t v = −(u ∂x v + v ∂y v + g ∂y η)
+//!    ```
+//!    The bed at the midpoints (η − h) is unchanged. With a flat η and u = v = 0 every
+//!    derivative is exactly zero, so the predictor changes nothing (lake at rest). The
+//!    bed-slope source follows the predicted depths: with h_e → h_e + Δh at the three
+//!    midpoints and h → h + Δh, `Σ_e l_e g/2 h_e² n_e − g h |T| ∇η` changes by exactly
+//!    `−g Δh |T| (∇η − ∇h)` (Σ_e l_e n_e = 0, Σ_e l_e h_e n_e = |T| ∇h), i.e. it becomes
+//!    `−g h^{n+1/2} |T| ∇b` to second order, and the well-balanced cancellation is kept.
+//!    **Wet/dry fallback**: a cell whose predictor would make a midpoint depth negative keeps
+//!    its unpredicted limited values (counted in `predictor_fallbacks`); cells that are dry
+//!    or touch a dry cell have zero gradients, so their predictor is zero (first order in
+//!    space and time at the shoreline, as for Runge–Kutta);
+//! 3. one interior edge-flux pass (hydrostatic reconstruction + the chosen flux) and the
+//!    boundary fluxes at t + dt/2 from the predicted values; one gather; `q ← q0 + dt R`.
+//!
+//! The negative-depth rejection (halve dt and retry) is the same safety net as for
+//! Runge–Kutta: the predicted midpoint depths no longer average to the cell depth, so the
+//! positivity proof of the CFL ≤ 1 step does not carry over.
 //!
 //! Parallelism: the edge loop writes one record per edge and the cell loop gathers its three
 //! edges in a fixed order, so the serial and the rayon paths give **bitwise identical** results.
@@ -46,7 +77,7 @@ use rayon::prelude::*;
 use super::PhaseTimers;
 
 use crate::boundary::{inflow_ghost_depth, BoundaryCondition};
-use crate::flux::{NumericalFlux, Sw1d};
+use crate::flux::{wave_speeds, NumericalFlux, Sw1d};
 use crate::mesh::Mesh;
 
 /// Spatial order of the scheme.
@@ -74,6 +105,29 @@ pub enum Limiter {
     Venkatakrishnan,
 }
 
+/// Time integration of the second-order scheme (`[numerics] stepping`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize, Default)]
+#[serde(rename_all = "kebab-case")]
+pub enum Stepping {
+    /// SSP-RK2 (Heun): two full stages of reconstruction, edge fluxes and gather. Default.
+    #[default]
+    RungeKutta,
+    /// MUSCL–Hancock: one reconstruction, a local predictor advancing the midpoint values
+    /// by dt/2 with the cell's own gradients, one edge-flux pass and one update
+    /// (module documentation, "MUSCL–Hancock").
+    Hancock,
+}
+
+impl Stepping {
+    /// Name as written in scene files.
+    pub fn name(self) -> &'static str {
+        match self {
+            Stepping::RungeKutta => "runge-kutta",
+            Stepping::Hancock => "hancock",
+        }
+    }
+}
+
 /// K of the Venkatakrishnan limiter, relative to the local range of the variable.
 pub const VENKAT_K: f64 = 0.3;
 
@@ -88,6 +142,8 @@ pub struct SchemeOptions {
     pub cfl: f64,
     /// slope limiter (second order)
     pub limiter: Limiter,
+    /// time integration of the second order (the first order is forward Euler either way)
+    pub stepping: Stepping,
     /// depth below which a cell is dry: its velocity is zero (m)
     pub dry_depth: f64,
     /// gravity (m/s²)
@@ -103,6 +159,7 @@ impl Default for SchemeOptions {
             order: Order::Second,
             cfl: 0.9,
             limiter: Limiter::Venkatakrishnan,
+            stepping: Stepping::RungeKutta,
             dry_depth: 1e-6,
             g: 9.81,
             parallel: true,
@@ -235,12 +292,23 @@ const H: usize = 1;
 const U: usize = 2;
 const V: usize = 3;
 
+/// Index of h, u, v in a [`SideValue`].
+const H_SIDE: usize = 0;
+const U_SIDE: usize = 2;
+const V_SIDE: usize = 3;
+
 /// Primitive cell values used by the reconstruction: `[η, h, u, v]`.
 type Prim = [f64; 4];
 
 /// Reconstructed values of one cell at one edge midpoint: `[h, b, u, v]`
 /// (b = η − h, the bed seen by the hydrostatic reconstruction).
 type SideValue = [f64; 4];
+
+/// Per-cell MUSCL–Hancock predictor data written by the reconstruction:
+/// `[∂t h, ∂t u, ∂t v, sb_x, sb_y]`, the cell-centre time derivatives of the depth (= of η)
+/// and the velocity, and `sb = −g |T| (∇η − ∇h)`, the change of the bed-slope source per
+/// unit change of the depth.
+type Pred = [f64; 5];
 
 /// Per-cell geometry of the reconstruction, precomputed once (structure of small arrays
 /// indexed by the local edge k = 0, 1, 2 of the cell, in `mesh.cell_edges` order).
@@ -349,6 +417,9 @@ pub struct ShallowWaterSolver<'m> {
     pub rejected_steps: u64,
     /// cumulative volume change from clipping round-off negative depths (m³)
     pub clipped_volume: f64,
+    /// MUSCL–Hancock: cumulative number of cell predictions abandoned because a predicted
+    /// midpoint depth would have been negative (diagnostic; step attempts included)
+    pub predictor_fallbacks: u64,
     // precomputed geometry
     cell_geom: Vec<CellGeom>,
     cell_links: Vec<CellLinks>,
@@ -357,6 +428,7 @@ pub struct ShallowWaterSolver<'m> {
     prim: Vec<Prim>,
     side: Vec<[SideValue; 3]>,
     src: Vec<[f64; 2]>,
+    pred: Vec<Pred>,
     edge: Vec<EdgeFlux>,
     max_rate: f64,
     res: SwState,
@@ -409,12 +481,14 @@ impl<'m> ShallowWaterSolver<'m> {
             boundary_inflow: vec![0.0; nt],
             clipped_volume: 0.0,
             rejected_steps: 0,
+            predictor_fallbacks: 0,
             cell_geom,
             cell_links,
             edge_geom,
             prim: vec![Prim::default(); n],
             side: vec![[SideValue::default(); 3]; n],
             src: vec![[0.0; 2]; n],
+            pred: vec![Pred::default(); n],
             edge: vec![EdgeFlux::default(); mesh.n_edges()],
             max_rate: 0.0,
             tag_length,
@@ -463,12 +537,18 @@ impl<'m> ShallowWaterSolver<'m> {
         self.edge_fluxes();
     }
 
-    /// Stages per step of the time integrator (1: forward Euler, 2: SSP-RK2).
+    /// Edge-flux passes per step of the time integrator (1: forward Euler and
+    /// MUSCL–Hancock, 2: SSP-RK2).
     pub fn stages(&self) -> usize {
-        match self.opts.order {
-            Order::First => 1,
-            Order::Second => 2,
+        match (self.opts.order, self.opts.stepping) {
+            (Order::First, _) | (Order::Second, Stepping::Hancock) => 1,
+            (Order::Second, Stepping::RungeKutta) => 2,
         }
+    }
+
+    /// Whether the step is MUSCL–Hancock (second order with `stepping = hancock`).
+    fn hancock(&self) -> bool {
+        self.opts.order == Order::Second && self.opts.stepping == Stepping::Hancock
     }
 
     /// Modelled memory traffic of one pass of the interior edge-flux loop (bytes): every
@@ -510,6 +590,17 @@ impl<'m> ShallowWaterSolver<'m> {
             + f * n
             + state;
         let stages = self.stages() as f64;
+        if self.hancock() {
+            // predictor data out of the reconstruction; the rate pass (edge geometry and
+            // both side values in); the predictor (side values and source in and out,
+            // predictor data in)
+            let ni = self.mesh.n_interior as f64;
+            stage += n * size_of::<Pred>() as f64
+                + ni * (size_of::<EdgeGeom>() + 2 * size_of::<SideValue>()) as f64
+                + n * (2 * size_of::<[SideValue; 3]>()
+                    + 2 * size_of::<[f64; 2]>()
+                    + size_of::<Pred>()) as f64;
+        }
         // update (q0, r in, state out), positivity (state, q0 in, state out), copy of q0
         let update = stages * 3.0 * state + 3.0 * state + 2.0 * state;
         stages * stage + update
@@ -520,17 +611,34 @@ impl<'m> ShallowWaterSolver<'m> {
         self.q0.h.copy_from_slice(&self.state.h);
         self.q0.hu.copy_from_slice(&self.state.hu);
         self.q0.hv.copy_from_slice(&self.state.hv);
-        // stage 1 residual at q0, and the stable dt
-        self.residual(self.time);
+        let hancock = self.hancock();
+        if hancock {
+            // one reconstruction, and the rate of its unpredicted midpoint values
+            let t = Instant::now();
+            self.reconstruct();
+            let t = self.timers.add(Phase::Reconstruct, t);
+            self.max_rate = self.rate_pass(self.time);
+            self.timers.add(Phase::EdgeFluxes, t);
+        } else {
+            // stage 1 residual at q0, and the stable dt
+            self.residual(self.time);
+        }
         let mut dt = (self.opts.cfl / self.max_rate).min(dt_max);
         if !(dt > 0.0) {
             dt = dt_max;
         }
-        std::mem::swap(&mut self.res, &mut self.res1);
-        self.flux1.copy_from_slice(&self.stage_flux);
+        if !hancock {
+            std::mem::swap(&mut self.res, &mut self.res1);
+            self.flux1.copy_from_slice(&self.stage_flux);
+        }
         let mut rejections = 0u32;
         loop {
-            match self.try_step(dt) {
+            let attempt = if hancock {
+                self.try_step_hancock(dt)
+            } else {
+                self.try_step(dt)
+            };
+            match attempt {
                 Ok(()) => break,
                 Err(cell) => {
                     rejections += 1;
@@ -566,6 +674,12 @@ impl<'m> ShallowWaterSolver<'m> {
                     self.state.h.copy_from_slice(&self.q0.h);
                     self.state.hu.copy_from_slice(&self.q0.hu);
                     self.state.hv.copy_from_slice(&self.q0.hv);
+                    if hancock {
+                        // the predictor overwrote the midpoint values: reconstruct q0 again
+                        let t = Instant::now();
+                        self.reconstruct();
+                        self.timers.add(Phase::Reconstruct, t);
+                    }
                 }
             }
         }
@@ -601,6 +715,111 @@ impl<'m> ShallowWaterSolver<'m> {
         self.apply_friction(dt);
         self.timers.add(Phase::Friction, t);
         self.check_and_clean()
+    }
+
+    /// One MUSCL–Hancock attempt of size `dt` from `q0`, on the reconstruction of `q0` in
+    /// `side`, `src`, `pred` (overwritten by the predictor); `Err(cell)` as [`Self::try_step`].
+    fn try_step_hancock(&mut self, dt: f64) -> Result<(), usize> {
+        let t = Instant::now();
+        self.predict(dt);
+        let t = self.timers.add(Phase::Reconstruct, t);
+        self.edge_fluxes();
+        let t = self.timers.add(Phase::EdgeFluxes, t);
+        self.boundary_fluxes(self.time + 0.5 * dt);
+        let t = self.timers.add(Phase::Boundaries, t);
+        self.gather();
+        axpy(&mut self.state, &self.q0, &self.res, dt, self.opts.parallel);
+        self.step_flux.copy_from_slice(&self.stage_flux);
+        let t = self.timers.add(Phase::Sources, t);
+        self.apply_friction(dt);
+        self.timers.add(Phase::Friction, t);
+        self.check_and_clean()
+    }
+
+    /// MUSCL–Hancock predictor: advance every cell's three midpoint values by dt/2 with the
+    /// time derivatives in `pred`, and its bed-slope source with the predicted depth; a cell
+    /// whose predicted midpoint depth would be negative keeps its unpredicted values.
+    fn predict(&mut self, dt: f64) {
+        let half = 0.5 * dt;
+        let chunk = |((side, src), pred): ((&mut [[SideValue; 3]], &mut [[f64; 2]]), &[Pred])| {
+            let mut fallbacks = 0u64;
+            for ((sd, sr), pr) in side.iter_mut().zip(src.iter_mut()).zip(pred) {
+                let dh = half * pr[0];
+                let (du, dv) = (half * pr[1], half * pr[2]);
+                if sd[0][H_SIDE] + dh >= 0.0
+                    && sd[1][H_SIDE] + dh >= 0.0
+                    && sd[2][H_SIDE] + dh >= 0.0
+                {
+                    for v in sd.iter_mut() {
+                        v[H_SIDE] += dh;
+                        v[U_SIDE] += du;
+                        v[V_SIDE] += dv;
+                    }
+                    sr[0] += dh * pr[3];
+                    sr[1] += dh * pr[4];
+                } else {
+                    fallbacks += 1;
+                }
+            }
+            fallbacks
+        };
+        let fallbacks: u64 = if self.opts.parallel {
+            self.side
+                .par_chunks_mut(CELL_CHUNK)
+                .zip(self.src.par_chunks_mut(CELL_CHUNK))
+                .zip(self.pred.par_chunks(CELL_CHUNK))
+                .map(chunk)
+                .sum()
+        } else {
+            self.side
+                .chunks_mut(CELL_CHUNK)
+                .zip(self.src.chunks_mut(CELL_CHUNK))
+                .zip(self.pred.chunks(CELL_CHUNK))
+                .map(chunk)
+                .sum()
+        };
+        self.predictor_fallbacks += fallbacks;
+    }
+
+    /// The largest cell rate `3 max_e l_e s_e / |T|` of the current (unpredicted)
+    /// reconstruction, interior and boundary edges: the signal speeds of the edge-flux loop
+    /// and of the boundary fluxes at `time`, without the fluxes. Max is exact, so the value
+    /// does not depend on the split, and equals the rate the gather of a first
+    /// Runge–Kutta stage would give.
+    fn rate_pass(&self, time: f64) -> f64 {
+        let m = self.mesh;
+        let ni = m.n_interior;
+        let k = RateConsts {
+            geom: &self.edge_geom[..ni],
+            side: self.side.as_flattened(),
+            area: &m.cell_area,
+            flux: self.opts.flux,
+            g: self.opts.g,
+            avx2: self.avx2,
+        };
+        let n_chunks = ni.div_ceil(EDGE_CHUNK);
+        let chunk = |i: usize| {
+            let base = i * EDGE_CHUNK;
+            k.run(base, (base + EDGE_CHUNK).min(ni))
+        };
+        let mut rate = if self.opts.parallel {
+            (0..n_chunks)
+                .into_par_iter()
+                .map(chunk)
+                .reduce(|| 0.0, fmax)
+        } else {
+            (0..n_chunks).map(chunk).fold(0.0, fmax)
+        };
+        let side = self.side.as_flattened();
+        let (g, flux) = (self.opts.g, self.opts.flux);
+        for e in ni..m.n_edges() {
+            let eg = &self.edge_geom[e];
+            let c = eg.cells[0] as usize;
+            let (sin, ghost) = self.boundary_states(e, side[eg.slots[0] as usize], time);
+            let r = eg.l * signal_speed(flux, sin.h, sin.un, ghost.h, ghost.un, g);
+            rate = fmax(rate, 3.0 * r / m.cell_area[c]);
+        }
+        rate
     }
 
     /// Positivity: depths negative beyond round-off reject the step; round-off negatives
@@ -743,8 +962,30 @@ impl<'m> ShallowWaterSolver<'m> {
             venkat_k: limiter_lanes(self.opts.limiter),
             avx2: self.avx2,
         };
+        if self.hancock() {
+            let chunk = |(i, ((side, src), pred)): (
+                usize,
+                ((&mut [[SideValue; 3]], &mut [[f64; 2]]), &mut [Pred]),
+            )| { k.run::<true>(i * CELL_CHUNK, side, src, pred) };
+            if par {
+                self.side
+                    .par_chunks_mut(CELL_CHUNK)
+                    .zip(self.src.par_chunks_mut(CELL_CHUNK))
+                    .zip(self.pred.par_chunks_mut(CELL_CHUNK))
+                    .enumerate()
+                    .for_each(chunk);
+            } else {
+                self.side
+                    .chunks_mut(CELL_CHUNK)
+                    .zip(self.src.chunks_mut(CELL_CHUNK))
+                    .zip(self.pred.chunks_mut(CELL_CHUNK))
+                    .enumerate()
+                    .for_each(chunk);
+            }
+            return;
+        }
         let chunk = |(i, (side, src)): (usize, (&mut [[SideValue; 3]], &mut [[f64; 2]]))| {
-            k.run(i * CELL_CHUNK, side, src)
+            k.run::<false>(i * CELL_CHUNK, side, src, &mut [])
         };
         if par {
             self.side
@@ -794,38 +1035,14 @@ impl<'m> ShallowWaterSolver<'m> {
             let tag = m.boundary_tag_of(e);
             let eg = &self.edge_geom[e];
             let c = eg.cells[0] as usize;
-            let [h, b, u, v] = if second {
+            let value = if second {
                 side[eg.slots[0] as usize]
             } else {
                 let p = &self.prim[c];
                 [p[H], self.statics.bed[c], p[U], p[V]]
             };
+            let (sin, ghost) = self.boundary_states(e, value, time);
             let n = eg.n;
-            let un = u * n[0] + v * n[1];
-            let ut = -u * n[1] + v * n[0];
-            let sin = Sw1d { h, un, ut };
-            let ghost = match &self.boundaries[tag] {
-                BoundaryCondition::Wall => Sw1d { h, un: -un, ut },
-                BoundaryCondition::Open => sin,
-                BoundaryCondition::Stage(series) => Sw1d {
-                    h: (series.at(time) - b).max(0.0),
-                    un,
-                    ut,
-                },
-                BoundaryCondition::Inflow(series) => {
-                    let q = series.at(time) / self.tag_length[tag];
-                    if q > 0.0 {
-                        let hb = inflow_ghost_depth(q, h, un, g);
-                        Sw1d {
-                            h: hb,
-                            un: -q / hb,
-                            ut: 0.0,
-                        }
-                    } else {
-                        Sw1d { h, un: -un, ut }
-                    }
-                }
-            };
             let fl = flux.eval(&sin, &ghost, g);
             let l = eg.l;
             let mom = [
@@ -840,6 +1057,41 @@ impl<'m> ShallowWaterSolver<'m> {
             };
             self.stage_flux[tag] -= l * fl.mass;
         }
+    }
+
+    /// Inner state (rotated to the normal of boundary edge `e`) of the cell value
+    /// `[h, b, u, v]` at the edge, and the ghost state of the edge's boundary condition at
+    /// `time`.
+    fn boundary_states(&self, e: usize, value: SideValue, time: f64) -> (Sw1d, Sw1d) {
+        let tag = self.mesh.boundary_tag_of(e);
+        let [h, b, u, v] = value;
+        let n = self.edge_geom[e].n;
+        let un = u * n[0] + v * n[1];
+        let ut = -u * n[1] + v * n[0];
+        let sin = Sw1d { h, un, ut };
+        let ghost = match &self.boundaries[tag] {
+            BoundaryCondition::Wall => Sw1d { h, un: -un, ut },
+            BoundaryCondition::Open => sin,
+            BoundaryCondition::Stage(series) => Sw1d {
+                h: (series.at(time) - b).max(0.0),
+                un,
+                ut,
+            },
+            BoundaryCondition::Inflow(series) => {
+                let q = series.at(time) / self.tag_length[tag];
+                if q > 0.0 {
+                    let hb = inflow_ghost_depth(q, h, un, self.opts.g);
+                    Sw1d {
+                        h: hb,
+                        un: -q / hb,
+                        ut: 0.0,
+                    }
+                } else {
+                    Sw1d { h, un: -un, ut }
+                }
+            }
+        };
+        (sin, ghost)
     }
 
     /// Cell gather of the edge records (fixed local edge order: bitwise reproducible) plus
@@ -962,25 +1214,44 @@ struct ReconstructConsts<'a> {
 }
 
 impl ReconstructConsts<'_> {
-    /// Reconstruct the cells `base..base + side.len()`.
-    fn run(&self, base: usize, side: &mut [[SideValue; 3]], src: &mut [[f64; 2]]) {
+    /// Reconstruct the cells `base..base + side.len()`; with `PREDICT` also write their
+    /// MUSCL–Hancock predictor data into `pred` (same length; unused otherwise).
+    fn run<const PREDICT: bool>(
+        &self,
+        base: usize,
+        side: &mut [[SideValue; 3]],
+        src: &mut [[f64; 2]],
+        pred: &mut [Pred],
+    ) {
         #[cfg(target_arch = "x86_64")]
         if self.avx2 {
             // SAFETY: `avx2` is set only where the CPU was detected to support AVX2.
-            unsafe { self.run_avx2(base, side, src) };
+            unsafe { self.run_avx2::<PREDICT>(base, side, src, pred) };
             return;
         }
-        self.run_generic(base, side, src);
+        self.run_generic::<PREDICT>(base, side, src, pred);
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn run_avx2(&self, base: usize, side: &mut [[SideValue; 3]], src: &mut [[f64; 2]]) {
-        self.run_generic(base, side, src);
+    unsafe fn run_avx2<const PREDICT: bool>(
+        &self,
+        base: usize,
+        side: &mut [[SideValue; 3]],
+        src: &mut [[f64; 2]],
+        pred: &mut [Pred],
+    ) {
+        self.run_generic::<PREDICT>(base, side, src, pred);
     }
 
     #[inline(always)]
-    fn run_generic(&self, base: usize, side: &mut [[SideValue; 3]], src: &mut [[f64; 2]]) {
+    fn run_generic<const PREDICT: bool>(
+        &self,
+        base: usize,
+        side: &mut [[SideValue; 3]],
+        src: &mut [[f64; 2]],
+        pred: &mut [Pred],
+    ) {
         for (i, (sd, sr)) in side.iter_mut().zip(src.iter_mut()).enumerate() {
             let c = base + i;
             // the neighbours' primitive values are the loads that miss (neighbours across
@@ -992,7 +1263,7 @@ impl ReconstructConsts<'_> {
                     }
                 }
             }
-            reconstruct_cell(
+            let (gx, gy) = reconstruct_cell(
                 &self.geom[c],
                 self.prim,
                 c,
@@ -1003,6 +1274,116 @@ impl ReconstructConsts<'_> {
                 sd,
                 sr,
             );
+            if PREDICT {
+                pred[i] = predictor_data(&self.prim[c], &gx, &gy, self.g, self.area[c]);
+            }
+        }
+    }
+}
+
+/// MUSCL–Hancock predictor data of a cell with primitive values `p = [η, h, u, v]` and
+/// limited gradients `(gx, gy)` (zero at the shoreline): the primitive-variable time
+/// derivatives at the centre and the source change per unit depth, see [`Pred`]. With
+/// ∇η = 0 and u = v = 0 (lake at rest) every derivative is exactly zero.
+#[inline(always)]
+fn predictor_data(p: &Prim, gx: &[f64; 4], gy: &[f64; 4], g: f64, area: f64) -> Pred {
+    let (h, u, v) = (p[H], p[U], p[V]);
+    let ht = -(u * gx[H] + v * gy[H] + h * (gx[U] + gy[V]));
+    let ut = -(u * gx[U] + v * gy[U] + g * gx[ETA]);
+    let vt = -(u * gx[V] + v * gy[V] + g * gy[ETA]);
+    let ga = g * area;
+    [ht, ut, vt, -ga * (gx[ETA] - gx[H]), -ga * (gy[ETA] - gy[H])]
+}
+
+/// Everything the rate pass over a range of interior edges reads.
+#[derive(Clone, Copy)]
+struct RateConsts<'a> {
+    geom: &'a [EdgeGeom],
+    side: &'a [SideValue],
+    area: &'a [f64],
+    flux: NumericalFlux,
+    g: f64,
+    avx2: bool,
+}
+
+impl RateConsts<'_> {
+    /// The largest cell rate `3 l_e s_e / |T|` over the interior edges `begin..end` and
+    /// both their cells.
+    fn run(&self, begin: usize, end: usize) -> f64 {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: `avx2` is set only where the CPU was detected to support AVX2.
+            return unsafe { self.run_avx2(begin, end) };
+        }
+        self.run_generic(begin, end)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn run_avx2(&self, begin: usize, end: usize) -> f64 {
+        self.run_generic(begin, end)
+    }
+
+    #[inline(always)]
+    fn run_generic(&self, begin: usize, end: usize) -> f64 {
+        let mut rate = 0.0;
+        for e in &self.geom[begin..end] {
+            let [lh, lb, lu, lv] = self.side[e.slots[0] as usize];
+            let [rh, rb, ru, rv] = self.side[e.slots[1] as usize];
+            // as in `hydrostatic_flux`
+            let bstar = fmax(lb, rb);
+            let hl = fmax(lh + lb - bstar, 0.0);
+            let hr = fmax(rh + rb - bstar, 0.0);
+            let n = e.n;
+            let unl = lu * n[0] + lv * n[1];
+            let unr = ru * n[0] + rv * n[1];
+            let r = e.l * signal_speed(self.flux, hl, unl, hr, unr, self.g);
+            let [a, b] = e.cells;
+            rate = fmax(
+                rate,
+                fmax(
+                    3.0 * r / self.area[a as usize],
+                    3.0 * r / self.area[b as usize],
+                ),
+            );
+        }
+        rate
+    }
+}
+
+/// The fastest signal speed `Flux1d::speed` the chosen flux reports for the normal states
+/// (h_L, u_n,L), (h_R, u_n,R) — the same expressions as src/flux/, without the flux.
+#[inline(always)]
+fn signal_speed(flux: NumericalFlux, hl: f64, unl: f64, hr: f64, unr: f64, g: f64) -> f64 {
+    if hl <= 0.0 && hr <= 0.0 {
+        return 0.0;
+    }
+    match flux {
+        NumericalFlux::Hll | NumericalFlux::Hllc => {
+            let (sl, sr) = wave_speeds(
+                &Sw1d {
+                    h: hl,
+                    un: unl,
+                    ut: 0.0,
+                },
+                &Sw1d {
+                    h: hr,
+                    un: unr,
+                    ut: 0.0,
+                },
+                g,
+            );
+            sl.abs().max(sr.abs())
+        }
+        NumericalFlux::Rusanov => {
+            let (cl, cr) = ((g * hl).sqrt(), (g * hr).sqrt());
+            if hl <= 0.0 {
+                unr.abs() + 2.0 * cr
+            } else if hr <= 0.0 {
+                unl.abs() + 2.0 * cl
+            } else {
+                (unl.abs() + cl).max(unr.abs() + cr)
+            }
         }
     }
 }
@@ -1308,7 +1689,7 @@ fn reconstruct_cell(
     venkat_k: [f64; 4],
     side: &mut [SideValue; 3],
     src: &mut [f64; 2],
-) {
+) -> ([f64; 4], [f64; 4]) {
     let p = prim[c];
     let pn = [
         prim[geom.nb[0] as usize],
@@ -1393,4 +1774,150 @@ fn reconstruct_cell(
     } else {
         [0.0; 2]
     };
+    (gx, gy)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::mesh::MeshSource;
+
+    /// Exactly flat lake at rest (dyadic bed, level 0.5; wet and dry cells): the Hancock
+    /// predictor changes no midpoint value and no source, bit for bit; the time derivatives
+    /// are zero.
+    #[test]
+    fn predictor_keeps_the_lake_at_rest_bitwise() {
+        let (m, _) = Mesh::build(&MeshSource::rectangle(0.0, 0.0, 10.0, 2.0, 30, 6, 0.3)).unwrap();
+        let n = m.n_cells();
+        let bed: Vec<f64> = (0..n)
+            .map(|c| {
+                let p = m.cell_centroid[c];
+                ((0.6 * (p[0] * 1.3).sin().abs() + 0.05 * p[1]) * 1024.0).round() / 1024.0
+            })
+            .collect();
+        let mut st = SwState::zeros(n);
+        for c in 0..n {
+            st.h[c] = (0.5 - bed[c]).max(0.0);
+        }
+        let wet = st.h.iter().filter(|&&h| h > 0.0).count();
+        assert!(wet > n / 5 && wet < n);
+        let opts = SchemeOptions {
+            stepping: Stepping::Hancock,
+            parallel: false,
+            ..Default::default()
+        };
+        let bcs = vec![BoundaryCondition::Wall; m.boundary_tags.len()];
+        let mut s = ShallowWaterSolver::new(
+            &m,
+            StaticFields {
+                bed,
+                friction: Friction::None,
+            },
+            bcs,
+            opts,
+            st,
+        );
+        s.reconstruct();
+        // the time derivatives vanish (sb = −g|T|(∇η − ∇h) need not: it multiplies Δh = 0)
+        assert!(s.pred.iter().all(|p| p[..3].iter().all(|&x| x == 0.0)));
+        let (side, src) = (s.side.clone(), s.src.clone());
+        s.predict(0.37);
+        for c in 0..n {
+            for k in 0..3 {
+                for v in 0..4 {
+                    assert_eq!(
+                        s.side[c][k][v].to_bits(),
+                        side[c][k][v].to_bits(),
+                        "cell {c}"
+                    );
+                }
+            }
+            assert_eq!(s.src[c][0].to_bits(), src[c][0].to_bits());
+            assert_eq!(s.src[c][1].to_bits(), src[c][1].to_bits());
+        }
+        assert_eq!(s.predictor_fallbacks, 0);
+    }
+
+    /// The source change of the predictor equals the source recomputed from the predicted
+    /// depths (Σ_e l_e g/2 h_e² n_e − g h |T| ∇η with h_e + Δh and h + Δh) to round-off, on
+    /// a wet cell with nonzero gradients.
+    #[test]
+    fn predicted_source_matches_recomputed_source() {
+        let (m, _) = Mesh::build(&MeshSource::rectangle(0.0, 0.0, 4.0, 4.0, 8, 8, 0.25)).unwrap();
+        let n = m.n_cells();
+        let bed: Vec<f64> = (0..n)
+            .map(|c| {
+                let p = m.cell_centroid[c];
+                0.1 * p[0] + 0.05 * (p[1] * 1.7).sin()
+            })
+            .collect();
+        let mut st = SwState::zeros(n);
+        for c in 0..n {
+            let p = m.cell_centroid[c];
+            st.h[c] = 1.0 + 0.1 * p[1] - bed[c] + 0.02 * p[0];
+            st.hu[c] = st.h[c] * (0.3 + 0.05 * p[0]);
+            st.hv[c] = st.h[c] * (-0.2 + 0.04 * p[1]);
+        }
+        let opts = SchemeOptions {
+            stepping: Stepping::Hancock,
+            parallel: false,
+            ..Default::default()
+        };
+        let bcs = vec![BoundaryCondition::Wall; m.boundary_tags.len()];
+        let mut s = ShallowWaterSolver::new(
+            &m,
+            StaticFields {
+                bed,
+                friction: Friction::None,
+            },
+            bcs,
+            opts,
+            st,
+        );
+        s.reconstruct();
+        let (side0, pred) = (s.side.clone(), s.pred.clone());
+        let dt = 0.01;
+        s.predict(dt);
+        let mut checked = 0;
+        for c in 0..n {
+            let geom = &s.cell_geom[c];
+            if !geom.lsq || pred[c][0] == 0.0 {
+                continue;
+            }
+            let dh = 0.5 * dt * pred[c][0];
+            // ∇η − ∇h from sb = −g |T| (∇η − ∇h); ∇η from the unpredicted source
+            let ga = s.opts.g * m.cell_area[c];
+            let gb = [-pred[c][3] / ga, -pred[c][4] / ga];
+            let dd = &geom.d;
+            let mut sum = [0.0; 2];
+            let mut sum0 = [0.0; 2];
+            for k in 0..3 {
+                let (d1, d2) = (dd[(k + 1) % 3], dd[(k + 2) % 3]);
+                let (ex, ey) = (2.0 * (d1[0] - d2[0]), 2.0 * (d1[1] - d2[1]));
+                let he = side0[c][k][H_SIDE];
+                let pe0 = 0.5 * s.opts.g * he * he;
+                let pe = 0.5 * s.opts.g * (he + dh) * (he + dh);
+                sum0[0] += pe0 * ey;
+                sum0[1] -= pe0 * ex;
+                sum[0] += pe * ey;
+                sum[1] -= pe * ex;
+            }
+            // unpredicted source = sum0 − g h |T| ∇η  →  g |T| ∇η = (sum0 − src0)/h
+            let h = s.prim[c][H];
+            let src0 = [s.src[c][0] - dh * pred[c][3], s.src[c][1] - dh * pred[c][4]];
+            let geta = [(sum0[0] - src0[0]) / h, (sum0[1] - src0[1]) / h];
+            let want = [sum[0] - (h + dh) * geta[0], sum[1] - (h + dh) * geta[1]];
+            let scale = sum0[0].abs() + sum0[1].abs() + 1.0;
+            for a in 0..2 {
+                assert!(
+                    (s.src[c][a] - want[a]).abs() < 1e-12 * scale,
+                    "cell {c}: {} vs {} (∇b {gb:?})",
+                    s.src[c][a],
+                    want[a]
+                );
+            }
+            checked += 1;
+        }
+        assert!(checked > n / 2, "{checked} of {n} cells checked");
+    }
 }
