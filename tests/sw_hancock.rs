@@ -164,6 +164,11 @@ fn thacker(name: &str, order: Order, stepping: Stepping, cfl: f64) -> Result<Run
     })
 }
 
+fn sci(v: &[f64]) -> String {
+    let s: Vec<String> = v.iter().map(|x| format!("{x:.4e}")).collect();
+    format!("[{}]", s.join(", "))
+}
+
 fn print_run(what: &str, name: &str, r: &Run) {
     println!(
         "{what} {name}: L1(h) = {:.4e} m, L1(|u|) = {:.4e}, {} steps, {} rejected, {} predictor fallbacks, volume drift {:.1e}, min h {:.1e}",
@@ -367,7 +372,10 @@ fn dam_case(h_r: f64) {
     }
     for (what, e) in ["runge-kutta", "hancock", "order 1"].iter().zip(&errs) {
         let o = orders(e);
-        println!("h_r = {h_r}, {what}: L1(h) {e:.4e?}, observed orders {o:.3?}");
+        println!(
+            "h_r = {h_r}, {what}: L1(h) {}, observed orders {o:.3?}",
+            sci(e)
+        );
     }
     let e = &errs[1];
     for w in e.windows(2) {
@@ -412,10 +420,10 @@ fn thacker_both_steppings() {
     }
     for (k, what) in ["runge-kutta", "hancock"].iter().enumerate() {
         println!(
-            "Thacker, {what}: L1(h) {:.4e?} orders {:.3?}; L1(|u|) {:.4e?} orders {:.3?}",
-            eh[k],
+            "Thacker, {what}: L1(h) {} orders {:.3?}; L1(|u|) {} orders {:.3?}",
+            sci(&eh[k]),
             orders(&eh[k]),
-            eu[k],
+            sci(&eu[k]),
             orders(&eu[k])
         );
     }
@@ -531,8 +539,9 @@ fn bump_orders() {
             bump("bump_0.1.msh", stepping, false),
         ];
         println!(
-            "bump, {}: L1(h) off the jump {e:.4e?}, observed order {:.3}",
+            "bump, {}: L1(h) off the jump {}, observed order {:.3}",
             stepping.name(),
+            sci(&e),
             (e[0] / e[1]).log2()
         );
     }
