@@ -2,7 +2,7 @@
 """Work-precision charts: L1 depth error against CPU time, for mesh-refinement series.
 
 One curve per scheme option of lahar (flux hll / rusanov / hllc, order 1 / 2, limiter
-venkatakrishnan / barth-jespersen) and per code (ANUGA DE0 / DE1 on the same triangulations,
+venkatakrishnan / barth-jespersen, second-order time stepping runge-kutta / hancock) and per code (ANUGA DE0 / DE1 on the same triangulations,
 GeoClaw order 1 / 2 on Cartesian grids of about the same cell counts), single thread.
 
 Cases:
@@ -23,6 +23,8 @@ Usage (from the repository root; installs ANUGA/GeoClaw like compare_codes.py):
     python3 tools/work_precision.py                  # both cases, all codes
     python3 tools/work_precision.py --codes lahar    # lahar curves only (fast)
     python3 tools/work_precision.py --plot-only      # redraw from the JSON
+    python3 tools/work_precision.py --codes lahar --lahar-options "2 hll venkatakrishnan hancock" --keep
+                                                     # one lahar curve, keeping the other rows
 """
 
 import argparse
@@ -62,14 +64,16 @@ def th_velocity(t):
     return -TH_ETA * TH_OMEGA * math.sin(TH_OMEGA * t), TH_ETA * TH_OMEGA * math.cos(TH_OMEGA * t)
 
 
+# (order, flux, limiter, stepping of the second order)
 LAHAR_OPTIONS = [
-    (1, "hll", "venkatakrishnan"),
-    (1, "rusanov", "venkatakrishnan"),
-    (1, "hllc", "venkatakrishnan"),
-    (2, "hll", "venkatakrishnan"),
-    (2, "rusanov", "venkatakrishnan"),
-    (2, "hllc", "venkatakrishnan"),
-    (2, "hll", "barth-jespersen"),
+    (1, "hll", "venkatakrishnan", "runge-kutta"),
+    (1, "rusanov", "venkatakrishnan", "runge-kutta"),
+    (1, "hllc", "venkatakrishnan", "runge-kutta"),
+    (2, "hll", "venkatakrishnan", "runge-kutta"),
+    (2, "rusanov", "venkatakrishnan", "runge-kutta"),
+    (2, "hllc", "venkatakrishnan", "runge-kutta"),
+    (2, "hll", "barth-jespersen", "runge-kutta"),
+    (2, "hll", "venkatakrishnan", "hancock"),
 ]
 
 
@@ -77,23 +81,28 @@ def label(r):
     if r["code"] == "lahar":
         if r["order"] == 1:
             return f"lahar o1 {r['flux']}"
-        return f"lahar o2 {r['flux']} {'VK' if r['limiter'] == 'venkatakrishnan' else 'BJ'}"
+        name = f"lahar o2 {r['flux']} {'VK' if r['limiter'] == 'venkatakrishnan' else 'BJ'}"
+        if r.get("stepping", "runge-kutta") == "hancock":
+            name += " hancock"
+        return name
     return f"{r['code']} {r['scheme']}"
 
 
-def run_lahar(case, mesh, order, flux, limiter):
+def run_lahar(case, mesh, order, flux, limiter, stepping="runge-kutta"):
     exe = cc.lahar_binary()
-    csv = f"{mesh}.{order}.{flux}.{limiter}.csv"
+    tag = "" if stepping == "runge-kutta" else f".{stepping}"
+    csv = f"{mesh}.{order}.{flux}.{limiter}{tag}.csv"
     cmd = [exe, "bench", "--mesh", mesh, "--kernels", "run", "--case", case,
            "--orders", str(order), "--flux", flux, "--limiter", limiter, "--threads", "1",
-           "--repeats", "1", "--no-bandwidth", "--csv", csv]
+           "--stepping", stepping, "--repeats", "1", "--no-bandwidth", "--csv", csv]
     if case == "dam-break":
         cmd += ["--t-end", str(cc.T_END)]
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
     with open(csv) as f:
         head = f.readline().strip().split(",")
         r = dict(zip(head, f.readline().strip().split(",")))
-    return dict(code="lahar", order=order, flux=flux, limiter=limiter, cells=int(r["cells"]),
+    return dict(code="lahar", order=order, flux=flux, limiter=limiter, stepping=stepping,
+                cells=int(r["cells"]),
                 steps=int(r["steps"]), wall_s=float(r["median_s"]),
                 cpu_s=float(r["cpu_s"]) if r["cpu_s"] else float(r["median_s"]), l1=float(r["l1"]))
 
@@ -166,7 +175,7 @@ def plot(data, case, title, path_base):
         pts = sorted(groups[name], key=lambda r: r["cells"])
         key = next(k for k in styles if name.startswith(k))
         marker, ls = styles[key]
-        lw = 2.2 if not name.startswith("lahar") or name in ("lahar o2 hll VK", "lahar o1 hll") else 1.2
+        lw = 2.2 if not name.startswith("lahar") or name in ("lahar o2 hll VK", "lahar o1 hll", "lahar o2 hll VK hancock") else 1.2
         ax.loglog([r["cpu_s"] for r in pts], [r["l1"] for r in pts], marker=marker, ls=ls, lw=lw,
                   ms=5, label=name)
     ax.set_xlabel("CPU time of the run (s, single thread)")
@@ -221,6 +230,10 @@ def main():
     ap.add_argument("--out", default=os.path.join(ROOT, "docs", "img"))
     ap.add_argument("--plot-only", action="store_true")
     ap.add_argument("--keep", action="store_true", help="keep rows of codes not rerun from the JSON")
+    ap.add_argument("--lahar-options", default="",
+                    help="run only these lahar curves: 'ORDER FLUX LIMITER STEPPING' separated by "
+                         "commas (default: all of LAHAR_OPTIONS); the other lahar rows of the "
+                         "JSON are kept")
     a = ap.parse_args()
     codes = a.codes.split(",")
     cases = a.cases.split(",")
@@ -235,15 +248,23 @@ def main():
         py = cc.ensure_venv(scratch, codes)
         if "geoclaw" in codes and not cc.ensure_gfortran():
             codes.remove("geoclaw")
+        options = LAHAR_OPTIONS
+        if a.lahar_options:
+            options = []
+            for spec in a.lahar_options.split(","):
+                o, fl, lim, stp = spec.split()
+                options.append((int(o), fl, lim, stp))
+        key = lambda r: (r["order"], r["flux"], r["limiter"], r.get("stepping", "runge-kutta"))
         # drop the rows that are recomputed
-        data = [r for r in data if not (r["code"] in codes and r["case"] in cases)]
+        data = [r for r in data if not (r["code"] in codes and r["case"] in cases
+                                        and (r["code"] != "lahar" or key(r) in options))]
         load0 = os.getloadavg()
         if "stoker" in cases:
             for n in [int(s) for s in a.stoker_sizes.split(",")]:
                 mesh = cc.make_mesh(py, scratch, n)
                 if "lahar" in codes:
-                    for o, fl, lim in LAHAR_OPTIONS:
-                        data.append(dict(run_lahar("dam-break", mesh, o, fl, lim), case="stoker"))
+                    for o, fl, lim, stp in options:
+                        data.append(dict(run_lahar("dam-break", mesh, o, fl, lim, stp), case="stoker"))
                 if "anuga" in codes:
                     for alg in ("DE0", "DE1"):
                         data.append(dict(run_anuga(py, "dam-break", mesh, alg), case="stoker"))
@@ -255,8 +276,8 @@ def main():
             for name in ("thacker_0.1.msh", "thacker_0.05.msh", "thacker_0.025.msh"):
                 mesh = os.path.join(ROOT, "meshes", name)
                 if "lahar" in codes:
-                    for o, fl, lim in LAHAR_OPTIONS:
-                        data.append(dict(run_lahar("thacker", mesh, o, fl, lim), case="thacker"))
+                    for o, fl, lim, stp in options:
+                        data.append(dict(run_lahar("thacker", mesh, o, fl, lim, stp), case="thacker"))
                 if "anuga" in codes:
                     for alg in ("DE0", "DE1"):
                         data.append(dict(run_anuga(py, "thacker", mesh, alg), case="thacker"))
