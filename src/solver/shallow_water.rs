@@ -77,7 +77,7 @@ use rayon::prelude::*;
 use super::PhaseTimers;
 
 use crate::boundary::{inflow_ghost_depth, BoundaryCondition};
-use crate::flux::{wave_speeds, NumericalFlux, Sw1d};
+use crate::flux::{NumericalFlux, Sw1d};
 use crate::mesh::Mesh;
 
 /// Spatial order of the scheme.
@@ -424,6 +424,7 @@ pub struct ShallowWaterSolver<'m> {
     cell_geom: Vec<CellGeom>,
     cell_links: Vec<CellLinks>,
     edge_geom: Vec<EdgeGeom>,
+    edge_min_area: Vec<f64>,
     // work arrays
     prim: Vec<Prim>,
     side: Vec<[SideValue; 3]>,
@@ -465,6 +466,13 @@ impl<'m> ShallowWaterSolver<'m> {
             tag_length[mesh.boundary_tag_of(e)] += mesh.edge_length[e];
         }
         let (cell_geom, cell_links, edge_geom) = precompute_geometry(mesh);
+        let edge_min_area = edge_geom[..mesh.n_interior]
+            .iter()
+            .map(|e| {
+                let [a, b] = e.cells;
+                mesh.cell_area[a as usize].min(mesh.cell_area[b as usize])
+            })
+            .collect();
         Self {
             mesh,
             statics,
@@ -485,6 +493,7 @@ impl<'m> ShallowWaterSolver<'m> {
             cell_geom,
             cell_links,
             edge_geom,
+            edge_min_area,
             prim: vec![Prim::default(); n],
             side: vec![[SideValue::default(); 3]; n],
             src: vec![[0.0; 2]; n],
@@ -596,7 +605,8 @@ impl<'m> ShallowWaterSolver<'m> {
             // predictor data in)
             let ni = self.mesh.n_interior as f64;
             stage += n * size_of::<Pred>() as f64
-                + ni * (size_of::<EdgeGeom>() + 2 * size_of::<SideValue>()) as f64
+                + ni * (size_of::<EdgeGeom>() + 2 * size_of::<SideValue>() + size_of::<f64>())
+                    as f64
                 + n * (2 * size_of::<[SideValue; 3]>()
                     + 2 * size_of::<[f64; 2]>()
                     + size_of::<Pred>()) as f64;
@@ -792,7 +802,7 @@ impl<'m> ShallowWaterSolver<'m> {
         let k = RateConsts {
             geom: &self.edge_geom[..ni],
             side: self.side.as_flattened(),
-            area: &m.cell_area,
+            min_area: &self.edge_min_area,
             flux: self.opts.flux,
             g: self.opts.g,
             avx2: self.avx2,
@@ -1300,7 +1310,8 @@ fn predictor_data(p: &Prim, gx: &[f64; 4], gy: &[f64; 4], g: f64, area: f64) -> 
 struct RateConsts<'a> {
     geom: &'a [EdgeGeom],
     side: &'a [SideValue],
-    area: &'a [f64],
+    /// smaller area of the two cells of each interior edge
+    min_area: &'a [f64],
     flux: NumericalFlux,
     g: f64,
     avx2: bool,
@@ -1327,7 +1338,8 @@ impl RateConsts<'_> {
     #[inline(always)]
     fn run_generic(&self, begin: usize, end: usize) -> f64 {
         let mut rate = 0.0;
-        for e in &self.geom[begin..end] {
+        let areas = &self.min_area[begin..end];
+        for (e, &a) in self.geom[begin..end].iter().zip(areas) {
             let [lh, lb, lu, lv] = self.side[e.slots[0] as usize];
             let [rh, rb, ru, rv] = self.side[e.slots[1] as usize];
             // as in `hydrostatic_flux`
@@ -1338,21 +1350,18 @@ impl RateConsts<'_> {
             let unl = lu * n[0] + lv * n[1];
             let unr = ru * n[0] + rv * n[1];
             let r = e.l * signal_speed(self.flux, hl, unl, hr, unr, self.g);
-            let [a, b] = e.cells;
-            rate = fmax(
-                rate,
-                fmax(
-                    3.0 * r / self.area[a as usize],
-                    3.0 * r / self.area[b as usize],
-                ),
-            );
+            // = max over both cells of 3 r / |T| (division by a positive number is
+            // monotone in the divisor, also after rounding)
+            rate = fmax(rate, 3.0 * r / a);
         }
         rate
     }
 }
 
 /// The fastest signal speed `Flux1d::speed` the chosen flux reports for the normal states
-/// (h_L, u_n,L), (h_R, u_n,R) — the same expressions as src/flux/, without the flux.
+/// (h_L, u_n,L), (h_R, u_n,R) — the same expressions as src/flux/ (`wave_speeds`, the
+/// fluxes' `speed`), without the flux, with one-instruction min/max (the values are finite,
+/// so the results are the same bit for bit; tests/sw_hancock.rs checks the first dt).
 #[inline(always)]
 fn signal_speed(flux: NumericalFlux, hl: f64, unl: f64, hr: f64, unr: f64, g: f64) -> f64 {
     if hl <= 0.0 && hr <= 0.0 {
@@ -1360,20 +1369,18 @@ fn signal_speed(flux: NumericalFlux, hl: f64, unl: f64, hr: f64, unr: f64, g: f6
     }
     match flux {
         NumericalFlux::Hll | NumericalFlux::Hllc => {
-            let (sl, sr) = wave_speeds(
-                &Sw1d {
-                    h: hl,
-                    un: unl,
-                    ut: 0.0,
-                },
-                &Sw1d {
-                    h: hr,
-                    un: unr,
-                    ut: 0.0,
-                },
-                g,
-            );
-            sl.abs().max(sr.abs())
+            let (cl, cr) = ((g * hl).sqrt(), (g * hr).sqrt());
+            let (sl, sr) = if hl <= 0.0 {
+                (unr - 2.0 * cr, unr + cr)
+            } else if hr <= 0.0 {
+                (unl - cl, unl + 2.0 * cl)
+            } else {
+                let cs = 0.5 * (cl + cr) + 0.25 * (unl - unr);
+                let us = 0.5 * (unl + unr) + cl - cr;
+                let cs = fmax(cs, 0.0);
+                (fmin(unl - cl, us - cs), fmax(unr + cr, us + cs))
+            };
+            fmax(sl.abs(), sr.abs())
         }
         NumericalFlux::Rusanov => {
             let (cl, cr) = ((g * hl).sqrt(), (g * hr).sqrt());
