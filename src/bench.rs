@@ -634,9 +634,8 @@ pub fn measure_two_phase(
                     if layers == TwoPhaseLayers::PureWater {
                         // pure water in the top layer: the Stoker dam break 1 m | 0.1 m,
                         // error of the whole column h_m + h_f (h_m stays 0)
-                        let column: Vec<f64> = (0..n)
-                            .map(|c| s.state.h_m(c) + s.state.hf[c])
-                            .collect();
+                        let column: Vec<f64> =
+                            (0..n).map(|c| s.state.h_m(c) + s.state.hf[c]).collect();
                         let g = s.params.g;
                         l1 = Some(l1_error(mesh, &column, s.time, &move |p, t| {
                             dam_break(1.0, 0.1, g, 50.0, p[0], t).h

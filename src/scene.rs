@@ -450,7 +450,10 @@ pub struct NumericsSection {
     /// 1 or 2 (default 2)
     #[serde(default = "default_order")]
     pub order: u8,
-    /// CFL number in (0, 1] (default 0.9)
+    /// CFL number in (0, 2] (default 0.9): `dt = cfl · min_i |T_i| / (3 max_e l_e s_e)`;
+    /// cfl ≤ 1 keeps the depth positive by construction, 1 < cfl ≤ 2 (shallow-water member
+    /// only) relies on the step rejection (a step with a negative depth is redone with half
+    /// the dt)
     #[serde(default = "default_cfl")]
     pub cfl: f64,
     /// slope limiter of order 2: `"venkatakrishnan"` (default) or `"barth-jespersen"`
@@ -899,10 +902,12 @@ impl Scene {
             }
         }
         let c = &self.numerics;
-        if !(c.cfl > 0.0 && c.cfl <= 1.0) {
+        if !(c.cfl > 0.0 && c.cfl <= crate::solver::shallow_water::CFL_MAX) {
             return Err(format!(
-                "[numerics] cfl = {}: expected 0 < cfl ≤ 1 (the positivity bound of the scheme; above it the scheme is not stable)",
-                c.cfl
+                "[numerics] cfl = {}: expected 0 < cfl ≤ {} (cfl ≤ 1: positive depths by construction; up to {}: the linear stability bound, positivity enforced by step rejection)",
+                c.cfl,
+                crate::solver::shallow_water::CFL_MAX,
+                crate::solver::shallow_water::CFL_MAX
             ));
         }
         if c.order != 1 && c.order != 2 {
@@ -1178,8 +1183,10 @@ mod tests {
     }
 
     #[test]
-    fn cfl_above_one_is_refused() {
-        let text = format!("{BASE}[numerics]\ncfl = 1.1\n");
+    fn cfl_above_two_is_refused() {
+        let text = format!("{BASE}[numerics]\ncfl = 1.8\n");
+        assert!(Scene::from_str(&text, Path::new("s.toml")).is_ok());
+        let text = format!("{BASE}[numerics]\ncfl = 2.1\n");
         let e = Scene::from_str(&text, Path::new("s.toml"))
             .unwrap_err()
             .to_string();

@@ -437,10 +437,11 @@ pub fn run_scene(scene: &StressScene, opt: SchemeChoice, parallel: bool) -> Stre
         within_tolerance: true,
         seconds: 0.0,
     };
-    if !(opt.cfl > 0.0 && opt.cfl <= 1.0) {
+    if !(opt.cfl > 0.0 && opt.cfl <= crate::solver::shallow_water::CFL_MAX) {
         rec.stopped = Some(format!(
-            "refused: cfl = {} is above the positivity bound 1",
-            opt.cfl
+            "refused: cfl = {} is above the linear stability bound {}",
+            opt.cfl,
+            crate::solver::shallow_water::CFL_MAX
         ));
         return rec;
     }
@@ -570,6 +571,9 @@ pub struct StressArgs {
     /// only the default options (faster)
     #[arg(long)]
     pub defaults_only: bool,
+    /// CFL number of every option (default: each option's own, 0.9); up to 2
+    #[arg(long)]
+    pub cfl: Option<f64>,
 }
 
 /// Run the suite and print the table plus the CFL-edge checks.
@@ -590,6 +594,15 @@ pub fn run(args: &StressArgs) -> anyhow::Result<()> {
     } else {
         SchemeChoice::all()
     };
+    let options: Vec<SchemeChoice> = options
+        .into_iter()
+        .map(|mut o| {
+            if let Some(c) = args.cfl {
+                o.cfl = c;
+            }
+            o
+        })
+        .collect();
     let mut records = Vec::new();
     for sc in &scenes {
         for o in &options {
@@ -601,7 +614,7 @@ pub fn run(args: &StressArgs) -> anyhow::Result<()> {
         .iter()
         .find(|s| s.name == "slivers")
         .expect("slivers scene");
-    for cfl in [1.0, 1.1] {
+    for cfl in [1.0, 1.8, 2.1] {
         let mut o = SchemeChoice::default_options();
         o.cfl = cfl;
         let mut r = run_scene(sliver, o, true);

@@ -5,7 +5,7 @@
 //! * with the default options every reference (rest, exact Riemann, mean acceleration) is met
 //!   within its stated tolerance, except the scenes in `DEFAULT_FAILS`, where the test checks
 //!   that the default really fails and that the named option survives (so the list stays true);
-//! * CFL 1 runs, CFL 1.1 is refused.
+//! * CFL 1 and 1.8 run, CFL 2.1 is refused.
 use lahar::stress::*;
 
 /// Scenes where the default (HLL, order 2, Venkatakrishnan) misses the reference tolerance,
@@ -86,12 +86,70 @@ fn stress_suite_every_option() {
     let mut o = default;
     o.cfl = 1.0;
     assert!(run_scene(sliver, o, true).survived());
-    o.cfl = 1.1;
+    o.cfl = 1.8;
+    assert!(run_scene(sliver, o, true).survived());
+    o.cfl = 2.1;
     let r = run_scene(sliver, o, true);
     assert!(
         r.stopped.as_deref().unwrap_or("").contains("refused"),
         "{r:?}"
     );
+}
+
+/// cfl 1.8 (above the positivity bound 1, below the stability bound 2: positivity rests on
+/// the step rejection) gives every scene × option the same outcome as the default cfl 0.9:
+/// the same scenes survive, depth ≥ 0, finite, volume closed to 1e-12.
+#[test]
+fn stress_suite_at_cfl_1_8_matches_the_default_cfl() {
+    let colima = lahar::data::shared_data_dir().join("colima_dem/colimafinemini_5m_utm13n.tif");
+    let dem = if colima.exists() {
+        Some(lahar::raster::Raster::read(&colima).unwrap())
+    } else {
+        eprintln!(
+            "SKIPPED: the Colima scene (shared data not found at {})",
+            colima.display()
+        );
+        None
+    };
+    let scenes = shallow_water_scenes(dem.as_ref());
+    let mut rejected = 0;
+    for sc in &scenes {
+        for opt in SchemeChoice::all() {
+            let base = run_scene(sc, opt, true);
+            let mut fast = opt;
+            fast.cfl = 1.8;
+            let r = run_scene(sc, fast, true);
+            assert!(
+                r.stopped.is_none(),
+                "{} {} cfl 1.8: {:?}",
+                sc.name,
+                opt.label(),
+                r.stopped
+            );
+            assert!(
+                r.finite && r.min_depth >= 0.0,
+                "{} {} cfl 1.8: {r:?}",
+                sc.name,
+                opt.label()
+            );
+            assert!(
+                r.mass_error.abs() < 1e-12,
+                "{} {} cfl 1.8: volume error {}",
+                sc.name,
+                opt.label(),
+                r.mass_error
+            );
+            assert_eq!(
+                r.survived(),
+                base.survived(),
+                "{} {}: cfl 1.8 {r:?} against cfl 0.9 {base:?}",
+                sc.name,
+                opt.label()
+            );
+            rejected += r.rejected;
+        }
+    }
+    println!("cfl 1.8: {rejected} rejected steps over the suite");
 }
 
 /// Every entry of DEFAULT_FAILS is said by the advisor (`lahar::advise::numerics_advice`) from

@@ -33,6 +33,7 @@ import math
 import os
 import subprocess
 import sys
+import tempfile
 import time
 
 HERE = os.path.dirname(os.path.abspath(__file__))
@@ -64,16 +65,18 @@ def th_velocity(t):
     return -TH_ETA * TH_OMEGA * math.sin(TH_OMEGA * t), TH_ETA * TH_OMEGA * math.cos(TH_OMEGA * t)
 
 
-# (order, flux, limiter, stepping of the second order)
+# (order, flux, limiter, stepping of the second order, cfl)
 LAHAR_OPTIONS = [
-    (1, "hll", "venkatakrishnan", "runge-kutta"),
-    (1, "rusanov", "venkatakrishnan", "runge-kutta"),
-    (1, "hllc", "venkatakrishnan", "runge-kutta"),
-    (2, "hll", "venkatakrishnan", "runge-kutta"),
-    (2, "rusanov", "venkatakrishnan", "runge-kutta"),
-    (2, "hllc", "venkatakrishnan", "runge-kutta"),
-    (2, "hll", "barth-jespersen", "runge-kutta"),
-    (2, "hll", "venkatakrishnan", "hancock"),
+    (1, "hll", "venkatakrishnan", "runge-kutta", 0.9),
+    (1, "rusanov", "venkatakrishnan", "runge-kutta", 0.9),
+    (1, "hllc", "venkatakrishnan", "runge-kutta", 0.9),
+    (2, "hll", "venkatakrishnan", "runge-kutta", 0.9),
+    (2, "rusanov", "venkatakrishnan", "runge-kutta", 0.9),
+    (2, "hllc", "venkatakrishnan", "runge-kutta", 0.9),
+    (2, "hll", "barth-jespersen", "runge-kutta", 0.9),
+    (2, "hll", "venkatakrishnan", "hancock", 0.9),
+    (2, "hll", "venkatakrishnan", "runge-kutta", 1.8),
+    (2, "hll", "barth-jespersen", "runge-kutta", 1.8),
 ]
 
 
@@ -84,24 +87,27 @@ def label(r):
         name = f"lahar o2 {r['flux']} {'VK' if r['limiter'] == 'venkatakrishnan' else 'BJ'}"
         if r.get("stepping", "runge-kutta") == "hancock":
             name += " hancock"
+        if r.get("cfl", 0.9) != 0.9:
+            name += f" cfl {r['cfl']:g}"
         return name
     return f"{r['code']} {r['scheme']}"
 
 
-def run_lahar(case, mesh, order, flux, limiter, stepping="runge-kutta"):
+def run_lahar(case, mesh, order, flux, limiter, stepping="runge-kutta", cfl=0.9):
     exe = cc.lahar_binary()
-    tag = "" if stepping == "runge-kutta" else f".{stepping}"
-    csv = f"{mesh}.{order}.{flux}.{limiter}{tag}.csv"
-    cmd = [exe, "bench", "--mesh", mesh, "--kernels", "run", "--case", case,
-           "--orders", str(order), "--flux", flux, "--limiter", limiter, "--threads", "1",
-           "--stepping", stepping, "--repeats", "1", "--no-bandwidth", "--csv", csv]
-    if case == "dam-break":
-        cmd += ["--t-end", str(cc.T_END)]
-    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
-    with open(csv) as f:
-        head = f.readline().strip().split(",")
-        r = dict(zip(head, f.readline().strip().split(",")))
-    return dict(code="lahar", order=order, flux=flux, limiter=limiter, stepping=stepping,
+    with tempfile.TemporaryDirectory() as tmp:
+        csv = os.path.join(tmp, "row.csv")
+        cmd = [exe, "bench", "--mesh", mesh, "--kernels", "run", "--case", case,
+               "--orders", str(order), "--flux", flux, "--limiter", limiter, "--threads", "1",
+               "--stepping", stepping, "--cfl", str(cfl), "--repeats", "1", "--no-bandwidth",
+               "--csv", csv]
+        if case == "dam-break":
+            cmd += ["--t-end", str(cc.T_END)]
+        subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+        with open(csv) as f:
+            head = f.readline().strip().split(",")
+            r = dict(zip(head, f.readline().strip().split(",")))
+    return dict(code="lahar", order=order, flux=flux, limiter=limiter, stepping=stepping, cfl=cfl,
                 cells=int(r["cells"]),
                 steps=int(r["steps"]), wall_s=float(r["median_s"]),
                 cpu_s=float(r["cpu_s"]) if r["cpu_s"] else float(r["median_s"]), l1=float(r["l1"]))
@@ -231,7 +237,7 @@ def main():
     ap.add_argument("--plot-only", action="store_true")
     ap.add_argument("--keep", action="store_true", help="keep rows of codes not rerun from the JSON")
     ap.add_argument("--lahar-options", default="",
-                    help="run only these lahar curves: 'ORDER FLUX LIMITER STEPPING' separated by "
+                    help="run only these lahar curves: 'ORDER FLUX LIMITER STEPPING [CFL]' separated by "
                          "commas (default: all of LAHAR_OPTIONS); the other lahar rows of the "
                          "JSON are kept")
     a = ap.parse_args()
@@ -252,9 +258,10 @@ def main():
         if a.lahar_options:
             options = []
             for spec in a.lahar_options.split(","):
-                o, fl, lim, stp = spec.split()
-                options.append((int(o), fl, lim, stp))
-        key = lambda r: (r["order"], r["flux"], r["limiter"], r.get("stepping", "runge-kutta"))
+                o, fl, lim, stp, *c = spec.split()
+                options.append((int(o), fl, lim, stp, float(c[0]) if c else 0.9))
+        key = lambda r: (r["order"], r["flux"], r["limiter"], r.get("stepping", "runge-kutta"),
+                         r.get("cfl", 0.9))
         # drop the rows that are recomputed
         data = [r for r in data if not (r["code"] in codes and r["case"] in cases
                                         and (r["code"] != "lahar" or key(r) in options))]
@@ -263,8 +270,9 @@ def main():
             for n in [int(s) for s in a.stoker_sizes.split(",")]:
                 mesh = cc.make_mesh(py, scratch, n)
                 if "lahar" in codes:
-                    for o, fl, lim, stp in options:
-                        data.append(dict(run_lahar("dam-break", mesh, o, fl, lim, stp), case="stoker"))
+                    for o, fl, lim, stp, cfl in options:
+                        data.append(dict(run_lahar("dam-break", mesh, o, fl, lim, stp, cfl),
+                                         case="stoker"))
                 if "anuga" in codes:
                     for alg in ("DE0", "DE1"):
                         data.append(dict(run_anuga(py, "dam-break", mesh, alg), case="stoker"))
@@ -276,8 +284,9 @@ def main():
             for name in ("thacker_0.1.msh", "thacker_0.05.msh", "thacker_0.025.msh"):
                 mesh = os.path.join(ROOT, "meshes", name)
                 if "lahar" in codes:
-                    for o, fl, lim, stp in options:
-                        data.append(dict(run_lahar("thacker", mesh, o, fl, lim, stp), case="thacker"))
+                    for o, fl, lim, stp, cfl in options:
+                        data.append(dict(run_lahar("thacker", mesh, o, fl, lim, stp, cfl),
+                                         case="thacker"))
                 if "anuga" in codes:
                     for alg in ("DE0", "DE1"):
                         data.append(dict(run_anuga(py, "thacker", mesh, alg), case="thacker"))

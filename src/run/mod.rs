@@ -601,11 +601,16 @@ struct SwModel<'m> {
 impl RunModel for SwModel<'_> {
     fn member_line(&self, scene: &Scene) -> String {
         format!(
-            "model: shallow-water (φ ≡ 0 member of the hierarchy, paper §4.6): the scene asks for pure water, so the cheapest member is used; flux {}, order {}, CFL {}, {} thread(s)",
+            "model: shallow-water (φ ≡ 0 member of the hierarchy, paper §4.6): the scene asks for pure water, so the cheapest member is used; flux {}, order {}, CFL {}, {} thread(s){}",
             self.solver.opts.flux.name(),
             scene.numerics.order,
             self.solver.opts.cfl,
-            rayon::current_num_threads()
+            rayon::current_num_threads(),
+            if self.solver.opts.cfl > 1.0 {
+                "; CFL above 1: positive depths are not guaranteed by construction, a step that produces a negative depth is rejected and redone with half the step (counted below)"
+            } else {
+                ""
+            }
         )
     }
     fn fields(&self) -> &'static [FieldMeta] {

@@ -614,6 +614,15 @@ pub fn setup_two_phase(base: &Base) -> Result<TwoPhaseSetup> {
         g,
         min_critical_fraction: scene.model.min_critical_fraction,
     };
+    if scene.numerics.cfl > 1.0 {
+        bail!(
+            "{}: [numerics] cfl = {}: the two-phase members take cfl ≤ 1 (their positivity bound; \
+             cfl up to {} is measured for the shallow-water member only)",
+            scene.path.display(),
+            scene.numerics.cfl,
+            crate::solver::shallow_water::CFL_MAX
+        );
+    }
     let opts = TwoPhaseOptions {
         cfl: scene.numerics.cfl,
         dry_depth: scene.numerics.dry_depth,

@@ -131,6 +131,15 @@ impl Stepping {
 /// K of the Venkatakrishnan limiter, relative to the local range of the variable.
 pub const VENKAT_K: f64 = 0.3;
 
+/// Largest accepted CFL number. `dt = cfl · min_i |T_i| / (3 max_e l_e s_e)`: at cfl ≤ 1
+/// every edge moves at most a third of its cell's content and the depth stays positive by
+/// construction (docs/performance.md §5); cfl = 2 is about the linear stability bound of the
+/// second-order scheme (ANUGA's inradius step), where positivity rests on the step rejection
+/// of [`ShallowWaterSolver::step`]. Measured: Stoker and Ritter errors unchanged at cfl 1.8
+/// with half the steps and no rejection; Thacker unchanged to 1.4, hundreds of rejections at
+/// 1.8 on the finest mesh.
+pub const CFL_MAX: f64 = 2.0;
+
 /// Numerical options of the scheme.
 #[derive(Debug, Clone, Copy, PartialEq)]
 pub struct SchemeOptions {
