@@ -177,13 +177,16 @@ def plot(data, case, title, path_base):
         groups.setdefault(label(r), []).append(r)
     fig, ax = plt.subplots(figsize=(8.5, 6))
     styles = {"lahar o1": ("o", "--"), "lahar o2": ("o", "-"), "anuga": ("s", "-"), "geoclaw": ("^", "-")}
-    for name in sorted(groups):
+    palette = plt.get_cmap("tab20").colors
+    for k_curve, name in enumerate(sorted(groups)):
         pts = sorted(groups[name], key=lambda r: r["cells"])
         key = next(k for k in styles if name.startswith(k))
         marker, ls = styles[key]
         lw = 2.2 if not name.startswith("lahar") or name in ("lahar o2 hll VK", "lahar o1 hll", "lahar o2 hll VK hancock") else 1.2
+        if " cfl " in name or "hancock" in name:
+            ls = ":" if "hancock" in name else "-."
         ax.loglog([r["cpu_s"] for r in pts], [r["l1"] for r in pts], marker=marker, ls=ls, lw=lw,
-                  ms=5, label=name)
+                  ms=5, label=name, color=palette[(2 * k_curve + k_curve // 10) % 20])
     ax.set_xlabel("CPU time of the run (s, single thread)")
     ax.set_ylabel("L1 depth error (m)")
     ax.set_title(title)
