@@ -119,23 +119,7 @@ fn thacker(name: &str, order: Order, stepping: Stepping, cfl: f64) -> Result<Run
     let period = th.period();
     let m = shipped_mesh(name);
     let n = m.n_cells();
-    let bed: Vec<f64> = (0..n)
-        .map(|c| {
-            let p = m.centroid_world(c);
-            th.bed(p[0], p[1])
-        })
-        .collect();
-    let mut st = SwState::zeros(n);
-    for c in 0..n {
-        let p = m.centroid_world(c);
-        let h = th.depth(p[0], p[1], 0.0);
-        let v = th.velocity(p[0], p[1], 0.0);
-        st.h[c] = h;
-        if h > 0.0 {
-            st.hu[c] = h * v[0];
-            st.hv[c] = h * v[1];
-        }
-    }
+    let (bed, st) = thacker_initial(&m, &th);
     let mut s = make(&m, bed, st, order, stepping, cfl, walls(&m));
     let v0 = s.volume();
     advance(&mut s, period)?;

@@ -4,7 +4,7 @@
 mod common;
 use common::*;
 use lahar::exact::thacker::ThackerPlanar;
-use lahar::solver::{Order, SwState};
+use lahar::solver::Order;
 
 fn run(order: Order) {
     let th = ThackerPlanar::default();
@@ -14,23 +14,7 @@ fn run(order: Order) {
     for name in ["thacker_0.1.msh", "thacker_0.05.msh", "thacker_0.025.msh"] {
         let m = shipped_mesh(name);
         let n = m.n_cells();
-        let bed: Vec<f64> = (0..n)
-            .map(|c| {
-                let p = m.centroid_world(c);
-                th.bed(p[0], p[1])
-            })
-            .collect();
-        let mut st = SwState::zeros(n);
-        for c in 0..n {
-            let p = m.centroid_world(c);
-            let h = th.depth(p[0], p[1], 0.0);
-            let v = th.velocity(p[0], p[1], 0.0);
-            st.h[c] = h;
-            if h > 0.0 {
-                st.hu[c] = h * v[0];
-                st.hv[c] = h * v[1];
-            }
-        }
+        let (bed, st) = thacker_initial(&m, &th);
         let bcs = walls(&m);
         let mut s = solver(&m, bed, st, order, bcs);
         let v0 = s.volume();

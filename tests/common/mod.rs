@@ -69,3 +69,28 @@ pub fn l1(m: &Mesh, f: impl Fn(usize) -> f64) -> f64 {
 pub fn orders(errs: &[f64]) -> Vec<f64> {
     errs.windows(2).map(|w| (w[0] / w[1]).log2()).collect()
 }
+
+/// Bed and initial state of Thacker's planar oscillation `th` at t = 0 on `m` (values at
+/// the cell centroids; velocity only where wet).
+#[allow(dead_code)]
+pub fn thacker_initial(m: &Mesh, th: &lahar::exact::thacker::ThackerPlanar) -> (Vec<f64>, SwState) {
+    let n = m.n_cells();
+    let bed: Vec<f64> = (0..n)
+        .map(|c| {
+            let p = m.centroid_world(c);
+            th.bed(p[0], p[1])
+        })
+        .collect();
+    let mut st = SwState::zeros(n);
+    for c in 0..n {
+        let p = m.centroid_world(c);
+        let h = th.depth(p[0], p[1], 0.0);
+        let v = th.velocity(p[0], p[1], 0.0);
+        st.h[c] = h;
+        if h > 0.0 {
+            st.hu[c] = h * v[0];
+            st.hv[c] = h * v[1];
+        }
+    }
+    (bed, st)
+}
