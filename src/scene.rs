@@ -469,6 +469,15 @@ pub struct NumericsSection {
     /// threads: 0 = all cores (default), 1 = serial
     #[serde(default)]
     pub threads: usize,
+    /// local time stepping (shallow-water member, order 1): number of step levels L; each
+    /// cell advances with `2^k dt_0`, `k < L`, chosen from its own stable step (1 = one global
+    /// step, default; at most 8). See `lahar::solver::shallow_water::lts`.
+    #[serde(default = "default_time_levels")]
+    pub time_levels: u32,
+}
+
+fn default_time_levels() -> u32 {
+    1
 }
 
 fn default_order() -> u8 {
@@ -491,6 +500,7 @@ impl Default for NumericsSection {
             stepping: Stepping::RungeKutta,
             dry_depth: 1e-6,
             threads: 0,
+            time_levels: 1,
         }
     }
 }
@@ -913,6 +923,25 @@ impl Scene {
         if c.order != 1 && c.order != 2 {
             return Err(format!("[numerics] order = {}: expected 1 or 2", c.order));
         }
+        let lmax = crate::solver::shallow_water::TIME_LEVELS_MAX;
+        if !(1..=lmax).contains(&c.time_levels) {
+            return Err(format!(
+                "[numerics] time_levels = {}: expected 1 (one global time step) to {lmax} (local time stepping with steps dt_0 · 2^k, k < time_levels)",
+                c.time_levels
+            ));
+        }
+        if c.time_levels > 1 && c.order != 1 {
+            return Err(format!(
+                "[numerics] time_levels = {}: local time stepping is built for order = 1 only (this scene has order = {}); set order = 1 or time_levels = 1",
+                c.time_levels, c.order
+            ));
+        }
+        if c.time_levels > 1 && two_phase {
+            return Err(format!(
+                "[numerics] time_levels = {}: local time stepping is built for the shallow-water member only; this scene needs a two-phase member",
+                c.time_levels
+            ));
+        }
         if !(c.dry_depth > 0.0) {
             return Err(format!(
                 "[numerics] dry_depth = {}: expected a positive depth",
@@ -1180,6 +1209,26 @@ mod tests {
             e.contains("stepping") || (e.contains("runge-kutta") && e.contains("hancock")),
             "{e}"
         );
+    }
+
+    #[test]
+    fn time_levels_key() {
+        let s = Scene::from_str(BASE, Path::new("s.toml")).unwrap();
+        assert_eq!(s.numerics.time_levels, 1);
+        let t = format!("{BASE}[numerics]\norder = 1\ntime_levels = 4\n");
+        let s = Scene::from_str(&t, Path::new("s.toml")).unwrap();
+        assert_eq!(s.numerics.time_levels, 4);
+        for (bad, want) in [
+            ("order = 1\ntime_levels = 0", "expected 1"),
+            ("order = 1\ntime_levels = 9", "expected 1"),
+            ("order = 2\ntime_levels = 3", "order = 1 only"),
+        ] {
+            let t = format!("{BASE}[numerics]\n{bad}\n");
+            let e = Scene::from_str(&t, Path::new("s.toml"))
+                .unwrap_err()
+                .to_string();
+            assert!(e.contains("time_levels") && e.contains(want), "{bad}: {e}");
+        }
     }
 
     #[test]

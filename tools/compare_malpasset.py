@@ -83,11 +83,12 @@ def ensure_mesh(mesh):
     return msh
 
 
-def variant_scene(mesh, order, threads, end=None, checkpoint_minutes=0.0):
-    """Write the scene variant; return (scene path, output folder)."""
+def variant_scene(mesh, order, threads, end=None, checkpoint_minutes=0.0, time_levels=1):
+    """Write the scene variant; return (scene path, output folder, tag)."""
     src = os.path.join(ROOT, "scenes", "malpasset", f"{mesh}.toml")
     text = open(src, encoding="utf-8").read()
-    tag = f"{mesh}-o{order}" + ("" if end is None else f"-t{end:g}")
+    tag = f"{mesh}-o{order}" + ("" if time_levels == 1 else f"-lts{time_levels}") + (
+        "" if end is None else f"-t{end:g}")
     out = os.path.join(ROOT, "out", "malpasset", tag)
     msh = ensure_mesh(mesh)
     text, n1 = re.subn(r'(?m)^file = ".*"$', f'file = "{msh}"', text, count=1)
@@ -95,7 +96,8 @@ def variant_scene(mesh, order, threads, end=None, checkpoint_minutes=0.0):
     text, n3 = re.subn(r'(?m)^dir = ".*"', f'dir = "{out}"', text, count=1)
     if (n1, n2, n3) != (1, 1, 1):
         sys.exit(f"compare_malpasset: {src}: cannot find the mesh file, order or output dir line")
-    text = re.sub(r"(?m)^\[numerics\]$", f"[numerics]\nthreads = {threads}", text, count=1)
+    extra = "" if time_levels == 1 else f"\ntime_levels = {time_levels}"
+    text = re.sub(r"(?m)^\[numerics\]$", f"[numerics]\nthreads = {threads}{extra}", text, count=1)
     if end is not None:
         text = re.sub(r"(?m)^end = .*$", f"end = {end}", text, count=1)
     if checkpoint_minutes > 0:
@@ -412,10 +414,13 @@ def main():
                     help="write a checkpoint every so many wall minutes (long runs)")
     ap.add_argument("--resume", action="store_true",
                     help="continue the run from its newest checkpoint")
+    ap.add_argument("--time-levels", type=int, default=1,
+                    help="local time stepping levels (order 1; 1 = one global step)")
     ap.add_argument("--no-charts", action="store_true")
     a = ap.parse_args()
     obs = read_observations(os.path.join(data_dir(), "malpasset", "malpasset_observations.csv"))
-    scene, out, tag = variant_scene(a.mesh, a.order, a.threads, a.end, a.checkpoint_minutes)
+    scene, out, tag = variant_scene(a.mesh, a.order, a.threads, a.end, a.checkpoint_minutes,
+                                    a.time_levels)
     cmd = f"target/release/lahar run {os.path.relpath(scene, ROOT)} --quiet"
     if not a.no_run:
         print(f"running {cmd}", flush=True)

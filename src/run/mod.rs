@@ -601,11 +601,16 @@ struct SwModel<'m> {
 impl RunModel for SwModel<'_> {
     fn member_line(&self, scene: &Scene) -> String {
         format!(
-            "model: shallow-water (φ ≡ 0 member of the hierarchy, paper §4.6): the scene asks for pure water, so the cheapest member is used; flux {}, order {}, CFL {}, {} thread(s){}",
+            "model: shallow-water (φ ≡ 0 member of the hierarchy, paper §4.6): the scene asks for pure water, so the cheapest member is used; flux {}, order {}, CFL {}, {} thread(s){}{}",
             self.solver.opts.flux.name(),
             scene.numerics.order,
             self.solver.opts.cfl,
             rayon::current_num_threads(),
+            if self.solver.opts.time_levels > 1 {
+                format!("; local time stepping with up to {} levels (each cell steps dt_0 · 2^k, k < {}, the largest its own signal speeds allow; one step below = one cycle)", self.solver.opts.time_levels, self.solver.opts.time_levels)
+            } else {
+                String::new()
+            },
             if self.solver.opts.cfl > 1.0 {
                 "; CFL above 1: positive depths are not guaranteed by construction, a step that produces a negative depth is rejected and redone with half the step (counted below)"
             } else {
@@ -757,6 +762,7 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
         dry_depth: scene.numerics.dry_depth,
         g: scene.model.gravity,
         parallel: rayon::current_num_threads() > 1,
+        time_levels: scene.numerics.time_levels,
     };
     let solver = ShallowWaterSolver::new(
         &base.mesh,
@@ -768,7 +774,47 @@ pub fn run_prepared(prep: Prepared, opts: &RunOptions) -> Result<RunSummary> {
         opts_s,
         state,
     );
-    drive(&base, SwModel { solver }, opts, None)
+    let lts_report =
+        |m: &SwModel, _: &MaxMaps, end: &RunEnd, sink: &mut dyn FnMut(&str)| -> Result<()> {
+            let s = &m.solver;
+            if s.opts.time_levels > 1 {
+                sink(&lts_summary(&s.lts_counters, end));
+            }
+            Ok(())
+        };
+    drive(&base, SwModel { solver }, opts, Some(&lts_report))
+}
+
+/// The run-log line of local time stepping: cells per level, the cell-updates taken against
+/// those of the global step, and the rate in cell-updates actually taken.
+fn lts_summary(c: &crate::solver::shallow_water::LtsCounters, end: &RunEnd) -> String {
+    let total: u64 = c.cells_per_level.iter().sum();
+    let mut per = String::new();
+    for (m, &k) in c.cells_per_level.iter().enumerate() {
+        if k > 0 {
+            let _ = write!(
+                per,
+                "{}level {m} {:.1}%",
+                if per.is_empty() { "" } else { ", " },
+                100.0 * k as f64 / total.max(1) as f64
+            );
+        }
+    }
+    let ratio = c.cell_updates as f64 / (c.global_cell_updates as f64).max(1.0);
+    // the driver's rate counts cells × cycles; the work taken is cells × ratio × substeps
+    let taken = end.cell_updates_per_second * c.cell_updates as f64
+        / (c.cycles as f64 * (total as f64 / c.cycles.max(1) as f64)).max(1.0);
+    format!(
+        "local time stepping: {} cycles, {} substeps, {} cycles redone with fewer levels; cells per level (mean over cycles): {per}; cell-updates {:.4e} = {:.3} of the global step's {:.4e} (work saved ×{:.2}); {:.3e} cell-updates taken per wall second",
+        c.cycles,
+        c.substeps,
+        c.rejected_cycles,
+        c.cell_updates as f64,
+        ratio,
+        c.global_cell_updates as f64,
+        1.0 / ratio.max(1e-300),
+        taken
+    )
 }
 
 /// What the driver knows at the end of a run, for a member's own end-of-run report.

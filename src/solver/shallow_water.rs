@@ -80,6 +80,9 @@ use crate::boundary::{inflow_ghost_depth, BoundaryCondition};
 use crate::flux::{NumericalFlux, Sw1d};
 use crate::mesh::Mesh;
 
+pub mod lts;
+pub use lts::{LtsCounters, TIME_LEVELS_MAX};
+
 /// Spatial order of the scheme.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize, Default)]
 pub enum Order {
@@ -159,6 +162,9 @@ pub struct SchemeOptions {
     pub g: f64,
     /// use rayon for the loops
     pub parallel: bool,
+    /// local time stepping: number of step levels (1 = one global step, default; first
+    /// order only, at most [`TIME_LEVELS_MAX`]; module [`lts`])
+    pub time_levels: u32,
 }
 
 impl Default for SchemeOptions {
@@ -172,6 +178,7 @@ impl Default for SchemeOptions {
             dry_depth: 1e-6,
             g: 9.81,
             parallel: true,
+            time_levels: 1,
         }
     }
 }
@@ -429,6 +436,9 @@ pub struct ShallowWaterSolver<'m> {
     /// MUSCL–Hancock: cumulative number of cell predictions abandoned because a predicted
     /// midpoint depth would have been negative (diagnostic; step attempts included)
     pub predictor_fallbacks: u64,
+    /// local time stepping: cycles, substeps, cell-updates against the global scheme's
+    pub lts_counters: LtsCounters,
+    lts: lts::LtsWork,
     // precomputed geometry
     cell_geom: Vec<CellGeom>,
     cell_links: Vec<CellLinks>,
@@ -468,6 +478,11 @@ impl<'m> ShallowWaterSolver<'m> {
         );
         assert_eq!(state.len(), mesh.n_cells());
         assert_eq!(statics.bed.len(), mesh.n_cells());
+        assert!(
+            opts.time_levels == 1 || opts.order == Order::First,
+            "local time stepping (time_levels = {}) is built for the first order only",
+            opts.time_levels
+        );
         let n = mesh.n_cells();
         let nt = mesh.boundary_tags.len();
         let mut tag_length = vec![0.0; nt];
@@ -499,6 +514,12 @@ impl<'m> ShallowWaterSolver<'m> {
             clipped_volume: 0.0,
             rejected_steps: 0,
             predictor_fallbacks: 0,
+            lts_counters: LtsCounters::default(),
+            lts: if opts.time_levels > 1 {
+                lts::LtsWork::new(n, mesh.n_edges(), nt)
+            } else {
+                lts::LtsWork::default()
+            },
             cell_geom,
             cell_links,
             edge_geom,
@@ -627,6 +648,9 @@ impl<'m> ShallowWaterSolver<'m> {
 
     /// Advance one step of at most `dt_max` (s). Returns the dt taken.
     pub fn step(&mut self, dt_max: f64) -> Result<f64, StepError> {
+        if self.opts.time_levels > 1 {
+            return self.step_lts(dt_max);
+        }
         self.q0.h.copy_from_slice(&self.state.h);
         self.q0.hu.copy_from_slice(&self.state.hu);
         self.q0.hv.copy_from_slice(&self.state.hv);
@@ -931,8 +955,6 @@ impl<'m> ShallowWaterSolver<'m> {
                 .for_each(f);
         }
     }
-
-    /// Compute the residual R(state) into `self.res` (dq/dt per cell) and the boundary
 
     /// Compute the residual R(state) into `self.res` (dq/dt per cell), the largest cell
     /// rate 3 max_e l_e s_e / |T| into `self.max_rate`, and the boundary fluxes per tag into

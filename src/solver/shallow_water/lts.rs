@@ -1,0 +1,622 @@
+//! Local time stepping (LTS) of the first-order shallow-water scheme (`[numerics]
+//! time_levels = L`, L > 1).
+//!
+//! The global scheme advances every cell with the step of the most constrained cell,
+//! `dt_0 = CFL / max_i r_i` with the cell rate `r_i = 3 max_{e∈i} l_e s_e / |T_i|`. On a
+//! graded mesh (Malpasset: inradius 0.5 m near the dam, 20 m in the valley) most cells
+//! could take steps several times longer. Here each cycle of length `2^{L'-1} dt_0`
+//! (L' ≤ L, see below) gives every cell a **level** `m_i ∈ {0, …, L'-1}` and the step
+//! `2^{m_i} dt_0 ≤ CFL / r_i`:
+//!
+//! ```text
+//!   m_i = min(L'-1, ⌊log2(max_j r_j / r_i)⌋),   then m_i ≤ m_j + 1 across every edge
+//! ```
+//!
+//! (the second rule, applied until nothing changes, keeps the levels graded). An edge takes
+//! the smaller level of its two cells, `m_e = min(m_a, m_b)`; a boundary edge its cell's.
+//! Substep `s = 0 … 2^{L'-1}−1` of the cycle is at time `t + s dt_0`; the edges **active** at
+//! `s` are those with `s mod 2^{m_e} = 0`. Each active edge evaluates its flux `F_e` (the
+//! hydrostatic reconstruction and numerical flux of the global scheme) from the current
+//! cell values and adds it, weighted by its own step, to the accumulators of **both** cells:
+//!
+//! ```text
+//!   A_a −= 2^{m_e} l_e F_e,     A_b += 2^{m_e} l_e F_e
+//! ```
+//!
+//! A cell's state changes only when its own step ends (`(s+1) mod 2^{m_i} = 0`):
+//! `q_i += dt_0 A_i / |T_i|`, then `A_i = 0` — so during its step every flux it takes part in
+//! sees its value at the start of the step, as in the global scheme. Every exchange is the
+//! same amount on both sides, so the volume is conserved to round-off whatever the levels;
+//! over its step a cell receives from each of its edges a total step of exactly its own
+//! step, so the scheme is consistent (first order in time at level interfaces, like the
+//! scheme it accelerates). (Updating the cells after every substep instead — the other
+//! common variant — loses the lake at rest: a cell whose edges have different levels gets
+//! a momentum kick from the partial sum of its hydrostatic fluxes, measured 1e-2 m in
+//! tests/sw_local_time_stepping.rs.) Implicit Manning friction is applied with the cell's
+//! own step `2^{m_i} dt_0` at the end of each of its steps, followed by the positivity pass
+//! of the global scheme (clip round-off negatives, dry cells lose their velocity).
+//!
+//! **Positivity.** Over its step a cell loses through each edge at most what that edge's
+//! speed allows with the cell's own step, from its own step-start content (its value does not
+//! change meanwhile), and `2^{m_i} dt_0 ≤ CFL / r_i`: the global scheme's bound, as long as
+//! the speeds stay those the levels were chosen with. They can grow during a cycle (a bore
+//! entering a coarse cell): an update that makes a depth negative beyond round-off rejects
+//! the **whole cycle**, which is redone from its start with one level fewer (and, at one
+//! level, with half the dt — the global scheme's retry). Levels are chosen afresh at the
+//! start of every cycle from the current speeds.
+//!
+//! **Output times.** The cycle never passes `dt_max` (the next output, gauge or end time):
+//! `L' = min(L, 1 + ⌊log2(dt_max / dt_0)⌋)`; with `dt_max < dt_0` the cycle is one global
+//! step of `dt_max`.
+//!
+//! **Equivalence.** With one level (`time_levels = 1`, or `L' = 1` in a cycle) the cycle is
+//! bit for bit the global forward-Euler step: the weights `2^{m_e}` are powers of two
+//! (exact), so the gather sums the same values in the same order.
+//!
+//! **Cost.** A substep evaluates the edges of level ≤ ν and accumulates into the cells of
+//! level ≤ ν + 1, where `ν = min(L'-1, trailing_zeros(s))` (ν = L'−1 at s = 0), and ends the
+//! steps of the cells of level ≤ trailing_zeros(s + 1); cells and edges are kept sorted by
+//! level (counting sort, stable: the cell order within a level is the mesh's) so that these
+//! are prefixes. The run log reports the cell-updates taken against the global scheme's.
+//! Results are bitwise the same serially and with rayon (each cell and edge is computed
+//! independently; reductions are over fixed chunks in order).
+
+use rayon::prelude::*;
+
+use super::{
+    fmax, hydrostatic_flux, EdgeFlux, Friction, Phase, Prim, ShallowWaterSolver, StepError, H,
+    POSITIVITY_CHUNK, U, V,
+};
+use std::time::Instant;
+
+/// Largest accepted number of levels (cycle of 2^7 = 128 smallest steps).
+pub const TIME_LEVELS_MAX: u32 = 8;
+
+/// Items per task of the LTS passes (the split does not change any value).
+const LTS_CHUNK: usize = 1024;
+
+/// Work arrays of local time stepping, owned by the solver (allocated once; nothing is
+/// allocated inside a cycle). Empty when `time_levels = 1`.
+#[derive(Debug, Default)]
+pub(super) struct LtsWork {
+    /// level of each cell in the current cycle
+    level: Vec<u8>,
+    /// level of each edge (interior and boundary)
+    edge_level: Vec<u8>,
+    /// cells sorted by level (stable)
+    cells: Vec<u32>,
+    /// `cells[cell_off[m]..cell_off[m + 1]]` have level m
+    cell_off: Vec<usize>,
+    /// interior edges sorted by level (stable)
+    edges: Vec<u32>,
+    /// `edges[edge_off[m]..edge_off[m + 1]]` have level m
+    edge_off: Vec<usize>,
+    /// boundary edges sorted by level (stable)
+    bedges: Vec<u32>,
+    /// `bedges[bedge_off[m]..bedge_off[m + 1]]` have level m
+    bedge_off: Vec<usize>,
+    /// per cell: Σ ±2^{m_e} l_e F_e of the edges evaluated since the start of the cell's
+    /// own step (applied and reset when the step ends)
+    acc: Vec<[f64; 3]>,
+    /// per-chunk (first bad cell, clipped volume) of a positivity pass
+    chunk_clip: Vec<(Option<usize>, f64)>,
+    /// boundary volume per tag exchanged in the current cycle (m³, positive into the domain)
+    inflow: Vec<f64>,
+}
+
+/// Counters of local time stepping over a run (diagnostics for the run log).
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct LtsCounters {
+    /// cycles taken (each is one solver step)
+    pub cycles: u64,
+    /// substeps taken (accepted cycles only)
+    pub substeps: u64,
+    /// cell-updates taken: Σ over accepted cycles of Σ_i 2^{L'-1-m_i}
+    pub cell_updates: u64,
+    /// cell-updates the global scheme would have taken for the same cycles: Σ N 2^{L'-1}
+    pub global_cell_updates: u64,
+    /// cycles redone with fewer levels (a depth went negative)
+    pub rejected_cycles: u64,
+    /// cells per level, summed over accepted cycles (index = level)
+    pub cells_per_level: [u64; TIME_LEVELS_MAX as usize],
+}
+
+impl LtsWork {
+    pub(super) fn new(n_cells: usize, n_edges: usize, n_tags: usize) -> Self {
+        Self {
+            level: vec![0; n_cells],
+            edge_level: vec![0; n_edges],
+            cells: vec![0; n_cells],
+            cell_off: vec![0; TIME_LEVELS_MAX as usize + 1],
+            edges: Vec::with_capacity(n_edges),
+            edge_off: vec![0; TIME_LEVELS_MAX as usize + 1],
+            bedges: Vec::with_capacity(n_edges),
+            bedge_off: vec![0; TIME_LEVELS_MAX as usize + 1],
+            acc: vec![[0.0; 3]; n_cells],
+            chunk_clip: Vec::with_capacity(n_cells.div_ceil(POSITIVITY_CHUNK)),
+            inflow: vec![0.0; n_tags],
+        }
+    }
+
+    /// Cells of level ≤ m (a prefix of the sorted cells).
+    fn cells_upto(&self, m: usize) -> &[u32] {
+        let k = (m + 1).min(self.cell_off.len() - 1);
+        &self.cells[..self.cell_off[k]]
+    }
+}
+
+/// Stable counting sort of `items` (already holding every index once, in index order) by
+/// `key`, writing the level offsets into `off` (len ≥ levels + 1).
+fn sort_by_level(
+    items: &mut Vec<u32>,
+    n: usize,
+    key: impl Fn(usize) -> u8,
+    off: &mut [usize],
+    levels: usize,
+) {
+    for o in off.iter_mut() {
+        *o = 0;
+    }
+    for i in 0..n {
+        off[key(i) as usize + 1] += 1;
+    }
+    for m in 0..levels {
+        off[m + 1] += off[m];
+    }
+    for m in levels..off.len() - 1 {
+        off[m + 1] = off[m];
+    }
+    let mut next: [usize; TIME_LEVELS_MAX as usize] = [0; TIME_LEVELS_MAX as usize];
+    next[..levels].copy_from_slice(&off[..levels]);
+    items.clear();
+    items.resize(n, 0);
+    for i in 0..n {
+        let m = key(i) as usize;
+        items[next[m]] = i as u32;
+        next[m] += 1;
+    }
+}
+
+/// A raw pointer to a slice written at disjoint indices from several threads.
+#[derive(Clone, Copy)]
+struct Disjoint<T>(*mut T, usize);
+// SAFETY: used only where every index is written by exactly one task (the index lists are
+// permutations of distinct cells or edges), and nothing reads the slice meanwhile.
+unsafe impl<T: Send> Send for Disjoint<T> {}
+unsafe impl<T: Send> Sync for Disjoint<T> {}
+impl<T> Disjoint<T> {
+    fn new(s: &mut [T]) -> Self {
+        Self(s.as_mut_ptr(), s.len())
+    }
+    /// # Safety
+    /// `i` is in bounds (checked) and no other task accesses index `i` meanwhile.
+    #[inline(always)]
+    unsafe fn write(&self, i: usize, v: T) {
+        assert!(i < self.1);
+        unsafe { *self.0.add(i) = v };
+    }
+    /// # Safety
+    /// As [`Self::write`].
+    #[inline(always)]
+    #[allow(clippy::mut_from_ref)]
+    unsafe fn get_mut(&self, i: usize) -> &mut T {
+        assert!(i < self.1);
+        unsafe { &mut *self.0.add(i) }
+    }
+}
+
+impl ShallowWaterSolver<'_> {
+    /// One local-time-stepping cycle of at most `dt_max` (s); returns the cycle length.
+    /// See the module documentation.
+    pub(super) fn step_lts(&mut self, dt_max: f64) -> Result<f64, StepError> {
+        self.q0.h.copy_from_slice(&self.state.h);
+        self.q0.hu.copy_from_slice(&self.state.hu);
+        self.q0.hv.copy_from_slice(&self.state.hv);
+        // full evaluation at the start of the cycle: all edges, their signal speeds
+        self.full_fluxes(self.time);
+        let max_rate = self.cell_rates_max();
+        let mut dt0 = (self.opts.cfl / max_rate).min(dt_max);
+        if !(dt0 > 0.0) {
+            dt0 = dt_max;
+        }
+        let want = self.opts.time_levels.clamp(1, TIME_LEVELS_MAX) as usize;
+        let mut levels = want.min(1 + ((dt_max / dt0).log2().floor().max(0.0) as usize));
+        self.assign_levels(max_rate, levels);
+        let mut attempts = 0u32;
+        loop {
+            match self.lts_cycle(dt0, levels) {
+                Ok(()) => break,
+                Err(cell) => {
+                    attempts += 1;
+                    self.rejected_steps += 1;
+                    self.lts_counters.rejected_cycles += 1;
+                    self.state.h.copy_from_slice(&self.q0.h);
+                    self.state.hu.copy_from_slice(&self.q0.hu);
+                    self.state.hv.copy_from_slice(&self.q0.hv);
+                    if attempts > 30 || dt0 < 1e-12 {
+                        let p = self.mesh.centroid_world(cell);
+                        let (h, hu, hv) = (self.q0.h[cell], self.q0.hu[cell], self.q0.hv[cell]);
+                        return Err(StepError::Invalid {
+                            cell,
+                            x: p[0],
+                            y: p[1],
+                            what: format!(
+                                "{} after {attempts} attempts of a local-time-stepping cycle, dt_0 down to {dt0:e} s",
+                                super::describe_invalid(h, hu, hv)
+                            ),
+                            h,
+                            hu,
+                            hv,
+                            time: self.time,
+                            step: self.steps,
+                        });
+                    }
+                    if levels > 1 {
+                        levels -= 1;
+                    } else {
+                        dt0 *= 0.5;
+                    }
+                    // the substeps overwrote the edge records of the cycle start
+                    self.full_fluxes(self.time);
+                    let max_rate = self.cell_rates_max();
+                    self.assign_levels(max_rate, levels);
+                }
+            }
+        }
+        let cycle = dt0 * (1u64 << (levels - 1)) as f64;
+        for (acc, f) in self.boundary_inflow.iter_mut().zip(&self.lts.inflow) {
+            *acc += f;
+        }
+        let c = &mut self.lts_counters;
+        c.cycles += 1;
+        c.substeps += 1 << (levels - 1);
+        let n = self.mesh.n_cells() as u64;
+        c.global_cell_updates += n << (levels - 1);
+        for m in 0..levels {
+            let k = (self.lts.cell_off[m + 1] - self.lts.cell_off[m]) as u64;
+            c.cells_per_level[m] += k;
+            c.cell_updates += k << (levels - 1 - m);
+        }
+        self.time += cycle;
+        self.steps += 1;
+        Ok(cycle)
+    }
+
+    /// Primitive values of every cell, every interior edge flux and every boundary flux at
+    /// the current state (the start of a cycle).
+    fn full_fluxes(&mut self, time: f64) {
+        let t = Instant::now();
+        self.reconstruct();
+        let t = self.timers.add(Phase::Reconstruct, t);
+        self.edge_fluxes();
+        let t = self.timers.add(Phase::EdgeFluxes, t);
+        self.boundary_fluxes(time);
+        self.timers.add(Phase::Boundaries, t);
+    }
+
+    /// Largest cell rate `3 max_e l_e s_e / |T|` of the current edge records.
+    fn cell_rates_max(&self) -> f64 {
+        let (links, edge, area) = (&self.cell_links, &self.edge, &self.mesh.cell_area);
+        let rate = |c: usize| {
+            let lk = &links[c];
+            let mut r: f64 = 0.0;
+            for &e in &lk.edges {
+                r = fmax(r, edge[e as usize].rate);
+            }
+            3.0 * r / area[c]
+        };
+        (0..links.len()).map(rate).fold(0.0, fmax)
+    }
+
+    /// Levels of cells and edges for a cycle of `levels` levels, and the sorted lists.
+    fn assign_levels(&mut self, max_rate: f64, levels: usize) {
+        let top = (levels - 1) as u8;
+        let m = self.mesh;
+        let (links, edge, area) = (&self.cell_links, &self.edge, &m.cell_area);
+        let w = &mut self.lts;
+        for (c, lv) in w.level.iter_mut().enumerate() {
+            let lk = &links[c];
+            let mut r: f64 = 0.0;
+            for &e in &lk.edges {
+                r = fmax(r, edge[e as usize].rate);
+            }
+            let rate = 3.0 * r / area[c];
+            *lv = if rate > 0.0 && max_rate > 0.0 {
+                let k = (max_rate / rate).log2().floor();
+                if k >= top as f64 {
+                    top
+                } else {
+                    k.max(0.0) as u8
+                }
+            } else {
+                top
+            };
+        }
+        // graded levels: m_a ≤ m_b + 1 across every interior edge
+        let geom = &self.edge_geom[..m.n_interior];
+        loop {
+            let mut changed = false;
+            for eg in geom {
+                let (a, b) = (eg.cells[0] as usize, eg.cells[1] as usize);
+                let (la, lb) = (w.level[a], w.level[b]);
+                if la > lb + 1 {
+                    w.level[a] = lb + 1;
+                    changed = true;
+                } else if lb > la + 1 {
+                    w.level[b] = la + 1;
+                    changed = true;
+                }
+            }
+            if !changed {
+                break;
+            }
+        }
+        for (e, eg) in self.edge_geom.iter().enumerate() {
+            let (a, b) = (eg.cells[0] as usize, eg.cells[1] as usize);
+            w.edge_level[e] = w.level[a].min(w.level[b]);
+        }
+        let n = m.n_cells();
+        let ni = m.n_interior;
+        let nb = m.n_edges() - ni;
+        let (level, edge_level) = (&w.level, &w.edge_level);
+        sort_by_level(&mut w.cells, n, |c| level[c], &mut w.cell_off, levels);
+        sort_by_level(&mut w.edges, ni, |e| edge_level[e], &mut w.edge_off, levels);
+        sort_by_level(
+            &mut w.bedges,
+            nb,
+            |k| edge_level[ni + k],
+            &mut w.bedge_off,
+            levels,
+        );
+        for b in w.bedges.iter_mut() {
+            *b += ni as u32;
+        }
+    }
+
+    /// The substeps of one cycle from `q0` (the state holds `q0` on entry); `Err(cell)` if a
+    /// depth went negative beyond round-off or a value is not finite.
+    fn lts_cycle(&mut self, dt0: f64, levels: usize) -> Result<(), usize> {
+        for f in self.lts.inflow.iter_mut() {
+            *f = 0.0;
+        }
+        for a in self.lts.acc.iter_mut() {
+            *a = [0.0; 3];
+        }
+        let substeps = 1usize << (levels - 1);
+        for s in 0..substeps {
+            let nu = if s == 0 {
+                levels - 1
+            } else {
+                (s.trailing_zeros() as usize).min(levels - 1)
+            };
+            if s > 0 {
+                self.lts_fluxes(nu, self.time + s as f64 * dt0);
+            }
+            let t = Instant::now();
+            self.lts_accumulate(nu, dt0);
+            self.timers.add(Phase::Sources, t);
+            // cells whose own step ends with this substep
+            let done = ((s + 1).trailing_zeros() as usize).min(levels - 1);
+            self.lts_update(done, dt0)?;
+        }
+        Ok(())
+    }
+
+    /// Primitive values of the cells of level ≤ ν + 1 and the fluxes of the edges of level
+    /// ≤ ν (interior and boundary) at `time`.
+    fn lts_fluxes(&mut self, nu: usize, time: f64) {
+        let t = Instant::now();
+        let par = self.opts.parallel;
+        let dry = self.opts.dry_depth;
+        let (st, bed) = (&self.state, &self.statics.bed);
+        let cells = self.lts.cells_upto(nu + 1);
+        let prim = Disjoint::new(&mut self.prim);
+        let fp = |c: &u32| {
+            let c = *c as usize;
+            let h = st.h[c];
+            let (u, v) = if h > dry {
+                (st.hu[c] / h, st.hv[c] / h)
+            } else {
+                (0.0, 0.0)
+            };
+            // SAFETY: `cells` lists distinct cells; `prim` is not read in this pass.
+            unsafe { prim.write(c, [h + bed[c], h, u, v]) };
+        };
+        if par {
+            cells
+                .par_chunks(LTS_CHUNK)
+                .for_each(|ch| ch.iter().for_each(fp));
+        } else {
+            cells.iter().for_each(fp);
+        }
+        let t = self.timers.add(Phase::Reconstruct, t);
+        let w = &self.lts;
+        let active = &w.edges[..w.edge_off[(nu + 1).min(w.edge_off.len() - 1)]];
+        let (prim, geom) = (&self.prim, &self.edge_geom);
+        let (flux, g) = (self.opts.flux, self.opts.g);
+        let out = Disjoint::new(&mut self.edge);
+        let value = |c: u32| {
+            let (p, b): (&Prim, f64) = (&prim[c as usize], bed[c as usize]);
+            [p[H], b, p[U], p[V]]
+        };
+        let fe = |e: &u32| {
+            let eg = &geom[*e as usize];
+            let r = hydrostatic_flux(flux, g, eg.n, eg.l, value(eg.cells[0]), value(eg.cells[1]));
+            // SAFETY: `active` lists distinct edges; `edge` is not read in this pass.
+            unsafe { out.write(*e as usize, r) };
+        };
+        if par {
+            active
+                .par_chunks(LTS_CHUNK)
+                .for_each(|ch| ch.iter().for_each(fe));
+        } else {
+            active.iter().for_each(fe);
+        }
+        let t = self.timers.add(Phase::EdgeFluxes, t);
+        let w = &self.lts;
+        let nb_active = w.bedge_off[(nu + 1).min(w.bedge_off.len() - 1)];
+        for k in 0..nb_active {
+            let e = self.lts.bedges[k] as usize;
+            let eg = self.edge_geom[e];
+            let c = eg.cells[0] as usize;
+            let p = self.prim[c];
+            let (sin, ghost) =
+                self.boundary_states(e, [p[H], self.statics.bed[c], p[U], p[V]], time);
+            let fl = self.opts.flux.eval(&sin, &ghost, g);
+            let (n, l) = (eg.n, eg.l);
+            let mom = [
+                l * (fl.mom_n * n[0] - fl.mom_t * n[1]),
+                l * (fl.mom_n * n[1] + fl.mom_t * n[0]),
+            ];
+            self.edge[e] = EdgeFlux {
+                mass: l * fl.mass,
+                mom_first: mom,
+                mom_second: mom,
+                rate: l * fl.speed,
+            };
+        }
+        self.timers.add(Phase::Boundaries, t);
+    }
+
+    /// Add to the accumulators of the cells of level ≤ ν + 1 the records of their active
+    /// edges (level ≤ ν), each weighted by `2^{m_e}` (its step in units of dt_0); book the
+    /// boundary volumes.
+    fn lts_accumulate(&mut self, nu: usize, dt0: f64) {
+        let par = self.opts.parallel;
+        let w = &mut self.lts;
+        let k = (nu + 2).min(w.cell_off.len() - 1);
+        let cells = &w.cells[..w.cell_off[k]];
+        let (links, edge) = (&self.cell_links, &self.edge);
+        let elev = &w.edge_level;
+        let nu8 = nu as u8;
+        let acc = Disjoint::new(&mut w.acc);
+        let f = |c: &u32| {
+            let c = *c as usize;
+            let lk = &links[c];
+            // SAFETY: `cells` lists distinct cells; only this task touches acc[c].
+            let r = unsafe { acc.get_mut(c) };
+            for k in 0..3 {
+                let e = lk.edges[k] as usize;
+                let m = elev[e];
+                if m > nu8 {
+                    continue;
+                }
+                // 2^m: exact, so one level gives the global scheme's sums bit for bit
+                let wgt = (1u64 << m) as f64;
+                let ef = &edge[e];
+                if lk.first & (1 << k) != 0 {
+                    r[0] -= ef.mass * wgt;
+                    r[1] -= ef.mom_first[0] * wgt;
+                    r[2] -= ef.mom_first[1] * wgt;
+                } else {
+                    r[0] += ef.mass * wgt;
+                    r[1] += ef.mom_second[0] * wgt;
+                    r[2] += ef.mom_second[1] * wgt;
+                }
+            }
+        };
+        if par {
+            cells
+                .par_chunks(LTS_CHUNK)
+                .for_each(|ch| ch.iter().for_each(f));
+        } else {
+            cells.iter().for_each(f);
+        }
+        // boundary volumes of the active boundary edges (serial, in a fixed order)
+        let nb_active = w.bedge_off[(nu + 1).min(w.bedge_off.len() - 1)];
+        for k in 0..nb_active {
+            let e = w.bedges[k] as usize;
+            let wgt = (1u64 << w.edge_level[e]) as f64;
+            let tag = self.mesh.boundary_tag_of(e);
+            w.inflow[tag] -= dt0 * (self.edge[e].mass * wgt);
+        }
+    }
+
+    /// End of the step of the cells of level ≤ `done`: `q += dt_0 acc / |T|`, implicit
+    /// Manning friction with the cell's own step `2^{m} dt_0`, positivity (round-off
+    /// negatives clipped and booked, dry cells lose their velocity); the accumulators are
+    /// reset. `Err(cell)`: the first cell (in the sorted order) with a negative depth beyond
+    /// round-off or a non-finite value.
+    fn lts_update(&mut self, done: usize, dt0: f64) -> Result<(), usize> {
+        let t = Instant::now();
+        let par = self.opts.parallel;
+        let (g, dry) = (self.opts.g, self.opts.dry_depth);
+        let manning = match &self.statics.friction {
+            Friction::Manning(n) => Some(n.as_slice()),
+            Friction::None => None,
+        };
+        let area = &self.mesh.cell_area;
+        let q0h = &self.q0.h;
+        let w = &mut self.lts;
+        let k = (done + 1).min(w.cell_off.len() - 1);
+        let cells = &w.cells[..w.cell_off[k]];
+        let level = &w.level;
+        let st = &mut self.state;
+        let (h, hu, hv) = (
+            Disjoint::new(&mut st.h),
+            Disjoint::new(&mut st.hu),
+            Disjoint::new(&mut st.hv),
+        );
+        let acc = Disjoint::new(&mut w.acc);
+        let chunk = |ch: &[u32]| {
+            let mut clipped = 0.0;
+            for &c in ch {
+                let c = c as usize;
+                // SAFETY: distinct cells per task; nothing else touches the state or the
+                // accumulators of these cells meanwhile.
+                let (h, hu, hv, a) =
+                    unsafe { (h.get_mut(c), hu.get_mut(c), hv.get_mut(c), acc.get_mut(c)) };
+                let inv = 1.0 / area[c];
+                *h += dt0 * (a[0] * inv);
+                *hu += dt0 * (a[1] * inv);
+                *hv += dt0 * (a[2] * inv);
+                *a = [0.0; 3];
+                if let Some(n) = manning {
+                    if *h > dry {
+                        let dt = dt0 * (1u64 << level[c]) as f64;
+                        let speed = (*hu * *hu + *hv * *hv).sqrt() / *h;
+                        let k = 1.0 + dt * g * n[c] * n[c] * speed / h.powf(4.0 / 3.0);
+                        *hu /= k;
+                        *hv /= k;
+                    }
+                }
+                if !(h.is_finite() && hu.is_finite() && hv.is_finite()) {
+                    return (Some(c), clipped);
+                }
+                if *h < 0.0 {
+                    let scale = q0h[c].max(1e-3);
+                    if *h < -1e-10 * scale {
+                        return (Some(c), clipped);
+                    }
+                    clipped -= *h * area[c];
+                    *h = 0.0;
+                }
+                if *h <= dry {
+                    *hu = 0.0;
+                    *hv = 0.0;
+                }
+            }
+            (None, clipped)
+        };
+        w.chunk_clip.clear();
+        if par {
+            cells
+                .par_chunks(POSITIVITY_CHUNK)
+                .map(chunk)
+                .collect_into_vec(&mut w.chunk_clip);
+        } else {
+            w.chunk_clip
+                .extend(cells.chunks(POSITIVITY_CHUNK).map(chunk));
+        }
+        self.timers.add(Phase::Positivity, t);
+        let mut clipped = 0.0;
+        for &(bad, c) in &w.chunk_clip {
+            if let Some(cell) = bad {
+                return Err(cell);
+            }
+            clipped += c;
+        }
+        self.clipped_volume += clipped;
+        Ok(())
+    }
+}

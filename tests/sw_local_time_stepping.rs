@@ -1,0 +1,279 @@
+//! Local time stepping of the first-order shallow-water scheme (`time_levels > 1`,
+//! src/solver/shallow_water/lts.rs) against the global step it accelerates.
+//!
+//! Meshes: a channel [0, 100] × [0, 4] m whose columns are graded along x, spacing ratio 8
+//! between the dam (x = 50 m, finest) and the ends: `dx/dξ ∝ 1 + 7 (2ξ − 1)²`. The waves of
+//! the dam breaks cross several level interfaces.
+//!
+//! What is checked, with the tolerance of each:
+//! - a cycle of one level is the global forward-Euler step bit for bit (the LTS code path
+//!   with `dt_max` below the stable step);
+//! - volume is conserved to 1e-13 relative over a Ritter dam break (wet/dry front) with
+//!   four levels in use, and depths stay ≥ 0;
+//! - the lake at rest over a bed with emerged bumps (shorelines) is kept to round-off:
+//!   |η − η₀| ≤ 1e-12 m and |hu|, |hv| ≤ 1e-12 m²/s after 200 cycles;
+//! - Stoker's dam break (h_r/h_l = 0.1) on three graded meshes: the L1 depth error of LTS
+//!   with 2, 3, 4 levels is within 10 % of the global step's on every mesh, falls at every
+//!   refinement with an observed order ≥ 0.5 on the finest pair (the global scheme's own
+//!   test), and the cell-updates are at most 60 % of the global scheme's with 4 levels;
+//! - Thacker's oscillation (moving shoreline) on the shipped meshes: L1 within 10 % of the
+//!   global step's;
+//! - serial and rayon results are bitwise identical.
+mod common;
+use common::*;
+use lahar::exact::riemann::dam_break;
+use lahar::mesh::{Mesh, MeshSource};
+use lahar::solver::{Friction, Order, SchemeOptions, ShallowWaterSolver, StaticFields, SwState};
+
+const G: f64 = 9.81;
+
+/// The graded channel with `nx × ny` quads (two triangles each).
+fn graded_channel(nx: usize, ny: usize) -> Mesh {
+    let mut src = MeshSource::rectangle(0.0, 0.0, 1.0, 4.0, nx, ny, 0.0);
+    for p in src.nodes.iter_mut() {
+        let xi = p[0];
+        let s = 2.0 * xi - 1.0;
+        // ∫ (1 + 7 s²) dξ, scaled to [0, 100]
+        p[0] = 30.0 * (xi + 7.0 * (s * s * s + 1.0) / 6.0);
+    }
+    Mesh::build(&src).unwrap_or_else(|e| panic!("{e}")).0
+}
+
+fn opts(levels: u32, parallel: bool) -> SchemeOptions {
+    SchemeOptions {
+        order: Order::First,
+        time_levels: levels,
+        parallel,
+        ..Default::default()
+    }
+}
+
+fn dam<'m>(m: &'m Mesh, h_r: f64, o: SchemeOptions) -> ShallowWaterSolver<'m> {
+    let n = m.n_cells();
+    let mut st = SwState::zeros(n);
+    for c in 0..n {
+        st.h[c] = if m.centroid_world(c)[0] < 50.0 {
+            1.0
+        } else {
+            h_r
+        };
+    }
+    ShallowWaterSolver::new(
+        m,
+        StaticFields {
+            bed: vec![0.0; n],
+            friction: Friction::None,
+        },
+        walls(m),
+        o,
+        st,
+    )
+}
+
+#[test]
+fn one_level_cycles_are_the_global_step_bitwise() {
+    let m = graded_channel(100, 4);
+    let mut g = dam(&m, 0.1, opts(1, false));
+    let mut l = dam(&m, 0.1, opts(4, false));
+    // a dt_max below the stable step forces one level per cycle
+    for _ in 0..50 {
+        let a = g.step(1e-3).unwrap();
+        let b = l.step(1e-3).unwrap();
+        assert_eq!(a.to_bits(), b.to_bits());
+    }
+    assert_eq!(
+        g.state, l.state,
+        "one-level LTS differs from the global step"
+    );
+    assert_eq!(l.lts_counters.cells_per_level[1], 0);
+}
+
+#[test]
+fn ritter_conserves_volume_with_four_levels() {
+    let m = graded_channel(200, 8);
+    let mut s = dam(&m, 0.0, opts(4, true));
+    let v0 = s.volume();
+    run_to(&mut s, 6.0);
+    let dv = (s.volume() - v0).abs() / v0;
+    let c = s.lts_counters;
+    println!(
+        "Ritter, {} cells: {} cycles, {} substeps, cells per level {:?}, cell-updates {:.3} of global, {} rejected, volume drift {dv:.2e}",
+        m.n_cells(),
+        c.cycles,
+        c.substeps,
+        &c.cells_per_level[..4],
+        c.cell_updates as f64 / c.global_cell_updates as f64,
+        c.rejected_cycles
+    );
+    assert!(dv < 1e-13, "volume drift {dv:e}");
+    assert!(s.state.h.iter().all(|&h| h >= 0.0));
+    for k in 0..4 {
+        assert!(c.cells_per_level[k] > 0, "level {k} never used: {c:?}");
+    }
+    // the dry bed ahead of the front must have been reached
+    let e = l1(&m, |c| {
+        let x = m.centroid_world(c)[0];
+        s.state.h[c] - dam_break(1.0, 0.0, G, 50.0, x, 6.0).h
+    });
+    println!("Ritter L1(h) = {e:.4e} m");
+    assert!(e < 2e-2, "Ritter L1 {e:e}");
+}
+
+#[test]
+fn lake_at_rest_with_shorelines_is_kept() {
+    let m = graded_channel(100, 8);
+    let n = m.n_cells();
+    let eta0 = 0.5;
+    let bed: Vec<f64> = (0..n)
+        .map(|c| {
+            let p = m.centroid_world(c);
+            // bumps that emerge (shorelines) and a deep trough: very different speeds
+            0.8 * (-((p[0] - 30.0) / 4.0).powi(2)).exp() + 0.3 * (p[1] * 1.3).sin()
+                - 0.4 * (-((p[0] - 70.0) / 8.0).powi(2)).exp()
+        })
+        .collect();
+    let mut st = SwState::zeros(n);
+    for c in 0..n {
+        st.h[c] = (eta0 - bed[c]).max(0.0);
+    }
+    assert!(st.h.iter().any(|&h| h == 0.0), "no dry cell");
+    let mut s = ShallowWaterSolver::new(
+        &m,
+        StaticFields {
+            bed: bed.clone(),
+            friction: Friction::Manning(vec![0.03; n]),
+        },
+        walls(&m),
+        opts(4, true),
+        st,
+    );
+    for _ in 0..200 {
+        s.step(10.0).unwrap();
+    }
+    let c = s.lts_counters;
+    println!(
+        "lake at rest: cells per level {:?}",
+        &c.cells_per_level[..4]
+    );
+    assert!(
+        c.cells_per_level[1] > 0 && c.cells_per_level[3] > 0,
+        "{c:?}"
+    );
+    let mut worst: f64 = 0.0;
+    let mut worst_q: f64 = 0.0;
+    for i in 0..n {
+        if s.state.h[i] > 0.0 {
+            worst = worst.max((s.state.h[i] + bed[i] - eta0).abs());
+        }
+        worst_q = worst_q.max(s.state.hu[i].abs()).max(s.state.hv[i].abs());
+    }
+    println!("lake at rest: max |η − η0| = {worst:.2e} m, max |q| = {worst_q:.2e} m²/s");
+    assert!(worst <= 1e-12 && worst_q <= 1e-12);
+}
+
+/// L1 depth error of Stoker at t = 6 s and the work ratio.
+fn stoker(m: &Mesh, levels: u32) -> (f64, f64) {
+    let mut s = dam(m, 0.1, opts(levels, true));
+    let v0 = s.volume();
+    run_to(&mut s, 6.0);
+    let dv = (s.volume() - v0).abs() / v0;
+    assert!(dv < 1e-13, "volume drift {dv:e}");
+    let e = l1(m, |c| {
+        let x = m.centroid_world(c)[0];
+        s.state.h[c] - dam_break(1.0, 0.1, G, 50.0, x, 6.0).h
+    });
+    let c = s.lts_counters;
+    let work = if levels > 1 {
+        c.cell_updates as f64 / c.global_cell_updates as f64
+    } else {
+        1.0
+    };
+    println!(
+        "Stoker, {} cells, {levels} level(s): L1(h) = {e:.4e} m, {} steps/cycles, cell-updates {work:.3} of global, {} rejected",
+        m.n_cells(),
+        s.steps,
+        s.rejected_steps
+    );
+    (e, work)
+}
+
+#[test]
+fn stoker_error_and_order_match_the_global_step() {
+    let meshes: Vec<Mesh> = [(100, 4), (200, 8), (400, 16)]
+        .iter()
+        .map(|&(nx, ny)| graded_channel(nx, ny))
+        .collect();
+    let global: Vec<f64> = meshes.iter().map(|m| stoker(m, 1).0).collect();
+    for levels in [2, 3, 4] {
+        let mut errs = Vec::new();
+        for (m, &eg) in meshes.iter().zip(&global) {
+            let (e, work) = stoker(m, levels);
+            assert!(
+                e <= 1.1 * eg,
+                "{levels} levels, {} cells: L1 {e:e} against global {eg:e}",
+                m.n_cells()
+            );
+            if levels == 4 {
+                assert!(work <= 0.6, "4 levels: cell-updates {work} of global");
+            }
+            errs.push(e);
+        }
+        let o = orders(&errs);
+        println!("{levels} levels: observed orders {o:.3?}");
+        for w in errs.windows(2) {
+            assert!(w[1] < w[0], "L1 error did not decrease: {errs:?}");
+        }
+        assert!(o[o.len() - 1] > 0.5, "observed order {o:?}");
+    }
+}
+
+#[test]
+fn thacker_shoreline_matches_the_global_step() {
+    use lahar::exact::thacker::ThackerPlanar;
+    let th = ThackerPlanar::default();
+    for name in ["thacker_0.1.msh", "thacker_0.05.msh"] {
+        let m = shipped_mesh(name);
+        let (bed, st) = thacker_initial(&m, &th);
+        let t_end = th.period();
+        let mut errs = Vec::new();
+        for levels in [1, 4] {
+            let mut s = ShallowWaterSolver::new(
+                &m,
+                StaticFields {
+                    bed: bed.clone(),
+                    friction: Friction::None,
+                },
+                walls(&m),
+                opts(levels, true),
+                st.clone(),
+            );
+            run_to(&mut s, t_end);
+            let e = l1(&m, |c| {
+                let p = m.centroid_world(c);
+                s.state.h[c] - th.depth(p[0], p[1], t_end)
+            });
+            let c = s.lts_counters;
+            println!(
+                "Thacker {name}, {levels} level(s): L1(h) = {e:.4e} m, {} steps/cycles, cells per level {:?}, {} rejected",
+                s.steps,
+                &c.cells_per_level[..4],
+                s.rejected_steps
+            );
+            errs.push(e);
+        }
+        assert!(errs[1] <= 1.1 * errs[0], "{name}: {errs:?}");
+    }
+}
+
+#[test]
+fn serial_and_parallel_are_bitwise_equal() {
+    let m = graded_channel(200, 8);
+    let mut a = dam(&m, 0.0, opts(4, false));
+    let mut b = dam(&m, 0.0, opts(4, true));
+    run_to(&mut a, 2.0);
+    run_to(&mut b, 2.0);
+    assert_eq!(a.steps, b.steps);
+    assert_eq!(a.state, b.state);
+    assert_eq!(a.lts_counters, b.lts_counters);
+    assert_eq!(a.clipped_volume.to_bits(), b.clipped_volume.to_bits());
+}
