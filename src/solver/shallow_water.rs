@@ -439,6 +439,9 @@ pub struct ShallowWaterSolver<'m> {
     /// local time stepping: cycles, substeps, cell-updates against the global scheme's
     pub lts_counters: LtsCounters,
     lts: lts::LtsWork,
+    /// local time stepping, per cell: Σ ±2^{m_e} l_e F_e of the edges evaluated since the
+    /// start of the cell's own step (applied and reset when the step ends)
+    lts_acc: Vec<[f64; 3]>,
     // precomputed geometry
     cell_geom: Vec<CellGeom>,
     cell_links: Vec<CellLinks>,
@@ -516,9 +519,19 @@ impl<'m> ShallowWaterSolver<'m> {
             predictor_fallbacks: 0,
             lts_counters: LtsCounters::default(),
             lts: if opts.time_levels > 1 {
-                lts::LtsWork::new(n, mesh.n_edges(), nt)
+                lts::LtsWork::new(
+                    cell_geom.iter().map(|g| g.nb).collect(),
+                    edge_geom.iter().map(|g| g.cells).collect(),
+                    mesh.n_interior,
+                    nt,
+                )
             } else {
                 lts::LtsWork::default()
+            },
+            lts_acc: if opts.time_levels > 1 {
+                vec![[0.0; 3]; n]
+            } else {
+                Vec::new()
             },
             cell_geom,
             cell_links,

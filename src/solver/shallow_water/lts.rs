@@ -79,12 +79,27 @@ const LTS_CHUNK: usize = 1024;
 /// allocated inside a cycle). Empty when `time_levels = 1`.
 #[derive(Debug, Default)]
 pub(super) struct LtsWork {
+    /// the three neighbours of each cell (the cell itself across a boundary edge): a
+    /// compact copy for the grading passes
+    nb: Vec<[u32; 3]>,
+    /// rate `3 max_e l_e s_e / |T|` of each cell at the start of the cycle (1/s)
+    rate: Vec<f64>,
     /// level of each cell in the current cycle
     level: Vec<u8>,
+    /// the cell levels the sorted lists below were made for, and their number of levels
+    /// (0: none yet)
+    sorted_level: Vec<u8>,
+    sorted_levels: usize,
+    /// both cells of each edge (boundary edges: the cell twice), a compact copy
+    edge_cells: Vec<[u32; 2]>,
     /// level of each edge (interior and boundary)
     edge_level: Vec<u8>,
-    /// cells sorted by level (stable)
+    /// cells of level below the top, sorted by level (stable)
     cells: Vec<u32>,
+    /// every cell, in index order
+    all_cells: Vec<u32>,
+    /// every boundary edge, in index order
+    all_bedges: Vec<u32>,
     /// `cells[cell_off[m]..cell_off[m + 1]]` have level m
     cell_off: Vec<usize>,
     /// interior edges sorted by level (stable)
@@ -95,11 +110,6 @@ pub(super) struct LtsWork {
     bedges: Vec<u32>,
     /// `bedges[bedge_off[m]..bedge_off[m + 1]]` have level m
     bedge_off: Vec<usize>,
-    /// per cell: Σ ±2^{m_e} l_e F_e of the edges evaluated since the start of the cell's
-    /// own step (applied and reset when the step ends)
-    acc: Vec<[f64; 3]>,
-    /// per-chunk (first bad cell, clipped volume) of a positivity pass
-    chunk_clip: Vec<(Option<usize>, f64)>,
     /// boundary volume per tag exchanged in the current cycle (m³, positive into the domain)
     inflow: Vec<f64>,
 }
@@ -122,8 +132,22 @@ pub struct LtsCounters {
 }
 
 impl LtsWork {
-    pub(super) fn new(n_cells: usize, n_edges: usize, n_tags: usize) -> Self {
+    pub(super) fn new(
+        nb: Vec<[u32; 3]>,
+        edge_cells: Vec<[u32; 2]>,
+        n_interior: usize,
+        n_tags: usize,
+    ) -> Self {
+        let n_cells = nb.len();
+        let n_edges = edge_cells.len();
         Self {
+            all_cells: (0..n_cells as u32).collect(),
+            all_bedges: (n_interior as u32..n_edges as u32).collect(),
+            nb,
+            sorted_level: vec![0; n_cells],
+            sorted_levels: 0,
+            edge_cells,
+            rate: vec![0.0; n_cells],
             level: vec![0; n_cells],
             edge_level: vec![0; n_edges],
             cells: vec![0; n_cells],
@@ -132,48 +156,82 @@ impl LtsWork {
             edge_off: vec![0; TIME_LEVELS_MAX as usize + 1],
             bedges: Vec::with_capacity(n_edges),
             bedge_off: vec![0; TIME_LEVELS_MAX as usize + 1],
-            acc: vec![[0.0; 3]; n_cells],
-            chunk_clip: Vec::with_capacity(n_cells.div_ceil(POSITIVITY_CHUNK)),
             inflow: vec![0.0; n_tags],
         }
     }
 
-    /// Cells of level ≤ m (a prefix of the sorted cells).
+    /// The top level of the current lists.
+    fn top(&self) -> usize {
+        self.sorted_levels - 1
+    }
+
+    /// Cells of level ≤ m: a prefix of the sorted cells, or every cell in index order.
     fn cells_upto(&self, m: usize) -> &[u32] {
-        let k = (m + 1).min(self.cell_off.len() - 1);
-        &self.cells[..self.cell_off[k]]
+        if m >= self.top() {
+            &self.all_cells
+        } else {
+            &self.cells[..self.cell_off[m + 1]]
+        }
+    }
+
+    /// Interior edges of level ≤ m < top (a prefix of the sorted edges).
+    fn edges_upto(&self, m: usize) -> &[u32] {
+        &self.edges[..self.edge_off[m + 1]]
+    }
+
+    /// Boundary edges of level ≤ m: a prefix of the sorted ones, or all of them.
+    fn bedges_upto(&self, m: usize) -> &[u32] {
+        if m >= self.top() {
+            &self.all_bedges
+        } else {
+            &self.bedges[..self.bedge_off[m + 1]]
+        }
+    }
+
+    /// Cells of each level in the current lists (index = level).
+    fn level_counts(&self) -> [u64; TIME_LEVELS_MAX as usize] {
+        let top = self.top();
+        let mut k = [0u64; TIME_LEVELS_MAX as usize];
+        for (m, km) in k.iter_mut().enumerate().take(top) {
+            *km = (self.cell_off[m + 1] - self.cell_off[m]) as u64;
+        }
+        k[top] = (self.all_cells.len() - self.cell_off[top]) as u64;
+        k
     }
 }
 
-/// Stable counting sort of `items` (already holding every index once, in index order) by
-/// `key`, writing the level offsets into `off` (len ≥ levels + 1).
+/// Stable counting sort by `key` of the indices `0..n` whose key is below `top`, into
+/// `items`; `off[m]` (m ≤ top) is where level m starts, `off[top]` the number listed. (The
+/// top level is most of the mesh; the passes that need it take every cell or edge in
+/// index order.)
 fn sort_by_level(
     items: &mut Vec<u32>,
     n: usize,
     key: impl Fn(usize) -> u8,
     off: &mut [usize],
-    levels: usize,
+    top: usize,
 ) {
-    for o in off.iter_mut() {
-        *o = 0;
-    }
+    let mut count = [0usize; TIME_LEVELS_MAX as usize];
     for i in 0..n {
-        off[key(i) as usize + 1] += 1;
+        let k = key(i) as usize;
+        if k < top {
+            count[k] += 1;
+        }
     }
-    for m in 0..levels {
-        off[m + 1] += off[m];
+    off[0] = 0;
+    for m in 0..top {
+        off[m + 1] = off[m] + count[m];
     }
-    for m in levels..off.len() - 1 {
-        off[m + 1] = off[m];
-    }
-    let mut next: [usize; TIME_LEVELS_MAX as usize] = [0; TIME_LEVELS_MAX as usize];
-    next[..levels].copy_from_slice(&off[..levels]);
+    let mut next = [0usize; TIME_LEVELS_MAX as usize];
+    next[..top].copy_from_slice(&off[..top]);
     items.clear();
-    items.resize(n, 0);
+    items.resize(off[top], 0);
     for i in 0..n {
-        let m = key(i) as usize;
-        items[next[m]] = i as u32;
-        next[m] += 1;
+        let k = key(i) as usize;
+        if k < top {
+            items[next[k]] = i as u32;
+            next[k] += 1;
+        }
     }
 }
 
@@ -272,8 +330,7 @@ impl ShallowWaterSolver<'_> {
         c.substeps += 1 << (levels - 1);
         let n = self.mesh.n_cells() as u64;
         c.global_cell_updates += n << (levels - 1);
-        for m in 0..levels {
-            let k = (self.lts.cell_off[m + 1] - self.lts.cell_off[m]) as u64;
+        for (m, k) in self.lts.level_counts().iter().enumerate().take(levels) {
             c.cells_per_level[m] += k;
             c.cell_updates += k << (levels - 1 - m);
         }
@@ -294,56 +351,65 @@ impl ShallowWaterSolver<'_> {
         self.timers.add(Phase::Boundaries, t);
     }
 
-    /// Largest cell rate `3 max_e l_e s_e / |T|` of the current edge records.
-    fn cell_rates_max(&self) -> f64 {
+    /// Every cell's rate `3 max_e l_e s_e / |T|` from the current edge records (into the
+    /// work array), and the largest.
+    fn cell_rates_max(&mut self) -> f64 {
         let (links, edge, area) = (&self.cell_links, &self.edge, &self.mesh.cell_area);
-        let rate = |c: usize| {
+        let rate = |(c, r): (usize, &mut f64)| {
             let lk = &links[c];
-            let mut r: f64 = 0.0;
+            let mut m: f64 = 0.0;
             for &e in &lk.edges {
-                r = fmax(r, edge[e as usize].rate);
+                m = fmax(m, edge[e as usize].rate);
             }
-            3.0 * r / area[c]
+            *r = 3.0 * m / area[c];
+            *r
         };
-        (0..links.len()).map(rate).fold(0.0, fmax)
+        if self.opts.parallel {
+            self.lts
+                .rate
+                .par_chunks_mut(LTS_CHUNK)
+                .enumerate()
+                .map(|(k, ch)| {
+                    ch.iter_mut()
+                        .enumerate()
+                        .map(|(i, r)| rate((k * LTS_CHUNK + i, r)))
+                        .fold(0.0, fmax)
+                })
+                .reduce(|| 0.0, fmax)
+        } else {
+            self.lts.rate.iter_mut().enumerate().map(rate).fold(0.0, fmax)
+        }
     }
 
-    /// Levels of cells and edges for a cycle of `levels` levels, and the sorted lists.
+    /// Levels of cells and edges for a cycle of `levels` levels from the cell rates, and
+    /// the sorted lists.
     fn assign_levels(&mut self, max_rate: f64, levels: usize) {
         let top = (levels - 1) as u8;
         let m = self.mesh;
-        let (links, edge, area) = (&self.cell_links, &self.edge, &m.cell_area);
         let w = &mut self.lts;
-        for (c, lv) in w.level.iter_mut().enumerate() {
-            let lk = &links[c];
-            let mut r: f64 = 0.0;
-            for &e in &lk.edges {
-                r = fmax(r, edge[e as usize].rate);
+        // m_i = min(top, ⌊log2(max_rate / r_i)⌋): the largest k with 2^k r_i ≤ max_rate
+        for (lv, &r) in w.level.iter_mut().zip(&w.rate) {
+            let mut k = 0u8;
+            let mut scaled = 2.0 * r;
+            while k < top && scaled <= max_rate {
+                k += 1;
+                scaled *= 2.0;
             }
-            let rate = 3.0 * r / area[c];
-            *lv = if rate > 0.0 && max_rate > 0.0 {
-                let k = (max_rate / rate).log2().floor();
-                if k >= top as f64 {
-                    top
-                } else {
-                    k.max(0.0) as u8
-                }
-            } else {
-                top
-            };
+            *lv = k;
         }
-        // graded levels: m_a ≤ m_b + 1 across every interior edge
-        let geom = &self.edge_geom[..m.n_interior];
-        loop {
+        // graded levels, m_i ≤ m_j + 1 for neighbours: the fixpoint is
+        // min_j (m_j + dist(i, j)), reached after top passes (in place, each pass can only
+        // lower a level, and no level goes below the fixpoint)
+        for _ in 0..top {
             let mut changed = false;
-            for eg in geom {
-                let (a, b) = (eg.cells[0] as usize, eg.cells[1] as usize);
-                let (la, lb) = (w.level[a], w.level[b]);
-                if la > lb + 1 {
-                    w.level[a] = lb + 1;
-                    changed = true;
-                } else if lb > la + 1 {
-                    w.level[b] = la + 1;
+            for (c, nb) in w.nb.iter().enumerate() {
+                let old = w.level[c];
+                let mut lv = old;
+                for &j in nb {
+                    lv = lv.min(w.level[j as usize] + 1);
+                }
+                if lv != old {
+                    w.level[c] = lv;
                     changed = true;
                 }
             }
@@ -351,22 +417,29 @@ impl ShallowWaterSolver<'_> {
                 break;
             }
         }
-        for (e, eg) in self.edge_geom.iter().enumerate() {
-            let (a, b) = (eg.cells[0] as usize, eg.cells[1] as usize);
-            w.edge_level[e] = w.level[a].min(w.level[b]);
+        // the levels change slowly: keep the edge levels and sorted lists when no cell
+        // level changed since the last cycle
+        if w.sorted_levels == levels && w.level == w.sorted_level {
+            return;
+        }
+        w.sorted_levels = levels;
+        w.sorted_level.copy_from_slice(&w.level);
+        for (el, c) in w.edge_level.iter_mut().zip(&w.edge_cells) {
+            *el = w.level[c[0] as usize].min(w.level[c[1] as usize]);
         }
         let n = m.n_cells();
         let ni = m.n_interior;
         let nb = m.n_edges() - ni;
         let (level, edge_level) = (&w.level, &w.edge_level);
-        sort_by_level(&mut w.cells, n, |c| level[c], &mut w.cell_off, levels);
-        sort_by_level(&mut w.edges, ni, |e| edge_level[e], &mut w.edge_off, levels);
+        let top = levels - 1;
+        sort_by_level(&mut w.cells, n, |c| level[c], &mut w.cell_off, top);
+        sort_by_level(&mut w.edges, ni, |e| edge_level[e], &mut w.edge_off, top);
         sort_by_level(
             &mut w.bedges,
             nb,
             |k| edge_level[ni + k],
             &mut w.bedge_off,
-            levels,
+            top,
         );
         for b in w.bedges.iter_mut() {
             *b += ni as u32;
@@ -379,7 +452,7 @@ impl ShallowWaterSolver<'_> {
         for f in self.lts.inflow.iter_mut() {
             *f = 0.0;
         }
-        for a in self.lts.acc.iter_mut() {
+        for a in self.lts_acc.iter_mut() {
             *a = [0.0; 3];
         }
         let substeps = 1usize << (levels - 1);
@@ -431,7 +504,7 @@ impl ShallowWaterSolver<'_> {
         }
         let t = self.timers.add(Phase::Reconstruct, t);
         let w = &self.lts;
-        let active = &w.edges[..w.edge_off[(nu + 1).min(w.edge_off.len() - 1)]];
+        let active = w.edges_upto(nu);
         let (prim, geom) = (&self.prim, &self.edge_geom);
         let (flux, g) = (self.opts.flux, self.opts.g);
         let out = Disjoint::new(&mut self.edge);
@@ -453,10 +526,9 @@ impl ShallowWaterSolver<'_> {
             active.iter().for_each(fe);
         }
         let t = self.timers.add(Phase::EdgeFluxes, t);
-        let w = &self.lts;
-        let nb_active = w.bedge_off[(nu + 1).min(w.bedge_off.len() - 1)];
+        let nb_active = self.lts.bedges_upto(nu).len();
         for k in 0..nb_active {
-            let e = self.lts.bedges[k] as usize;
+            let e = self.lts.bedges_upto(nu)[k] as usize;
             let eg = self.edge_geom[e];
             let c = eg.cells[0] as usize;
             let p = self.prim[c];
@@ -484,12 +556,11 @@ impl ShallowWaterSolver<'_> {
     fn lts_accumulate(&mut self, nu: usize, dt0: f64) {
         let par = self.opts.parallel;
         let w = &mut self.lts;
-        let k = (nu + 2).min(w.cell_off.len() - 1);
-        let cells = &w.cells[..w.cell_off[k]];
+        let cells = w.cells_upto(nu + 1);
         let (links, edge) = (&self.cell_links, &self.edge);
         let elev = &w.edge_level;
         let nu8 = nu as u8;
-        let acc = Disjoint::new(&mut w.acc);
+        let acc = Disjoint::new(&mut self.lts_acc);
         let f = |c: &u32| {
             let c = *c as usize;
             let lk = &links[c];
@@ -523,9 +594,9 @@ impl ShallowWaterSolver<'_> {
             cells.iter().for_each(f);
         }
         // boundary volumes of the active boundary edges (serial, in a fixed order)
-        let nb_active = w.bedge_off[(nu + 1).min(w.bedge_off.len() - 1)];
+        let nb_active = w.bedges_upto(nu).len();
         for k in 0..nb_active {
-            let e = w.bedges[k] as usize;
+            let e = w.bedges_upto(nu)[k] as usize;
             let wgt = (1u64 << w.edge_level[e]) as f64;
             let tag = self.mesh.boundary_tag_of(e);
             w.inflow[tag] -= dt0 * (self.edge[e].mass * wgt);
@@ -548,8 +619,7 @@ impl ShallowWaterSolver<'_> {
         let area = &self.mesh.cell_area;
         let q0h = &self.q0.h;
         let w = &mut self.lts;
-        let k = (done + 1).min(w.cell_off.len() - 1);
-        let cells = &w.cells[..w.cell_off[k]];
+        let cells = w.cells_upto(done);
         let level = &w.level;
         let st = &mut self.state;
         let (h, hu, hv) = (
@@ -557,7 +627,7 @@ impl ShallowWaterSolver<'_> {
             Disjoint::new(&mut st.hu),
             Disjoint::new(&mut st.hv),
         );
-        let acc = Disjoint::new(&mut w.acc);
+        let acc = Disjoint::new(&mut self.lts_acc);
         let chunk = |ch: &[u32]| {
             let mut clipped = 0.0;
             for &c in ch {
@@ -598,23 +668,31 @@ impl ShallowWaterSolver<'_> {
             }
             (None, clipped)
         };
-        w.chunk_clip.clear();
+        let out = &mut self.chunk_clip;
+        out.clear();
         if par {
             cells
                 .par_chunks(POSITIVITY_CHUNK)
                 .map(chunk)
-                .collect_into_vec(&mut w.chunk_clip);
+                .collect_into_vec(out);
         } else {
-            w.chunk_clip
-                .extend(cells.chunks(POSITIVITY_CHUNK).map(chunk));
+            out.extend(cells.chunks(POSITIVITY_CHUNK).map(chunk));
         }
         self.timers.add(Phase::Positivity, t);
         let mut clipped = 0.0;
-        for &(bad, c) in &w.chunk_clip {
-            if let Some(cell) = bad {
-                return Err(cell);
+        let mut bad_cell = None;
+        for &(bad, c) in &self.chunk_clip {
+            if bad.is_some() {
+                bad_cell = bad;
+                break;
             }
             clipped += c;
+        }
+        // the global positivity pass expects one entry per fixed chunk of all cells
+        let n_chunks = self.mesh.n_cells().div_ceil(POSITIVITY_CHUNK);
+        self.chunk_clip.resize(n_chunks, (None, 0.0));
+        if let Some(cell) = bad_cell {
+            return Err(cell);
         }
         self.clipped_volume += clipped;
         Ok(())
