@@ -35,6 +35,8 @@ pub struct SchemeChoice {
     pub limiter: Limiter,
     /// CFL number
     pub cfl: f64,
+    /// local time stepping levels (1: one global step)
+    pub time_levels: u32,
 }
 
 impl SchemeChoice {
@@ -46,6 +48,7 @@ impl SchemeChoice {
             order: d.order,
             limiter: d.limiter,
             cfl: d.cfl,
+            time_levels: d.time_levels,
         }
     }
     /// Every shipped option at the default CFL.
@@ -61,13 +64,25 @@ impl SchemeChoice {
                 order: Order::First,
                 limiter: Limiter::default(),
                 cfl: 0.9,
+                time_levels: 1,
             });
+            if flux == NumericalFlux::Hll {
+                // local time stepping, first order only
+                v.push(Self {
+                    flux,
+                    order: Order::First,
+                    limiter: Limiter::default(),
+                    cfl: 0.9,
+                    time_levels: 4,
+                });
+            }
             for limiter in [Limiter::Venkatakrishnan, Limiter::BarthJespersen] {
                 v.push(Self {
                     flux,
                     order: Order::Second,
                     limiter,
                     cfl: 0.9,
+                    time_levels: 1,
                 });
             }
         }
@@ -76,6 +91,9 @@ impl SchemeChoice {
     /// Short label.
     pub fn label(&self) -> String {
         match self.order {
+            Order::First if self.time_levels > 1 => {
+                format!("{} o1 lts{}", self.flux.name(), self.time_levels)
+            }
             Order::First => format!("{} o1", self.flux.name()),
             Order::Second => format!(
                 "{} o2 {}",
@@ -421,6 +439,7 @@ pub fn run_scene(scene: &StressScene, opt: SchemeChoice, parallel: bool) -> Stre
         limiter: opt.limiter,
         cfl: opt.cfl,
         parallel,
+        time_levels: opt.time_levels,
         ..Default::default()
     };
     let mut rec = StressRecord {

@@ -5,7 +5,9 @@
 //! * with the default options every reference (rest, exact Riemann, mean acceleration) is met
 //!   within its stated tolerance, except the scenes in `DEFAULT_FAILS`, where the test checks
 //!   that the default really fails and that the named option survives (so the list stays true);
-//! * CFL 1 and 1.8 run, CFL 2.1 is refused.
+//! * CFL 1 and 1.8 run, CFL 2.1 is refused;
+//! * local time stepping (`hll o1 lts4`) has the outcome of the global first-order step on
+//!   every scene, its reference error at most 10 % larger.
 use lahar::stress::*;
 
 /// Scenes where the default (HLL, order 2, Venkatakrishnan) misses the reference tolerance,
@@ -81,6 +83,32 @@ fn stress_suite_every_option() {
         }
     }
     println!("{}", table(&records));
+    // local time stepping keeps the global first-order step's outcome on every scene, with
+    // a reference error at most 10 % larger
+    for sc in &scenes {
+        let find = |label: &str| {
+            records
+                .iter()
+                .find(|r| r.scene == sc.name && r.option == label)
+                .unwrap()
+        };
+        let (g, l) = (find("hll o1"), find("hll o1 lts4"));
+        assert_eq!(
+            (g.survived(), g.within_tolerance, g.stopped.is_some()),
+            (l.survived(), l.within_tolerance, l.stopped.is_some()),
+            "{}: LTS {l:?} against the global step {g:?}",
+            sc.name
+        );
+        if g.reference_error.is_finite() {
+            assert!(
+                l.reference_error <= 1.1 * g.reference_error,
+                "{}: LTS reference error {} against {}",
+                sc.name,
+                l.reference_error,
+                g.reference_error
+            );
+        }
+    }
     // time-step edges
     let sliver = scenes.iter().find(|s| s.name == "slivers").unwrap();
     let mut o = default;
