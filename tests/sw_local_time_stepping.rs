@@ -18,7 +18,8 @@
 //!   test), and the cell-updates are at most 60 % of the global scheme's with 4 levels;
 //! - Thacker's oscillation (moving shoreline) on the shipped meshes: L1 within 10 % of the
 //!   global step's;
-//! - serial and rayon results are bitwise identical.
+//! - serial and rayon results are bitwise identical, and a run restarted from its evolving
+//!   fields alone (a checkpoint) is bitwise the uninterrupted one.
 mod common;
 use common::*;
 use lahar::exact::riemann::dam_break;
@@ -276,4 +277,32 @@ fn serial_and_parallel_are_bitwise_equal() {
     assert_eq!(a.state, b.state);
     assert_eq!(a.lts_counters, b.lts_counters);
     assert_eq!(a.clipped_volume.to_bits(), b.clipped_volume.to_bits());
+}
+
+/// A run continued in a fresh solver from the evolving fields alone (what a checkpoint
+/// stores) is bitwise the uninterrupted run: no LTS state survives a cycle.
+#[test]
+fn restart_from_the_state_alone_is_bitwise() {
+    let m = graded_channel(200, 8);
+    let t_end = 3.0;
+    let mut a = dam(&m, 0.0, opts(4, true));
+    for _ in 0..60 {
+        a.step(t_end - a.time).unwrap();
+    }
+    let mut b = dam(&m, 0.0, opts(4, true));
+    for _ in 0..25 {
+        b.step(t_end - b.time).unwrap();
+    }
+    let mut c = dam(&m, 0.0, opts(4, true));
+    c.state = b.state.clone();
+    c.time = b.time;
+    c.steps = b.steps;
+    c.boundary_inflow = b.boundary_inflow.clone();
+    c.clipped_volume = b.clipped_volume;
+    c.rejected_steps = b.rejected_steps;
+    for _ in 25..60 {
+        c.step(t_end - c.time).unwrap();
+    }
+    assert_eq!(a.time.to_bits(), c.time.to_bits());
+    assert_eq!(a.state, c.state);
 }
