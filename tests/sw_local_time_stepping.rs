@@ -268,7 +268,8 @@ fn thacker_shoreline_matches_the_global_step() {
 
 #[test]
 fn serial_and_parallel_are_bitwise_equal() {
-    let m = graded_channel(200, 8);
+    // 12 800 cells: the lists of the lower levels are long enough to run in parallel
+    let m = graded_channel(400, 16);
     let mut a = dam(&m, 0.0, opts(4, false));
     let mut b = dam(&m, 0.0, opts(4, true));
     run_to(&mut a, 2.0);

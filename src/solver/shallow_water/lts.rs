@@ -75,6 +75,10 @@ pub const TIME_LEVELS_MAX: u32 = 8;
 /// Items per task of the LTS passes (the split does not change any value).
 const LTS_CHUNK: usize = 1024;
 
+/// Lists shorter than this run serially even in a parallel run (the fine levels hold a few
+/// hundred cells: waking the pool would cost more than the work; values are the same).
+const LTS_PAR_MIN: usize = 4096;
+
 /// Work arrays of local time stepping, owned by the solver (allocated once; nothing is
 /// allocated inside a cycle). Empty when `time_levels = 1`.
 #[derive(Debug, Default)]
@@ -377,7 +381,12 @@ impl ShallowWaterSolver<'_> {
                 })
                 .reduce(|| 0.0, fmax)
         } else {
-            self.lts.rate.iter_mut().enumerate().map(rate).fold(0.0, fmax)
+            self.lts
+                .rate
+                .iter_mut()
+                .enumerate()
+                .map(rate)
+                .fold(0.0, fmax)
         }
     }
 
@@ -495,7 +504,7 @@ impl ShallowWaterSolver<'_> {
             // SAFETY: `cells` lists distinct cells; `prim` is not read in this pass.
             unsafe { prim.write(c, [h + bed[c], h, u, v]) };
         };
-        if par {
+        if par && cells.len() >= LTS_PAR_MIN {
             cells
                 .par_chunks(LTS_CHUNK)
                 .for_each(|ch| ch.iter().for_each(fp));
@@ -518,7 +527,7 @@ impl ShallowWaterSolver<'_> {
             // SAFETY: `active` lists distinct edges; `edge` is not read in this pass.
             unsafe { out.write(*e as usize, r) };
         };
-        if par {
+        if par && active.len() >= LTS_PAR_MIN {
             active
                 .par_chunks(LTS_CHUNK)
                 .for_each(|ch| ch.iter().for_each(fe));
@@ -586,7 +595,7 @@ impl ShallowWaterSolver<'_> {
                 }
             }
         };
-        if par {
+        if par && cells.len() >= LTS_PAR_MIN {
             cells
                 .par_chunks(LTS_CHUNK)
                 .for_each(|ch| ch.iter().for_each(f));
@@ -670,7 +679,7 @@ impl ShallowWaterSolver<'_> {
         };
         let out = &mut self.chunk_clip;
         out.clear();
-        if par {
+        if par && cells.len() >= LTS_PAR_MIN {
             cells
                 .par_chunks(POSITIVITY_CHUNK)
                 .map(chunk)
