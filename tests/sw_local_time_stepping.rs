@@ -19,7 +19,8 @@
 //! - Thacker's oscillation (moving shoreline) on the shipped meshes: L1 within 10 % of the
 //!   global step's;
 //! - serial and rayon results are bitwise identical, and a run restarted from its evolving
-//!   fields alone (a checkpoint) is bitwise the uninterrupted one.
+//!   fields alone (a checkpoint) is bitwise the uninterrupted one;
+//! - a cycle that cannot be made valid ends in an error naming the cell, state restored.
 mod common;
 use common::*;
 use lahar::exact::riemann::dam_break;
@@ -306,4 +307,25 @@ fn restart_from_the_state_alone_is_bitwise() {
     }
     assert_eq!(a.time.to_bits(), c.time.to_bits());
     assert_eq!(a.state, c.state);
+}
+
+/// A cycle that cannot be made valid (a non-finite discharge) ends in a clear error naming a
+/// cell and its values, after the retries, and leaves the state at the start of the cycle.
+#[test]
+fn a_hopeless_cycle_is_a_clear_error() {
+    let m = graded_channel(100, 4);
+    let mut s = dam(&m, 0.1, opts(4, false));
+    s.state.hu[7] = f64::NAN;
+    let before = s.state.clone();
+    let e = s.step(1.0).unwrap_err().to_string();
+    println!("{e}");
+    assert!(
+        e.contains("non-finite") && e.contains("local-time-stepping"),
+        "{e}"
+    );
+    assert!(e.starts_with("cell "), "{e}");
+    for c in 0..m.n_cells() {
+        assert_eq!(s.state.h[c].to_bits(), before.h[c].to_bits());
+    }
+    assert!(s.rejected_steps > 0);
 }

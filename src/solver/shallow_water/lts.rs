@@ -292,12 +292,14 @@ impl ShallowWaterSolver<'_> {
                     attempts += 1;
                     self.rejected_steps += 1;
                     self.lts_counters.rejected_cycles += 1;
+                    // the offending values, then back to the start of the cycle
+                    let (h, hu, hv) =
+                        (self.state.h[cell], self.state.hu[cell], self.state.hv[cell]);
                     self.state.h.copy_from_slice(&self.q0.h);
                     self.state.hu.copy_from_slice(&self.q0.hu);
                     self.state.hv.copy_from_slice(&self.q0.hv);
                     if attempts > 30 || dt0 < 1e-12 {
                         let p = self.mesh.centroid_world(cell);
-                        let (h, hu, hv) = (self.q0.h[cell], self.q0.hu[cell], self.q0.hv[cell]);
                         return Err(StepError::Invalid {
                             cell,
                             x: p[0],
