@@ -1,6 +1,7 @@
 //! Solvers: each composes a model's physics, the mesh, a numerical flux and a time
 //! integrator into a fixed, timed step pipeline.
 
+pub(crate) mod par;
 pub mod shallow_water;
 pub mod two_phase;
 

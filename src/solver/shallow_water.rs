@@ -70,10 +70,9 @@
 //! reconstruction and edge loops run on fixed chunks, compiled for AVX2 where the CPU has
 //! it (same results bit for bit: no FMA). Cell order: [`crate::mesh_order`].
 
-use std::time::Instant;
+use std::time::{Duration, Instant};
 
-use rayon::prelude::*;
-
+use super::par::{unit_range, SharedSlice, Team, MAX_UNITS};
 use super::PhaseTimers;
 
 use crate::boundary::{inflow_ghost_depth, BoundaryCondition};
@@ -448,7 +447,14 @@ pub struct ShallowWaterSolver<'m> {
     tag_length: Vec<f64>,
     stage_flux: Vec<f64>,
     step_flux: Vec<f64>,
-    chunk_clip: Vec<(Option<usize>, f64)>,
+    /// h·|T| of the cells clipped by the last update phase (0 elsewhere)
+    clip: Vec<f64>,
+    /// per work unit of a phase: largest rate, predictor fallbacks, positivity outcome
+    unit_rate: Vec<f64>,
+    unit_count: Vec<u64>,
+    unit_check: Vec<UnitCheck>,
+    /// the threads of a step (`None` only while a step runs)
+    team: Option<Team>,
     avx2: bool,
 }
 
@@ -475,6 +481,11 @@ impl<'m> ShallowWaterSolver<'m> {
             tag_length[mesh.boundary_tag_of(e)] += mesh.edge_length[e];
         }
         let (cell_geom, cell_links, edge_geom) = precompute_geometry(mesh);
+        // work units of the phases: cells and interior edges
+        let units = n
+            .div_ceil(CELL_CHUNK)
+            .max(mesh.n_interior.div_ceil(EDGE_CHUNK));
+        assert!(units <= MAX_UNITS, "mesh too large for the work units");
         let edge_min_area = edge_geom[..mesh.n_interior]
             .iter()
             .map(|e| {
@@ -512,7 +523,17 @@ impl<'m> ShallowWaterSolver<'m> {
             tag_length,
             stage_flux: vec![0.0; nt],
             step_flux: vec![0.0; nt],
-            chunk_clip: vec![(None, 0.0); n.div_ceil(POSITIVITY_CHUNK)],
+            clip: vec![0.0; n],
+            unit_rate: vec![0.0; units],
+            unit_count: vec![0; units],
+            unit_check: vec![
+                UnitCheck {
+                    bad: NO_CELL,
+                    clips: 0
+                };
+                units
+            ],
+            team: None,
             avx2: detect_avx2(),
         }
     }
@@ -552,7 +573,27 @@ impl<'m> ShallowWaterSolver<'m> {
     /// reconstruction and numerical flux at every interior edge) on the values left by
     /// [`Self::prepare_edge_fluxes`] or by the last step.
     pub fn edge_flux_pass(&mut self) {
-        self.edge_fluxes();
+        self.with_team(|s, team| {
+            s.phase_edges(team, None);
+        });
+    }
+
+    /// Primitive values of the state, then (second order) the limited reconstruction at
+    /// the three edge midpoints, the bed-slope source and (MUSCL–Hancock) the predictor
+    /// data. (Also sets `q0`, a work array.)
+    fn reconstruct(&mut self) {
+        self.with_team(|s, team| {
+            s.phase_start(team);
+            if s.opts.order == Order::Second {
+                s.phase_reconstruct(team, s.hancock());
+            }
+        });
+    }
+
+    /// The MUSCL–Hancock predictor of a step `dt` on the current reconstruction.
+    #[cfg(test)]
+    fn predict(&mut self, dt: f64) {
+        self.with_team(|s, team| s.phase_predict(team, dt));
     }
 
     /// Edge-flux passes per step of the time integrator (1: forward Euler and
@@ -626,21 +667,52 @@ impl<'m> ShallowWaterSolver<'m> {
     }
 
     /// Advance one step of at most `dt_max` (s). Returns the dt taken.
+    ///
+    /// The whole step runs as one parallel region ([`Team`], src/solver/par.rs) of
+    /// `rayon::current_num_threads()` members (one with `opts.parallel = false`: the same
+    /// code inline), in fused phases over fixed units of cells and edges:
+    /// *start* (q0 ← q, primitive values) → [*reconstruct*] → *edges* (interior by the team,
+    /// boundary edges by the leader) → *gather* (residual and rate) → dt → *update* (state
+    /// update, friction, positivity, and for the first Runge–Kutta stage the primitive
+    /// values of q1); the last stage of SSP-RK2 and of MUSCL–Hancock fuse the gather into
+    /// the update. Every value is computed per cell or per edge by the same expressions
+    /// whatever the split; the reductions go in unit order: results are bitwise identical
+    /// for any thread count.
     pub fn step(&mut self, dt_max: f64) -> Result<f64, StepError> {
-        self.q0.h.copy_from_slice(&self.state.h);
-        self.q0.hu.copy_from_slice(&self.state.hu);
-        self.q0.hv.copy_from_slice(&self.state.hv);
+        self.with_team(|s, team| s.step_on(team, dt_max))
+    }
+
+    /// Run `f` on this solver's team (sized for the current pool; rebuilt only if that
+    /// changed).
+    fn with_team<R>(&mut self, f: impl FnOnce(&mut Self, &Team) -> R) -> R {
+        let members = if self.opts.parallel {
+            rayon::current_num_threads()
+        } else {
+            1
+        };
+        let team = match self.team.take() {
+            Some(t) if t.members() == members => t,
+            _ => Team::new(members),
+        };
+        let r = team.run(|t| f(self, t));
+        self.team = Some(team);
+        r
+    }
+
+    fn step_on(&mut self, team: &Team, dt_max: f64) -> Result<f64, StepError> {
         let hancock = self.hancock();
+        let t = Instant::now();
+        self.phase_start(team);
+        let t = self.timers.add(Phase::Reconstruct, t);
         if hancock {
             // one reconstruction, and the rate of its unpredicted midpoint values
-            let t = Instant::now();
-            self.reconstruct();
+            self.phase_reconstruct(team, true);
             let t = self.timers.add(Phase::Reconstruct, t);
-            self.max_rate = self.rate_pass(self.time);
+            self.max_rate = self.phase_rate(team, self.time);
             self.timers.add(Phase::EdgeFluxes, t);
         } else {
             // stage 1 residual at q0, and the stable dt
-            self.residual(self.time);
+            self.stage_residual(team, self.time);
         }
         let mut dt = (self.opts.cfl / self.max_rate).min(dt_max);
         if !(dt > 0.0) {
@@ -653,9 +725,9 @@ impl<'m> ShallowWaterSolver<'m> {
         let mut rejections = 0u32;
         loop {
             let attempt = if hancock {
-                self.try_step_hancock(dt)
+                self.try_step_hancock(team, dt)
             } else {
-                self.try_step(dt)
+                self.try_step(team, dt)
             };
             match attempt {
                 Ok(()) => break,
@@ -690,13 +762,13 @@ impl<'m> ShallowWaterSolver<'m> {
                         return Err(err);
                     }
                     dt *= 0.5;
-                    self.state.h.copy_from_slice(&self.q0.h);
-                    self.state.hu.copy_from_slice(&self.q0.hu);
-                    self.state.hv.copy_from_slice(&self.q0.hv);
+                    // every attempt writes the whole state from q0 (the first update reads
+                    // q0 and a residual only), so the state needs no reset here
                     if hancock {
                         // the predictor overwrote the midpoint values: reconstruct q0 again
+                        // (the primitive values are still those of q0)
                         let t = Instant::now();
-                        self.reconstruct();
+                        self.phase_reconstruct(team, true);
                         self.timers.add(Phase::Reconstruct, t);
                     }
                 }
@@ -712,102 +784,220 @@ impl<'m> ShallowWaterSolver<'m> {
 
     /// One attempt at a step of size `dt` from `q0`; `Err(cell)` if a depth went negative
     /// beyond round-off or a value is not finite.
-    fn try_step(&mut self, dt: f64) -> Result<(), usize> {
-        let par = self.opts.parallel;
-        // stage 1: q1 = q0 + dt R(q0)   (R(q0) is kept in res1 across retries)
+    fn try_step(&mut self, team: &Team, dt: f64) -> Result<(), usize> {
         let t = Instant::now();
-        axpy(&mut self.state, &self.q0, &self.res1, dt, par);
         self.step_flux.copy_from_slice(&self.flux1);
-        self.timers.add(Phase::Sources, t);
-        if self.opts.order == Order::Second {
-            self.check_and_clean()?;
-            self.residual(self.time + dt);
-            let t = Instant::now();
-            // q = (q0 + q1 + dt R(q1)) / 2
-            heun_finish(&mut self.state, &self.q0, &self.res, dt, par);
-            for (s, f) in self.step_flux.iter_mut().zip(&self.stage_flux) {
-                *s = 0.5 * (*s + *f);
-            }
+        if self.opts.order == Order::First {
+            // q = q0 + dt R(q0), friction, positivity
+            let r = self.phase_update::<UPDATE_EULER>(team, dt, true, false);
             self.timers.add(Phase::Sources, t);
+            return r;
         }
+        // stage 1: q1 = q0 + dt R(q0)   (R(q0) is kept in res1 across retries), positivity,
+        // and the primitive values of q1
+        let r = self.phase_update::<UPDATE_EULER>(team, dt, false, true);
+        let t = self.timers.add(Phase::Sources, t);
+        r?;
+        self.phase_reconstruct(team, false);
+        let t = self.timers.add(Phase::Reconstruct, t);
+        let bdur = self.phase_edges(team, Some(self.time + dt));
+        self.add_edge_time(t, bdur);
         let t = Instant::now();
-        self.apply_friction(dt);
-        self.timers.add(Phase::Friction, t);
-        self.check_and_clean()
+        // q = (q0 + q1 + dt R(q1)) / 2 with the gather of R(q1), friction, positivity
+        let r = self.phase_update::<UPDATE_HEUN>(team, dt, true, false);
+        for (s, f) in self.step_flux.iter_mut().zip(&self.stage_flux) {
+            *s = 0.5 * (*s + *f);
+        }
+        self.timers.add(Phase::Sources, t);
+        r
     }
 
     /// One MUSCL–Hancock attempt of size `dt` from `q0`, on the reconstruction of `q0` in
     /// `side`, `src`, `pred` (overwritten by the predictor); `Err(cell)` as [`Self::try_step`].
-    fn try_step_hancock(&mut self, dt: f64) -> Result<(), usize> {
+    fn try_step_hancock(&mut self, team: &Team, dt: f64) -> Result<(), usize> {
         let t = Instant::now();
-        self.predict(dt);
+        self.phase_predict(team, dt);
         let t = self.timers.add(Phase::Reconstruct, t);
-        self.edge_fluxes();
-        let t = self.timers.add(Phase::EdgeFluxes, t);
-        self.boundary_fluxes(self.time + 0.5 * dt);
-        let t = self.timers.add(Phase::Boundaries, t);
-        self.gather();
-        axpy(&mut self.state, &self.q0, &self.res, dt, self.opts.parallel);
+        let bdur = self.phase_edges(team, Some(self.time + 0.5 * dt));
+        self.add_edge_time(t, bdur);
+        let t = Instant::now();
+        // q = q0 + dt R with the gather of R, friction, positivity
+        let r = self.phase_update::<UPDATE_HANCOCK>(team, dt, true, false);
         self.step_flux.copy_from_slice(&self.stage_flux);
-        let t = self.timers.add(Phase::Sources, t);
-        self.apply_friction(dt);
-        self.timers.add(Phase::Friction, t);
-        self.check_and_clean()
+        self.timers.add(Phase::Sources, t);
+        r
     }
 
-    /// MUSCL–Hancock predictor: advance every cell's three midpoint values by dt/2 with the
-    /// time derivatives in `pred`, and its bed-slope source with the predicted depth; a cell
-    /// whose predicted midpoint depth would be negative keeps its unpredicted values.
-    fn predict(&mut self, dt: f64) {
-        let half = 0.5 * dt;
-        let chunk = |((side, src), pred): ((&mut [[SideValue; 3]], &mut [[f64; 2]]), &[Pred])| {
-            let mut fallbacks = 0u64;
-            for ((sd, sr), pr) in side.iter_mut().zip(src.iter_mut()).zip(pred) {
-                let dh = half * pr[0];
-                let (du, dv) = (half * pr[1], half * pr[2]);
-                if sd[0][H_SIDE] + dh >= 0.0
-                    && sd[1][H_SIDE] + dh >= 0.0
-                    && sd[2][H_SIDE] + dh >= 0.0
-                {
-                    for v in sd.iter_mut() {
-                        v[H_SIDE] += dh;
-                        v[U_SIDE] += du;
-                        v[V_SIDE] += dv;
-                    }
-                    sr[0] += dh * pr[3];
-                    sr[1] += dh * pr[4];
-                } else {
-                    fallbacks += 1;
-                }
+    /// Book an edge phase begun at `t` whose leader spent `boundaries` on the boundary edges.
+    fn add_edge_time(&mut self, t: Instant, boundaries: Duration) {
+        let total = t.elapsed();
+        self.timers.total[usize::from(Phase::Boundaries)] += boundaries;
+        self.timers.total[usize::from(Phase::EdgeFluxes)] += total.saturating_sub(boundaries);
+    }
+
+    /// Reconstruction, edge fluxes, boundary fluxes and gather of the state whose primitive
+    /// values are in `prim`: the residual into `self.res`, the largest cell rate
+    /// 3 max_e l_e s_e / |T| into `self.max_rate`, and the boundary fluxes per tag into
+    /// `stage_flux` (m³/s, positive into the domain).
+    fn stage_residual(&mut self, team: &Team, time: f64) {
+        let t = Instant::now();
+        if self.opts.order == Order::Second {
+            self.phase_reconstruct(team, false);
+        }
+        let t = self.timers.add(Phase::Reconstruct, t);
+        let bdur = self.phase_edges(team, Some(time));
+        self.add_edge_time(t, bdur);
+        let t = Instant::now();
+        self.phase_gather(team);
+        self.timers.add(Phase::Sources, t);
+    }
+
+    /// Phase *start*: `q0 ← state` and the primitive values of the state.
+    fn phase_start(&mut self, team: &Team) {
+        let n = self.mesh.n_cells();
+        let dry = self.opts.dry_depth;
+        let (st, bed) = (&self.state, &self.statics.bed);
+        let q0h = SharedSlice::new(&mut self.q0.h);
+        let q0u = SharedSlice::new(&mut self.q0.hu);
+        let q0v = SharedSlice::new(&mut self.q0.hv);
+        let prim = SharedSlice::new(&mut self.prim);
+        team.phase(n.div_ceil(CELL_CHUNK), &|k| {
+            let r = unit_range(k, CELL_CHUNK, n);
+            // SAFETY (all `range_mut` in the phases): unit k is handed out once per phase,
+            // and the units' ranges are disjoint.
+            unsafe {
+                q0h.range_mut(r.clone()).copy_from_slice(&st.h[r.clone()]);
+                q0u.range_mut(r.clone()).copy_from_slice(&st.hu[r.clone()]);
+                q0v.range_mut(r.clone()).copy_from_slice(&st.hv[r.clone()]);
             }
-            fallbacks
-        };
-        let fallbacks: u64 = if self.opts.parallel {
-            self.side
-                .par_chunks_mut(CELL_CHUNK)
-                .zip(self.src.par_chunks_mut(CELL_CHUNK))
-                .zip(self.pred.par_chunks(CELL_CHUNK))
-                .map(chunk)
-                .sum()
-        } else {
-            self.side
-                .chunks_mut(CELL_CHUNK)
-                .zip(self.src.chunks_mut(CELL_CHUNK))
-                .zip(self.pred.chunks(CELL_CHUNK))
-                .map(chunk)
-                .sum()
-        };
-        self.predictor_fallbacks += fallbacks;
+            let p = unsafe { prim.range_mut(r.clone()) };
+            for (p, c) in p.iter_mut().zip(r) {
+                *p = prim_of(st.h[c], st.hu[c], st.hv[c], bed[c], dry);
+            }
+        });
     }
 
-    /// The largest cell rate `3 max_e l_e s_e / |T|` of the current (unpredicted)
-    /// reconstruction, interior and boundary edges: the signal speeds of the edge-flux loop
-    /// and of the boundary fluxes at `time`, without the fluxes. Max is exact, so the value
-    /// does not depend on the split, and equals the rate the gather of a first
-    /// Runge–Kutta stage would give.
-    fn rate_pass(&self, time: f64) -> f64 {
+    /// Phase *reconstruct* (second order): limited values at the edge midpoints and the
+    /// bed-slope source of every cell from `prim`; with `predict` also the MUSCL–Hancock
+    /// predictor data.
+    fn phase_reconstruct(&mut self, team: &Team, predict: bool) {
+        let n = self.mesh.n_cells();
+        let k = ReconstructConsts {
+            geom: &self.cell_geom,
+            prim: &self.prim,
+            area: &self.mesh.cell_area,
+            dry: self.opts.dry_depth,
+            g: self.opts.g,
+            venkat_k: limiter_lanes(self.opts.limiter),
+            avx2: self.avx2,
+        };
+        let side = SharedSlice::new(&mut self.side);
+        let src = SharedSlice::new(&mut self.src);
+        let pred = SharedSlice::new(&mut self.pred);
+        team.phase(n.div_ceil(CELL_CHUNK), &|u| {
+            let r = unit_range(u, CELL_CHUNK, n);
+            let (sd, sr) = unsafe { (side.range_mut(r.clone()), src.range_mut(r.clone())) };
+            if predict {
+                let pr = unsafe { pred.range_mut(r.clone()) };
+                k.run::<true>(r.start, sd, sr, pr);
+            } else {
+                k.run::<false>(r.start, sd, sr, &mut []);
+            }
+        });
+    }
+
+    /// Phase *edges*: the interior edge records (the team) and, with `boundary_time`, the
+    /// boundary edge records and fluxes per tag at that time (the leader, meanwhile).
+    /// Returns the leader's time on the boundary edges.
+    fn phase_edges(&mut self, team: &Team, boundary_time: Option<f64>) -> Duration {
         let m = self.mesh;
         let ni = m.n_interior;
+        let second = self.opts.order == Order::Second;
+        let k = EdgeConsts {
+            geom: &self.edge_geom[..ni],
+            prim: &self.prim,
+            bed: &self.statics.bed,
+            side: self.side.as_flattened(),
+            second,
+            flux: self.opts.flux,
+            g: self.opts.g,
+            avx2: self.avx2,
+        };
+        let bc = BoundaryCtx {
+            mesh: m,
+            boundaries: &self.boundaries,
+            edge_geom: &self.edge_geom,
+            tag_length: &self.tag_length,
+            g: self.opts.g,
+        };
+        let (inner, outer) = self.edge.split_at_mut(ni);
+        let inner = SharedSlice::new(inner);
+        let stage_flux = &mut self.stage_flux;
+        let mut boundary = Duration::ZERO;
+        team.phase_with(
+            ni.div_ceil(EDGE_CHUNK),
+            &|u| {
+                let r = unit_range(u, EDGE_CHUNK, ni);
+                k.run(r.start, unsafe { inner.range_mut(r) });
+            },
+            || {
+                if let Some(time) = boundary_time {
+                    let t = Instant::now();
+                    boundary_records(&bc, &k, time, outer, stage_flux);
+                    boundary = t.elapsed();
+                }
+            },
+        );
+        boundary
+    }
+
+    /// Phase *gather* of a first stage: the residual into `self.res` and the largest cell
+    /// rate into `self.max_rate`.
+    fn phase_gather(&mut self, team: &Team) {
+        let n = self.mesh.n_cells();
+        let units = n.div_ceil(CELL_CHUNK);
+        let g = GatherConsts {
+            links: &self.cell_links,
+            edge: &self.edge,
+            src: &self.src,
+            area: &self.mesh.cell_area,
+            second: self.opts.order == Order::Second,
+        };
+        let rh = SharedSlice::new(&mut self.res.h);
+        let ru = SharedSlice::new(&mut self.res.hu);
+        let rv = SharedSlice::new(&mut self.res.hv);
+        let rates = SharedSlice::new(&mut self.unit_rate[..units]);
+        team.phase(units, &|u| {
+            let r = unit_range(u, CELL_CHUNK, n);
+            let (h, hu, hv) = unsafe {
+                (
+                    rh.range_mut(r.clone()),
+                    ru.range_mut(r.clone()),
+                    rv.range_mut(r.clone()),
+                )
+            };
+            let mut rate = 0.0;
+            for (i, c) in r.enumerate() {
+                let (q, cr) = g.cell(c);
+                (h[i], hu[i], hv[i]) = (q[0], q[1], q[2]);
+                rate = f64::max(rate, cr);
+            }
+            unsafe { rates.range_mut(u..u + 1)[0] = rate };
+        });
+        self.max_rate = self.unit_rate[..units]
+            .iter()
+            .fold(0.0, |a, &b| f64::max(a, b));
+    }
+
+    /// Phase *rate* of MUSCL–Hancock: the largest cell rate `3 max_e l_e s_e / |T|` of the
+    /// current (unpredicted) reconstruction, interior edges (the team) and boundary edges at
+    /// `time` (the leader): the signal speeds of the edge-flux loop and of the boundary
+    /// fluxes, without the fluxes. Max is exact, so the value does not depend on the split,
+    /// and equals the rate the gather of a first Runge–Kutta stage would give.
+    fn phase_rate(&mut self, team: &Team, time: f64) -> f64 {
+        let m = self.mesh;
+        let ni = m.n_interior;
+        let units = ni.div_ceil(EDGE_CHUNK);
         let k = RateConsts {
             geom: &self.edge_geom[..ni],
             side: self.side.as_flattened(),
@@ -816,372 +1006,437 @@ impl<'m> ShallowWaterSolver<'m> {
             g: self.opts.g,
             avx2: self.avx2,
         };
-        let n_chunks = ni.div_ceil(EDGE_CHUNK);
-        let chunk = |i: usize| {
-            let base = i * EDGE_CHUNK;
-            k.run(base, (base + EDGE_CHUNK).min(ni))
+        let bc = BoundaryCtx {
+            mesh: m,
+            boundaries: &self.boundaries,
+            edge_geom: &self.edge_geom,
+            tag_length: &self.tag_length,
+            g: self.opts.g,
         };
-        let mut rate = if self.opts.parallel {
-            (0..n_chunks)
-                .into_par_iter()
-                .map(chunk)
-                .reduce(|| 0.0, fmax)
-        } else {
-            (0..n_chunks).map(chunk).fold(0.0, fmax)
-        };
-        let side = self.side.as_flattened();
-        let (g, flux) = (self.opts.g, self.opts.flux);
-        for e in ni..m.n_edges() {
-            let eg = &self.edge_geom[e];
-            let c = eg.cells[0] as usize;
-            let (sin, ghost) = self.boundary_states(e, side[eg.slots[0] as usize], time);
-            let r = eg.l * signal_speed(flux, sin.h, sin.un, ghost.h, ghost.un, g);
-            rate = fmax(rate, 3.0 * r / m.cell_area[c]);
-        }
-        rate
+        let rates = SharedSlice::new(&mut self.unit_rate[..units]);
+        let mut boundary_rate = 0.0;
+        team.phase_with(
+            units,
+            &|u| {
+                let r = unit_range(u, EDGE_CHUNK, ni);
+                let rate = k.run(r.start, r.end);
+                unsafe { rates.range_mut(u..u + 1)[0] = rate };
+            },
+            || {
+                let side = k.side;
+                let mut rate = 0.0;
+                for e in ni..m.n_edges() {
+                    let eg = &bc.edge_geom[e];
+                    let c = eg.cells[0] as usize;
+                    let (sin, ghost) = boundary_states(&bc, e, side[eg.slots[0] as usize], time);
+                    let r = eg.l * signal_speed(k.flux, sin.h, sin.un, ghost.h, ghost.un, k.g);
+                    rate = fmax(rate, 3.0 * r / m.cell_area[c]);
+                }
+                boundary_rate = rate;
+            },
+        );
+        let rate = self.unit_rate[..units].iter().fold(0.0, |a, &b| fmax(a, b));
+        fmax(rate, boundary_rate)
     }
 
-    /// Positivity: depths negative beyond round-off reject the step; round-off negatives
-    /// are set to 0 (volume booked in `clipped_volume`); dry cells lose their velocity.
-    /// Runs on fixed chunks of cells (in parallel if enabled); the first offending cell and
-    /// the clipped volume do not depend on the thread count.
-    fn check_and_clean(&mut self) -> Result<(), usize> {
-        let t = Instant::now();
-        let dry = self.opts.dry_depth;
+    /// Phase *predict* (MUSCL–Hancock): advance every cell's three midpoint values by dt/2
+    /// with the time derivatives in `pred`, and its bed-slope source with the predicted
+    /// depth; a cell whose predicted midpoint depth would be negative keeps its unpredicted
+    /// values (counted in `predictor_fallbacks`).
+    fn phase_predict(&mut self, team: &Team, dt: f64) {
+        let n = self.mesh.n_cells();
+        let units = n.div_ceil(CELL_CHUNK);
+        let half = 0.5 * dt;
+        let pred = &self.pred;
+        let side = SharedSlice::new(&mut self.side);
+        let src = SharedSlice::new(&mut self.src);
+        let counts = SharedSlice::new(&mut self.unit_count[..units]);
+        team.phase(units, &|u| {
+            let r = unit_range(u, CELL_CHUNK, n);
+            let (sd, sr) = unsafe { (side.range_mut(r.clone()), src.range_mut(r.clone())) };
+            let fallbacks = predict_cells(sd, sr, &pred[r], half);
+            unsafe { counts.range_mut(u..u + 1)[0] = fallbacks };
+        });
+        self.predictor_fallbacks += self.unit_count[..units].iter().sum::<u64>();
+    }
+
+    /// Phase *update* of a stage of size `dt` (`KIND`: [`UPDATE_EULER`] `q = q0 + dt R`
+    /// with R in `res1`; [`UPDATE_HEUN`] `q = (q0 + q + dt R) / 2` and [`UPDATE_HANCOCK`]
+    /// `q = q0 + dt R` with R gathered on the spot from the edge records), then per cell
+    /// the implicit friction (`friction`, if the scene has any), the positivity check and
+    /// cleanup, and (`prim`) the primitive values of the new state.
+    ///
+    /// Positivity: depths negative beyond round-off reject the step (`Err(first cell)`);
+    /// round-off negatives are set to 0 (volume booked in `clipped_volume`, summed per
+    /// fixed chunk of [`POSITIVITY_CHUNK`] cells, then over chunks, in cell order); dry
+    /// cells lose their velocity.
+    fn phase_update<const KIND: u8>(
+        &mut self,
+        team: &Team,
+        dt: f64,
+        friction: bool,
+        prim: bool,
+    ) -> Result<(), usize> {
+        let n = self.mesh.n_cells();
+        let units = n.div_ceil(CELL_CHUNK);
+        let (dry, g) = (self.opts.dry_depth, self.opts.g);
         let area = &self.mesh.cell_area;
-        let q0h = &self.q0.h;
-        let st = &mut self.state;
-        let chunk = |(k, ((h, hu), hv)): (usize, ((&mut [f64], &mut [f64]), &mut [f64]))| {
-            let base = k * POSITIVITY_CHUNK;
-            let mut clipped = 0.0;
+        let bed = &self.statics.bed;
+        let manning = match (&self.statics.friction, friction) {
+            (Friction::Manning(n), true) => Some(n.as_slice()),
+            _ => None,
+        };
+        let gather = GatherConsts {
+            links: &self.cell_links,
+            edge: &self.edge,
+            src: &self.src,
+            area,
+            second: self.opts.order == Order::Second,
+        };
+        let (q0, res1) = (&self.q0, &self.res1);
+        let sh = SharedSlice::new(&mut self.state.h);
+        let su = SharedSlice::new(&mut self.state.hu);
+        let sv = SharedSlice::new(&mut self.state.hv);
+        let prim_out = SharedSlice::new(&mut self.prim);
+        let clip = SharedSlice::new(&mut self.clip);
+        let checks = SharedSlice::new(&mut self.unit_check[..units]);
+        team.phase(units, &|u| {
+            let r = unit_range(u, CELL_CHUNK, n);
+            let base = r.start;
+            let (h, hu, hv, cl) = unsafe {
+                (
+                    sh.range_mut(r.clone()),
+                    su.range_mut(r.clone()),
+                    sv.range_mut(r.clone()),
+                    clip.range_mut(r.clone()),
+                )
+            };
+            let p = if prim {
+                unsafe { prim_out.range_mut(r.clone()) }
+            } else {
+                &mut []
+            };
+            let mut check = UnitCheck {
+                bad: NO_CELL,
+                clips: 0,
+            };
             for i in 0..h.len() {
                 let c = base + i;
-                if !(h[i].is_finite() && hu[i].is_finite() && hv[i].is_finite()) {
-                    return (Some(c), clipped);
-                }
-                if h[i] < 0.0 {
-                    // round-off relative to the depths around
-                    let scale = q0h[c].max(1e-3);
-                    if h[i] < -1e-10 * scale {
-                        return (Some(c), clipped);
+                match KIND {
+                    UPDATE_EULER => {
+                        h[i] = q0.h[c] + dt * res1.h[c];
+                        hu[i] = q0.hu[c] + dt * res1.hu[c];
+                        hv[i] = q0.hv[c] + dt * res1.hv[c];
                     }
-                    clipped -= h[i] * area[c];
-                    h[i] = 0.0;
+                    UPDATE_HEUN => {
+                        let (q, _) = gather.cell(c);
+                        h[i] = 0.5 * (q0.h[c] + h[i] + dt * q[0]);
+                        hu[i] = 0.5 * (q0.hu[c] + hu[i] + dt * q[1]);
+                        hv[i] = 0.5 * (q0.hv[c] + hv[i] + dt * q[2]);
+                    }
+                    _ => {
+                        let (q, _) = gather.cell(c);
+                        h[i] = q0.h[c] + dt * q[0];
+                        hu[i] = q0.hu[c] + dt * q[1];
+                        hv[i] = q0.hv[c] + dt * q[2];
+                    }
                 }
-                if h[i] <= dry {
-                    hu[i] = 0.0;
-                    hv[i] = 0.0;
+                if let Some(nm) = manning {
+                    friction_cell(h[i], &mut hu[i], &mut hv[i], nm[c], dt, g, dry);
+                }
+                match clean_cell(&mut h[i], &mut hu[i], &mut hv[i], q0.h[c], area[c], dry) {
+                    Clean::Bad => {
+                        check.bad = c;
+                        break;
+                    }
+                    Clean::Clipped(x) => {
+                        cl[i] = x;
+                        check.clips += 1;
+                    }
+                    Clean::Kept => {}
+                }
+                if prim {
+                    p[i] = prim_of(h[i], hu[i], hv[i], bed[c], dry);
                 }
             }
-            (None, clipped)
-        };
-        if self.opts.parallel {
-            st.h.par_chunks_mut(POSITIVITY_CHUNK)
-                .zip(st.hu.par_chunks_mut(POSITIVITY_CHUNK))
-                .zip(st.hv.par_chunks_mut(POSITIVITY_CHUNK))
-                .enumerate()
-                .map(chunk)
-                .collect_into_vec(&mut self.chunk_clip);
-        } else {
-            for (out, r) in self.chunk_clip.iter_mut().zip(
-                st.h.chunks_mut(POSITIVITY_CHUNK)
-                    .zip(st.hu.chunks_mut(POSITIVITY_CHUNK))
-                    .zip(st.hv.chunks_mut(POSITIVITY_CHUNK))
-                    .enumerate()
-                    .map(chunk),
-            ) {
-                *out = r;
+            unsafe { checks.range_mut(u..u + 1)[0] = check };
+        });
+        self.finish_check(units)
+    }
+
+    /// The outcome of an update phase from its per-unit checks: the first bad cell (units
+    /// in cell order), or the clipped volume booked as the chunked sum of
+    /// [`Self::phase_update`].
+    fn finish_check(&mut self, units: usize) -> Result<(), usize> {
+        let mut bad = None;
+        let mut clipped_any = false;
+        for u in &self.unit_check[..units] {
+            if bad.is_none() && u.bad != NO_CELL {
+                bad = Some(u.bad);
+            }
+            clipped_any |= u.clips > 0;
+        }
+        let mut clipped = 0.0;
+        if clipped_any {
+            // rare: every clipped cell left h·|T| in `clip` (nonzero bits); sum and reset
+            for chunk in self.clip.chunks_mut(POSITIVITY_CHUNK) {
+                let mut s = 0.0;
+                for x in chunk.iter_mut() {
+                    if x.to_bits() != 0 {
+                        s -= *x;
+                        *x = 0.0;
+                    }
+                }
+                clipped += s;
             }
         }
-        self.timers.add(Phase::Positivity, t);
-        let mut clipped = 0.0;
-        for &(bad, c) in &self.chunk_clip {
-            if let Some(cell) = bad {
-                return Err(cell);
-            }
-            clipped += c;
+        if let Some(cell) = bad {
+            return Err(cell);
         }
         self.clipped_volume += clipped;
         Ok(())
     }
+}
 
-    fn apply_friction(&mut self, dt: f64) {
-        let Friction::Manning(n) = &self.statics.friction else {
-            return;
-        };
-        let (g, dry) = (self.opts.g, self.opts.dry_depth);
-        let st = &mut self.state;
-        let f = |((h, hu), (hv, n)): ((&f64, &mut f64), (&mut f64, &f64))| {
-            if *h > dry {
-                let speed = (*hu * *hu + *hv * *hv).sqrt() / h;
-                let k = 1.0 + dt * g * n * n * speed / h.powf(4.0 / 3.0);
-                *hu /= k;
-                *hv /= k;
-            }
-        };
-        if self.opts.parallel {
-            st.h.par_iter()
-                .zip(st.hu.par_iter_mut())
-                .zip(st.hv.par_iter_mut().zip(n.par_iter()))
-                .for_each(f);
-        } else {
-            st.h.iter()
-                .zip(st.hu.iter_mut())
-                .zip(st.hv.iter_mut().zip(n.iter()))
-                .for_each(f);
-        }
-    }
+/// Update kinds of [`ShallowWaterSolver::phase_update`].
+const UPDATE_EULER: u8 = 0;
+const UPDATE_HEUN: u8 = 1;
+const UPDATE_HANCOCK: u8 = 2;
 
-    /// Compute the residual R(state) into `self.res` (dq/dt per cell) and the boundary
+/// Per-unit outcome of an update phase.
+#[derive(Debug, Clone, Copy)]
+struct UnitCheck {
+    /// first bad cell of the unit ([`NO_CELL`]: none)
+    bad: usize,
+    /// cells clipped to zero depth
+    clips: u32,
+}
 
-    /// Compute the residual R(state) into `self.res` (dq/dt per cell), the largest cell
-    /// rate 3 max_e l_e s_e / |T| into `self.max_rate`, and the boundary fluxes per tag into
-    /// `stage_flux` (m³/s, positive into the domain).
-    fn residual(&mut self, time: f64) {
-        let t = Instant::now();
-        self.reconstruct();
-        let t = self.timers.add(Phase::Reconstruct, t);
-        self.edge_fluxes();
-        let t = self.timers.add(Phase::EdgeFluxes, t);
-        self.boundary_fluxes(time);
-        let t = self.timers.add(Phase::Boundaries, t);
-        self.gather();
-        self.timers.add(Phase::Sources, t);
-    }
+/// No cell.
+const NO_CELL: usize = usize::MAX;
 
-    /// Primitive values of every cell, then (second order) the limited reconstruction at
-    /// the three edge midpoints and the cell's bed-slope source.
-    fn reconstruct(&mut self) {
-        let (dry, par) = (self.opts.dry_depth, self.opts.parallel);
-        let st = &self.state;
-        let bed = &self.statics.bed;
-        let fp = |(i, p): (usize, &mut Prim)| {
-            let h = st.h[i];
-            let (u, v) = if h > dry {
-                (st.hu[i] / h, st.hv[i] / h)
-            } else {
-                (0.0, 0.0)
-            };
-            *p = [h + bed[i], h, u, v];
-        };
-        if par {
-            self.prim.par_iter_mut().enumerate().for_each(fp);
-        } else {
-            self.prim.iter_mut().enumerate().for_each(fp);
-        }
-        if self.opts.order == Order::First {
-            return;
-        }
-        let k = ReconstructConsts {
-            geom: &self.cell_geom,
-            prim: &self.prim,
-            area: &self.mesh.cell_area,
-            dry,
-            g: self.opts.g,
-            venkat_k: limiter_lanes(self.opts.limiter),
-            avx2: self.avx2,
-        };
-        if self.hancock() {
-            let chunk = |(i, ((side, src), pred)): (
-                usize,
-                ((&mut [[SideValue; 3]], &mut [[f64; 2]]), &mut [Pred]),
-            )| { k.run::<true>(i * CELL_CHUNK, side, src, pred) };
-            if par {
-                self.side
-                    .par_chunks_mut(CELL_CHUNK)
-                    .zip(self.src.par_chunks_mut(CELL_CHUNK))
-                    .zip(self.pred.par_chunks_mut(CELL_CHUNK))
-                    .enumerate()
-                    .for_each(chunk);
-            } else {
-                self.side
-                    .chunks_mut(CELL_CHUNK)
-                    .zip(self.src.chunks_mut(CELL_CHUNK))
-                    .zip(self.pred.chunks_mut(CELL_CHUNK))
-                    .enumerate()
-                    .for_each(chunk);
-            }
-            return;
-        }
-        let chunk = |(i, (side, src)): (usize, (&mut [[SideValue; 3]], &mut [[f64; 2]]))| {
-            k.run::<false>(i * CELL_CHUNK, side, src, &mut [])
-        };
-        if par {
-            self.side
-                .par_chunks_mut(CELL_CHUNK)
-                .zip(self.src.par_chunks_mut(CELL_CHUNK))
-                .enumerate()
-                .for_each(chunk);
-        } else {
-            self.side
-                .chunks_mut(CELL_CHUNK)
-                .zip(self.src.chunks_mut(CELL_CHUNK))
-                .enumerate()
-                .for_each(chunk);
-        }
-    }
+/// Primitive values `[η, h, u, v]` of a cell (velocity zero where dry).
+#[inline(always)]
+fn prim_of(h: f64, hu: f64, hv: f64, bed: f64, dry: f64) -> Prim {
+    let (u, v) = if h > dry {
+        (hu / h, hv / h)
+    } else {
+        (0.0, 0.0)
+    };
+    [h + bed, h, u, v]
+}
 
-    fn edge_fluxes(&mut self) {
-        let ni = self.mesh.n_interior;
-        let k = EdgeConsts {
-            geom: &self.edge_geom[..ni],
-            prim: &self.prim,
-            bed: &self.statics.bed,
-            side: self.side.as_flattened(),
-            second: self.opts.order == Order::Second,
-            flux: self.opts.flux,
-            g: self.opts.g,
-            avx2: self.avx2,
-        };
-        let out = &mut self.edge[..ni];
-        let chunk = |(i, o): (usize, &mut [EdgeFlux])| k.run(i * EDGE_CHUNK, o);
-        if self.opts.parallel {
-            out.par_chunks_mut(EDGE_CHUNK).enumerate().for_each(chunk);
-        } else {
-            out.chunks_mut(EDGE_CHUNK).enumerate().for_each(chunk);
-        }
-    }
-
-    fn boundary_fluxes(&mut self, time: f64) {
-        let m = self.mesh;
-        let second = self.opts.order == Order::Second;
-        let (g, flux) = (self.opts.g, self.opts.flux);
-        for s in self.stage_flux.iter_mut() {
-            *s = 0.0;
-        }
-        let side = self.side.as_flattened();
-        for e in m.n_interior..m.n_edges() {
-            let tag = m.boundary_tag_of(e);
-            let eg = &self.edge_geom[e];
-            let c = eg.cells[0] as usize;
-            let value = if second {
-                side[eg.slots[0] as usize]
-            } else {
-                let p = &self.prim[c];
-                [p[H], self.statics.bed[c], p[U], p[V]]
-            };
-            let (sin, ghost) = self.boundary_states(e, value, time);
-            let n = eg.n;
-            let fl = flux.eval(&sin, &ghost, g);
-            let l = eg.l;
-            let mom = [
-                l * (fl.mom_n * n[0] - fl.mom_t * n[1]),
-                l * (fl.mom_n * n[1] + fl.mom_t * n[0]),
-            ];
-            self.edge[e] = EdgeFlux {
-                mass: l * fl.mass,
-                mom_first: mom,
-                mom_second: mom,
-                rate: l * fl.speed,
-            };
-            self.stage_flux[tag] -= l * fl.mass;
-        }
-    }
-
-    /// Inner state (rotated to the normal of boundary edge `e`) of the cell value
-    /// `[h, b, u, v]` at the edge, and the ghost state of the edge's boundary condition at
-    /// `time`.
-    fn boundary_states(&self, e: usize, value: SideValue, time: f64) -> (Sw1d, Sw1d) {
-        let tag = self.mesh.boundary_tag_of(e);
-        let [h, b, u, v] = value;
-        let n = self.edge_geom[e].n;
-        let un = u * n[0] + v * n[1];
-        let ut = -u * n[1] + v * n[0];
-        let sin = Sw1d { h, un, ut };
-        let ghost = match &self.boundaries[tag] {
-            BoundaryCondition::Wall => Sw1d { h, un: -un, ut },
-            BoundaryCondition::Open => sin,
-            BoundaryCondition::Stage(series) => Sw1d {
-                h: (series.at(time) - b).max(0.0),
-                un,
-                ut,
-            },
-            BoundaryCondition::Inflow(series) => {
-                let q = series.at(time) / self.tag_length[tag];
-                if q > 0.0 {
-                    let hb = inflow_ghost_depth(q, h, un, self.opts.g);
-                    Sw1d {
-                        h: hb,
-                        un: -q / hb,
-                        ut: 0.0,
-                    }
-                } else {
-                    Sw1d { h, un: -un, ut }
-                }
-            }
-        };
-        (sin, ghost)
-    }
-
-    /// Cell gather of the edge records (fixed local edge order: bitwise reproducible) plus
-    /// the bed-slope source; also the largest cell rate for the time step.
-    fn gather(&mut self) {
-        let (links, edge, src) = (&self.cell_links, &self.edge, &self.src);
-        let area = &self.mesh.cell_area;
-        let second = self.opts.order == Order::Second;
-        let f = |c: usize| -> ([f64; 3], f64) {
-            // the records of edges shared with cells ahead were written long ago: fetch
-            // them early (the gather is otherwise bound by these cache misses)
-            if let Some(ahead) = links.get(c + GATHER_PREFETCH) {
-                for &e in &ahead.edges {
-                    if let Some(r) = edge.get(e as usize) {
-                        prefetch(r);
-                    }
-                }
-            }
-            let lk = &links[c];
-            let mut r = [0.0; 3];
-            let mut rate: f64 = 0.0;
-            for k in 0..3 {
-                let ef = &edge[lk.edges[k] as usize];
-                if lk.first & (1 << k) != 0 {
-                    r[0] -= ef.mass;
-                    r[1] -= ef.mom_first[0];
-                    r[2] -= ef.mom_first[1];
-                } else {
-                    r[0] += ef.mass;
-                    r[1] += ef.mom_second[0];
-                    r[2] += ef.mom_second[1];
-                }
-                rate = fmax(rate, ef.rate);
-            }
-            if second {
-                r[1] += src[c][0];
-                r[2] += src[c][1];
-            }
-            let a = area[c];
-            let inv = 1.0 / a;
-            ([r[0] * inv, r[1] * inv, r[2] * inv], 3.0 * rate / a)
-        };
-        let res = &mut self.res;
-        self.max_rate = if self.opts.parallel {
-            res.h
-                .par_iter_mut()
-                .zip(res.hu.par_iter_mut())
-                .zip(res.hv.par_iter_mut())
-                .enumerate()
-                .map(|(c, ((a, b), d))| {
-                    let (r, rate) = f(c);
-                    (*a, *b, *d) = (r[0], r[1], r[2]);
-                    rate
-                })
-                .reduce(|| 0.0, f64::max)
-        } else {
-            res.h
-                .iter_mut()
-                .zip(res.hu.iter_mut())
-                .zip(res.hv.iter_mut())
-                .enumerate()
-                .map(|(c, ((a, b), d))| {
-                    let (r, rate) = f(c);
-                    (*a, *b, *d) = (r[0], r[1], r[2]);
-                    rate
-                })
-                .fold(0.0, f64::max)
-        };
+/// Implicit Manning friction of one cell (cannot reverse the flow).
+#[inline(always)]
+fn friction_cell(h: f64, hu: &mut f64, hv: &mut f64, n: f64, dt: f64, g: f64, dry: f64) {
+    if h > dry {
+        let speed = (*hu * *hu + *hv * *hv).sqrt() / h;
+        let k = 1.0 + dt * g * n * n * speed / h.powf(4.0 / 3.0);
+        *hu /= k;
+        *hv /= k;
     }
 }
 
+/// Outcome of the positivity check of one cell.
+enum Clean {
+    /// non-finite, or negative beyond round-off
+    Bad,
+    /// a round-off negative depth set to 0; the value is h·|T| before (≤ 0)
+    Clipped(f64),
+    /// unchanged, or dry and stopped
+    Kept,
+}
+
+/// Positivity of one cell: a depth negative beyond round-off (relative to the depth at the
+/// start of the step) or a non-finite value is bad; round-off negatives are set to 0; a dry
+/// cell loses its velocity.
+#[inline(always)]
+fn clean_cell(h: &mut f64, hu: &mut f64, hv: &mut f64, q0h: f64, area: f64, dry: f64) -> Clean {
+    if !(h.is_finite() && hu.is_finite() && hv.is_finite()) {
+        return Clean::Bad;
+    }
+    let mut out = Clean::Kept;
+    if *h < 0.0 {
+        // round-off relative to the depths around
+        let scale = q0h.max(1e-3);
+        if *h < -1e-10 * scale {
+            return Clean::Bad;
+        }
+        out = Clean::Clipped(*h * area);
+        *h = 0.0;
+    }
+    if *h <= dry {
+        *hu = 0.0;
+        *hv = 0.0;
+    }
+    out
+}
+
+/// The MUSCL–Hancock predictor on a range of cells (see
+/// [`ShallowWaterSolver::phase_predict`]); returns the number of fallbacks.
+#[inline(always)]
+fn predict_cells(
+    side: &mut [[SideValue; 3]],
+    src: &mut [[f64; 2]],
+    pred: &[Pred],
+    half: f64,
+) -> u64 {
+    let mut fallbacks = 0u64;
+    for ((sd, sr), pr) in side.iter_mut().zip(src.iter_mut()).zip(pred) {
+        let dh = half * pr[0];
+        let (du, dv) = (half * pr[1], half * pr[2]);
+        if sd[0][H_SIDE] + dh >= 0.0 && sd[1][H_SIDE] + dh >= 0.0 && sd[2][H_SIDE] + dh >= 0.0 {
+            for v in sd.iter_mut() {
+                v[H_SIDE] += dh;
+                v[U_SIDE] += du;
+                v[V_SIDE] += dv;
+            }
+            sr[0] += dh * pr[3];
+            sr[1] += dh * pr[4];
+        } else {
+            fallbacks += 1;
+        }
+    }
+    fallbacks
+}
+
+/// Everything the gather of one cell reads.
+#[derive(Clone, Copy)]
+struct GatherConsts<'a> {
+    links: &'a [CellLinks],
+    edge: &'a [EdgeFlux],
+    src: &'a [[f64; 2]],
+    area: &'a [f64],
+    second: bool,
+}
+
+impl GatherConsts<'_> {
+    /// Residual `dq/dt` of cell `c` (its three edge records in the fixed local edge order,
+    /// plus the second-order bed-slope source) and its rate `3 max_e l_e s_e / |T|`.
+    #[inline(always)]
+    fn cell(&self, c: usize) -> ([f64; 3], f64) {
+        let (links, edge) = (self.links, self.edge);
+        // the records of edges shared with cells ahead were written long ago: fetch
+        // them early (the gather is otherwise bound by these cache misses)
+        if let Some(ahead) = links.get(c + GATHER_PREFETCH) {
+            for &e in &ahead.edges {
+                if let Some(r) = edge.get(e as usize) {
+                    prefetch(r);
+                }
+            }
+        }
+        let lk = &links[c];
+        let mut r = [0.0; 3];
+        let mut rate: f64 = 0.0;
+        for k in 0..3 {
+            let ef = &edge[lk.edges[k] as usize];
+            if lk.first & (1 << k) != 0 {
+                r[0] -= ef.mass;
+                r[1] -= ef.mom_first[0];
+                r[2] -= ef.mom_first[1];
+            } else {
+                r[0] += ef.mass;
+                r[1] += ef.mom_second[0];
+                r[2] += ef.mom_second[1];
+            }
+            rate = fmax(rate, ef.rate);
+        }
+        if self.second {
+            r[1] += self.src[c][0];
+            r[2] += self.src[c][1];
+        }
+        let a = self.area[c];
+        let inv = 1.0 / a;
+        ([r[0] * inv, r[1] * inv, r[2] * inv], 3.0 * rate / a)
+    }
+}
+
+/// Everything the boundary edges read.
+struct BoundaryCtx<'a> {
+    mesh: &'a Mesh,
+    boundaries: &'a [BoundaryCondition],
+    edge_geom: &'a [EdgeGeom],
+    tag_length: &'a [f64],
+    g: f64,
+}
+
+/// Records of the boundary edges (`out[e − n_interior]`) and the boundary fluxes per tag
+/// into `stage_flux` (m³/s, positive into the domain), at `time`, from the values the
+/// interior edge loop `k` reads (side values or primitive values).
+fn boundary_records(
+    bc: &BoundaryCtx,
+    k: &EdgeConsts,
+    time: f64,
+    out: &mut [EdgeFlux],
+    stage_flux: &mut [f64],
+) {
+    let m = bc.mesh;
+    let ni = m.n_interior;
+    for s in stage_flux.iter_mut() {
+        *s = 0.0;
+    }
+    for e in ni..m.n_edges() {
+        let tag = m.boundary_tag_of(e);
+        let eg = &bc.edge_geom[e];
+        let c = eg.cells[0] as usize;
+        let value = if k.second {
+            k.side[eg.slots[0] as usize]
+        } else {
+            let p = &k.prim[c];
+            [p[H], k.bed[c], p[U], p[V]]
+        };
+        let (sin, ghost) = boundary_states(bc, e, value, time);
+        let n = eg.n;
+        let fl = k.flux.eval(&sin, &ghost, k.g);
+        let l = eg.l;
+        let mom = [
+            l * (fl.mom_n * n[0] - fl.mom_t * n[1]),
+            l * (fl.mom_n * n[1] + fl.mom_t * n[0]),
+        ];
+        out[e - ni] = EdgeFlux {
+            mass: l * fl.mass,
+            mom_first: mom,
+            mom_second: mom,
+            rate: l * fl.speed,
+        };
+        stage_flux[tag] -= l * fl.mass;
+    }
+}
+
+/// Inner state (rotated to the normal of boundary edge `e`) of the cell value
+/// `[h, b, u, v]` at the edge, and the ghost state of the edge's boundary condition at
+/// `time`.
+fn boundary_states(bc: &BoundaryCtx, e: usize, value: SideValue, time: f64) -> (Sw1d, Sw1d) {
+    let tag = bc.mesh.boundary_tag_of(e);
+    let [h, b, u, v] = value;
+    let n = bc.edge_geom[e].n;
+    let un = u * n[0] + v * n[1];
+    let ut = -u * n[1] + v * n[0];
+    let sin = Sw1d { h, un, ut };
+    let ghost = match &bc.boundaries[tag] {
+        BoundaryCondition::Wall => Sw1d { h, un: -un, ut },
+        BoundaryCondition::Open => sin,
+        BoundaryCondition::Stage(series) => Sw1d {
+            h: (series.at(time) - b).max(0.0),
+            un,
+            ut,
+        },
+        BoundaryCondition::Inflow(series) => {
+            let q = series.at(time) / bc.tag_length[tag];
+            if q > 0.0 {
+                let hb = inflow_ghost_depth(q, h, un, bc.g);
+                Sw1d {
+                    h: hb,
+                    un: -q / hb,
+                    ut: 0.0,
+                }
+            } else {
+                Sw1d { h, un: -un, ut }
+            }
+        }
+    };
+    (sin, ghost)
+}
 /// How many cells ahead the gather prefetches edge records.
 const GATHER_PREFETCH: usize = 12;
 
@@ -1457,48 +1712,6 @@ impl EdgeConsts<'_> {
     }
 }
 
-/// Cells per task of the state updates (one parallel region for the three variables).
-const UPDATE_CHUNK: usize = 2048;
-
-/// `state[k] = f(q0[k], state[k], r[k])` for the three variables, in one pass over fixed
-/// chunks (serially or with rayon; the same values either way).
-fn update3(
-    state: &mut SwState,
-    q0: &SwState,
-    r: &SwState,
-    par: bool,
-    f: impl Fn(f64, f64, f64) -> f64 + Sync,
-) {
-    let chunk = |(k, ((h, hu), hv)): (usize, ((&mut [f64], &mut [f64]), &mut [f64]))| {
-        let base = k * UPDATE_CHUNK;
-        let go = |s: &mut [f64], a: &[f64], b: &[f64]| {
-            for ((s, a), b) in s.iter_mut().zip(&a[base..]).zip(&b[base..]) {
-                *s = f(*a, *s, *b);
-            }
-        };
-        go(h, &q0.h, &r.h);
-        go(hu, &q0.hu, &r.hu);
-        go(hv, &q0.hv, &r.hv);
-    };
-    if par {
-        state
-            .h
-            .par_chunks_mut(UPDATE_CHUNK)
-            .zip(state.hu.par_chunks_mut(UPDATE_CHUNK))
-            .zip(state.hv.par_chunks_mut(UPDATE_CHUNK))
-            .enumerate()
-            .for_each(chunk);
-    } else {
-        state
-            .h
-            .chunks_mut(UPDATE_CHUNK)
-            .zip(state.hu.chunks_mut(UPDATE_CHUNK))
-            .zip(state.hv.chunks_mut(UPDATE_CHUNK))
-            .enumerate()
-            .for_each(chunk);
-    }
-}
-
 /// Which variables of a rejected cell state are bad: `"non-finite h, hu"`,
 /// `"negative depth h"`, ...
 pub fn describe_invalid(h: f64, hu: f64, hv: f64) -> String {
@@ -1512,16 +1725,6 @@ pub fn describe_invalid(h: f64, hu: f64, hv: f64) -> String {
     } else {
         format!("non-finite {}", non_finite.join(", "))
     }
-}
-
-/// state = q0 + dt r
-fn axpy(state: &mut SwState, q0: &SwState, r: &SwState, dt: f64, par: bool) {
-    update3(state, q0, r, par, |a, _, b| a + dt * b);
-}
-
-/// state = (q0 + state + dt r) / 2
-fn heun_finish(state: &mut SwState, q0: &SwState, r: &SwState, dt: f64, par: bool) {
-    update3(state, q0, r, par, |a, s, b| 0.5 * (a + s + dt * b));
 }
 
 /// `max(a, b)` for finite values: one `maxsd` (f64::max also orders NaNs, which costs

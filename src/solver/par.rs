@@ -1,0 +1,397 @@
+//! A team of threads that runs all the phases of one solver step inside ONE rayon region.
+//!
+//! A rayon parallel loop per pass costs a region per pass (6–12 per shallow-water step); at
+//! 10⁴ cells a pass lasts 10–50 µs, and a rayon worker that has gone to sleep between two
+//! regions takes 10–20 µs to wake on a KVM guest. A [`Team`] keeps its helpers between the
+//! phases of a step: they wait for the next phase spinning briefly, then yielding, then
+//! parked on a condition variable (the machine may be oversubscribed: a waiting helper must
+//! not hold a core while the thread it waits for is descheduled).
+//!
+//! Protocol ([`Team::run`], [`Team::phase`]):
+//! * the calling thread is the *leader*: it runs the step's serial code and publishes each
+//!   phase as `units` work units and a job `Fn(unit)`. The units are split into one
+//!   contiguous part per member (part `p` = units `p·n/T .. (p+1)·n/T`); every member
+//!   first takes the units of its own part in order (the same cells and edges land on the
+//!   same core phase after phase: cache locality), then steals what is left of the others;
+//! * every unit is handed out exactly once: a compare-and-swap on a per-part word tagged
+//!   with the phase number, so a job may write the unit's own range of an output through
+//!   [`SharedSlice`];
+//! * [`Team::phase`] returns when every unit of the phase is done: everything the phase
+//!   wrote is visible to the leader and to every later phase (release/acquire on the done
+//!   counter and on the phase words) — the phases are separated as by a barrier;
+//! * the helpers are tasks spawned into the current rayon pool. The leader never waits for a
+//!   helper to *arrive*: a helper that starts late (or only after the step: every worker
+//!   busy) finds the units taken, and the leader does all the work itself. So a step never
+//!   deadlocks whatever else the pool runs, and a team of one runs every job inline in unit
+//!   order, without any atomic operation (the serial path).
+//!
+//! Values never depend on which member ran a unit: the jobs write per-unit results that
+//! the leader reduces in unit order.
+
+use std::marker::PhantomData;
+use std::ops::Range;
+use std::sync::atomic::{AtomicBool, AtomicPtr, AtomicU64, AtomicUsize, Ordering};
+use std::sync::{Condvar, Mutex};
+use std::time::Duration;
+
+/// Bits of the unit index and of the part end in a part word (the top 16 bits tag the phase).
+const INDEX_BITS: u32 = 24;
+const INDEX_MASK: u64 = (1 << INDEX_BITS) - 1;
+const TAG_SHIFT: u32 = 2 * INDEX_BITS;
+const TAG_MASK: u64 = 0xffff;
+/// Most units one phase may have.
+pub(crate) const MAX_UNITS: usize = INDEX_MASK as usize;
+
+/// Busy-wait rounds (`spin_loop`, ≈ 10 µs in all) before a waiting member starts yielding.
+const SPIN_ROUNDS: u32 = 256;
+/// `yield_now` rounds before a waiting helper parks on the condition variable.
+const YIELD_ROUNDS: u32 = 64;
+/// Longest park before a helper looks again by itself (a safety net: wake-ups are sent).
+const PARK_TIMEOUT: Duration = Duration::from_millis(1);
+
+/// One phase word per part, on its own cache line (the members claim from different parts).
+#[repr(align(128))]
+struct PartWord(AtomicU64);
+
+/// The job of the current phase, on the leader's stack while the phase runs.
+struct JobRef<'a> {
+    job: &'a (dyn Fn(usize) + Sync),
+}
+
+/// A team of `members` threads (the caller and `members − 1` rayon tasks) running the
+/// phases of one step; see the module documentation. Reusable from step to step.
+pub(crate) struct Team {
+    members: usize,
+    parts: Box<[PartWord]>,
+    /// tag of the current phase (increases by one per phase, never reset)
+    epoch: AtomicU64,
+    /// units of the current phase done
+    done: AtomicUsize,
+    /// the current phase's job (dereferenced only after claiming a unit of the phase)
+    job: AtomicPtr<JobRef<'static>>,
+    /// the leader has left [`Team::run`]: helpers return
+    finished: AtomicBool,
+    /// helpers parked on `wake`
+    sleepers: AtomicUsize,
+    lock: Mutex<()>,
+    wake: Condvar,
+}
+
+impl Team {
+    /// A team of `members` (≥ 1) threads.
+    pub(crate) fn new(members: usize) -> Self {
+        let members = members.max(1);
+        Self {
+            members,
+            parts: (0..members).map(|_| PartWord(AtomicU64::new(0))).collect(),
+            epoch: AtomicU64::new(0),
+            done: AtomicUsize::new(0),
+            job: AtomicPtr::new(std::ptr::null_mut()),
+            finished: AtomicBool::new(true),
+            sleepers: AtomicUsize::new(0),
+            lock: Mutex::new(()),
+            wake: Condvar::new(),
+        }
+    }
+
+    /// Number of members.
+    pub(crate) fn members(&self) -> usize {
+        self.members
+    }
+
+    /// Run `leader` on the calling thread with the team's helpers spawned into the current
+    /// rayon pool (a team of one spawns nothing). `leader` publishes phases with
+    /// [`Self::phase`]; the helpers return once it has returned (or panicked).
+    pub(crate) fn run<R>(&self, leader: impl FnOnce(&Team) -> R) -> R {
+        if self.members == 1 {
+            return leader(self);
+        }
+        self.finished.store(false, Ordering::SeqCst);
+        rayon::in_place_scope(|s| {
+            for me in 1..self.members {
+                s.spawn(move |_| self.help(me));
+            }
+            /// Sets `finished` and wakes the helpers, also when the leader panics.
+            struct Finish<'a>(&'a Team);
+            impl Drop for Finish<'_> {
+                fn drop(&mut self) {
+                    self.0.finished.store(true, Ordering::SeqCst);
+                    self.0.wake_sleepers();
+                }
+            }
+            let _finish = Finish(self);
+            leader(self)
+        })
+    }
+
+    /// Run `job(k)` for every unit `k < units` on the team, and return when all are done.
+    /// Leader only (inside [`Self::run`]).
+    pub(crate) fn phase(&self, units: usize, job: &(dyn Fn(usize) + Sync)) {
+        self.phase_with(units, job, || ());
+    }
+
+    /// As [`Self::phase`], the leader first running `leader_first` (serial work of the
+    /// phase, e.g. the boundary edges) while the helpers start on the units.
+    pub(crate) fn phase_with(
+        &self,
+        units: usize,
+        job: &(dyn Fn(usize) + Sync),
+        leader_first: impl FnOnce(),
+    ) {
+        if self.members == 1 {
+            leader_first();
+            for k in 0..units {
+                job(k);
+            }
+            return;
+        }
+        assert!(units <= MAX_UNITS, "{units} work units in one phase");
+        let holder = JobRef { job };
+        // the helpers dereference the job only after claiming a unit of this phase, and
+        // this function returns only when every unit is done
+        self.job.store(
+            &holder as *const JobRef<'_> as *mut JobRef<'static>,
+            Ordering::Release,
+        );
+        self.done.store(0, Ordering::Relaxed);
+        let tag = self.epoch.load(Ordering::Relaxed).wrapping_add(1);
+        let m = self.members;
+        for (p, w) in self.parts.iter().enumerate() {
+            let (begin, end) = (p * units / m, (p + 1) * units / m);
+            w.0.store(pack(tag, begin, end), Ordering::Release);
+        }
+        self.epoch.store(tag, Ordering::SeqCst);
+        self.wake_sleepers();
+        leader_first();
+        self.work(0, tag);
+        let mut round = 0u32;
+        while self.done.load(Ordering::Acquire) != units {
+            backoff(&mut round);
+        }
+    }
+
+    /// Take units of phase `tag`: own part first, then the others'; run them.
+    fn work(&self, me: usize, tag: u64) {
+        for i in 0..self.members {
+            let part = (me + i) % self.members;
+            while let Some(k) = self.claim(part, tag) {
+                // SAFETY: a unit of phase `tag` was claimed, so the phase is not done and
+                // its leader still holds the job (stored before the part words, which the
+                // claim read with acquire).
+                let job = unsafe { &*self.job.load(Ordering::Acquire) };
+                (job.job)(k);
+                self.done.fetch_add(1, Ordering::Release);
+            }
+        }
+    }
+
+    /// Claim the next unit of `part` in phase `tag`, if any is left.
+    fn claim(&self, part: usize, tag: u64) -> Option<usize> {
+        let w = &self.parts[part].0;
+        let mut cur = w.load(Ordering::Acquire);
+        loop {
+            if cur >> TAG_SHIFT != tag & TAG_MASK {
+                return None;
+            }
+            let next = (cur >> INDEX_BITS) & INDEX_MASK;
+            if next >= cur & INDEX_MASK {
+                return None;
+            }
+            match w.compare_exchange_weak(
+                cur,
+                cur + (1 << INDEX_BITS),
+                Ordering::AcqRel,
+                Ordering::Acquire,
+            ) {
+                Ok(_) => return Some(next as usize),
+                Err(now) => cur = now,
+            }
+        }
+    }
+
+    /// Helper `me`: work on every phase published until the leader finishes.
+    fn help(&self, me: usize) {
+        let mut seen = None;
+        loop {
+            if self.finished.load(Ordering::Acquire) {
+                return;
+            }
+            let e = self.epoch.load(Ordering::Acquire);
+            if seen != Some(e) {
+                seen = Some(e);
+                self.work(me, e);
+                continue;
+            }
+            self.wait_for_phase(e);
+        }
+    }
+
+    /// Wait until a phase after `e` is published or the leader finished: spin, yield, park.
+    fn wait_for_phase(&self, e: u64) {
+        let ready =
+            || self.epoch.load(Ordering::SeqCst) != e || self.finished.load(Ordering::SeqCst);
+        let mut round = 0u32;
+        while round < SPIN_ROUNDS + YIELD_ROUNDS {
+            if ready() {
+                return;
+            }
+            backoff(&mut round);
+        }
+        let mut guard = self.lock.lock().unwrap_or_else(|p| p.into_inner());
+        self.sleepers.fetch_add(1, Ordering::SeqCst);
+        while !ready() {
+            guard = match self.wake.wait_timeout(guard, PARK_TIMEOUT) {
+                Ok((g, _)) => g,
+                Err(p) => p.into_inner().0,
+            };
+        }
+        self.sleepers.fetch_sub(1, Ordering::SeqCst);
+    }
+
+    /// Wake the parked helpers (after publishing a phase or finishing).
+    fn wake_sleepers(&self) {
+        if self.sleepers.load(Ordering::SeqCst) > 0 {
+            let _guard = self.lock.lock().unwrap_or_else(|p| p.into_inner());
+            self.wake.notify_all();
+        }
+    }
+}
+
+/// One round of waiting: `spin_loop` for the first [`SPIN_ROUNDS`], then `yield_now`.
+#[inline]
+fn backoff(round: &mut u32) {
+    if *round < SPIN_ROUNDS {
+        for _ in 0..16 {
+            std::hint::spin_loop();
+        }
+    } else {
+        std::thread::yield_now();
+    }
+    *round = round.saturating_add(1);
+}
+
+/// Phase word: tag (16 bits), next unit (24 bits), end of the part (24 bits).
+fn pack(tag: u64, next: usize, end: usize) -> u64 {
+    ((tag & TAG_MASK) << TAG_SHIFT) | ((next as u64) << INDEX_BITS) | end as u64
+}
+
+/// The units `0..units` of a phase over `len` items in units of `size`: item range of
+/// unit `k`.
+#[inline]
+pub(crate) fn unit_range(k: usize, size: usize, len: usize) -> Range<usize> {
+    let begin = k * size;
+    begin..(begin + size).min(len)
+}
+
+/// A mutable slice shared by the members of a [`Team`], each writing the ranges of the
+/// units it claimed (every unit is handed out once per phase, so the ranges are disjoint).
+pub(crate) struct SharedSlice<'a, T> {
+    ptr: *mut T,
+    len: usize,
+    _borrow: PhantomData<&'a mut [T]>,
+}
+
+// SAFETY: it hands out `&mut` to disjoint ranges only (see `range_mut`); T values move
+// between threads like through `&mut [T]` split with `chunks_mut`.
+unsafe impl<T: Send> Sync for SharedSlice<'_, T> {}
+// SAFETY: as for `&mut [T]`.
+unsafe impl<T: Send> Send for SharedSlice<'_, T> {}
+
+impl<'a, T> SharedSlice<'a, T> {
+    /// Share `s` for one phase.
+    pub(crate) fn new(s: &'a mut [T]) -> Self {
+        Self {
+            ptr: s.as_mut_ptr(),
+            len: s.len(),
+            _borrow: PhantomData,
+        }
+    }
+
+    /// The elements `r` (bounds-checked).
+    ///
+    /// # Safety
+    /// No other reference to any element of `r` may be alive while the result is: call it
+    /// only for the range of a unit the caller claimed, once.
+    #[allow(clippy::mut_from_ref)]
+    pub(crate) unsafe fn range_mut(&self, r: Range<usize>) -> &mut [T] {
+        assert!(r.start <= r.end && r.end <= self.len, "range out of bounds");
+        // SAFETY: in bounds (checked); exclusive by the caller's contract.
+        unsafe { std::slice::from_raw_parts_mut(self.ptr.add(r.start), r.end - r.start) }
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use std::sync::atomic::AtomicU32;
+
+    /// Every unit of every phase runs exactly once, the phases are ordered (each phase reads
+    /// what the previous one wrote, across units), for teams of 1, 2 and 4 in pools of as
+    /// many threads, and for a team of 4 in a pool of 1 (the helpers cannot run during the
+    /// step: the leader does all the work).
+    #[test]
+    fn every_unit_once_and_phases_ordered() {
+        for (members, pool_threads) in [(1, 1), (2, 2), (4, 4), (4, 1), (2, 4)] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(pool_threads)
+                .build()
+                .unwrap();
+            let team = Team::new(members);
+            let n = 1000;
+            let mut a = vec![0u64; n];
+            let mut b = vec![0u64; n];
+            let runs: Vec<AtomicU32> = (0..n).map(|_| AtomicU32::new(0)).collect();
+            pool.install(|| {
+                for step in 0..20u64 {
+                    team.run(|team| {
+                        for phase in 0..10u64 {
+                            let units = 1 + (phase as usize * 37 + step as usize) % 97;
+                            let size = n.div_ceil(units);
+                            // phase: b[i] = a[n-1-i] + 1 (reads other units' items), a ← b
+                            {
+                                let out = SharedSlice::new(&mut b);
+                                let a = &a;
+                                let runs = &runs;
+                                team.phase(units, &|k| {
+                                    runs[k].fetch_add(1, Ordering::Relaxed);
+                                    let r = unit_range(k, size, n);
+                                    // SAFETY: unit k is handed out once
+                                    let o = unsafe { out.range_mut(r.clone()) };
+                                    for (o, i) in o.iter_mut().zip(r) {
+                                        *o = a[n - 1 - i] + 1;
+                                    }
+                                });
+                            }
+                            for (k, r) in runs.iter().enumerate() {
+                                let want = u32::from(k < units);
+                                assert_eq!(r.swap(0, Ordering::Relaxed), want, "unit {k}");
+                            }
+                            a.copy_from_slice(&b);
+                        }
+                    });
+                }
+            });
+            // 200 phases, each adding one
+            assert!(a.iter().all(|&x| x == 200), "{members} members");
+        }
+    }
+
+    /// A panicking leader does not hang the helpers: the panic reaches the caller.
+    #[test]
+    fn leader_panic_propagates() {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        let team = Team::new(2);
+        let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+            pool.install(|| {
+                team.run(|team| {
+                    team.phase(4, &|_| {});
+                    panic!("leader fails");
+                })
+            })
+        }));
+        assert!(r.is_err());
+    }
+}
