@@ -345,8 +345,8 @@ mod tests {
                 for step in 0..20u64 {
                     team.run(|team| {
                         for phase in 0..10u64 {
-                            let units = 1 + (phase as usize * 37 + step as usize) % 97;
-                            let size = n.div_ceil(units);
+                            let size = 1 + (phase as usize * 37 + step as usize) % 97;
+                            let units = n.div_ceil(size);
                             // phase: b[i] = a[n-1-i] + 1 (reads other units' items), a ← b
                             {
                                 let out = SharedSlice::new(&mut b);

@@ -2139,4 +2139,100 @@ mod tests {
         }
         assert!(checked > n / 2, "{checked} of {n} cells checked");
     }
+
+    /// The fused update's positivity pass: round-off negative depths are clipped and their
+    /// volume booked as the chunked sum (per [`POSITIVITY_CHUNK`] cells, then over chunks)
+    /// bit for bit, the first bad cell is the lowest-numbered one, serially and on 2 and 3
+    /// threads.
+    #[test]
+    fn update_clips_and_rejects_as_the_chunked_reference() {
+        let (m, _) =
+            Mesh::build(&MeshSource::rectangle(0.0, 0.0, 10.0, 10.0, 50, 50, 0.0)).unwrap();
+        let n = m.n_cells();
+        assert!(n > 2 * POSITIVITY_CHUNK, "{n} cells");
+        let dt = 0.25;
+        // q = q0 + dt r: round-off negatives on every 7th cell, a tiny depth elsewhere
+        let q0h: Vec<f64> = (0..n).map(|c| 1e-3 * (1.0 + (c % 5) as f64)).collect();
+        let r: Vec<f64> = (0..n)
+            .map(|c| {
+                let target = if c % 7 == 0 {
+                    -1e-15 * (1 + c % 11) as f64
+                } else {
+                    1e-4
+                };
+                (target - q0h[c]) / dt
+            })
+            .collect();
+        // the reference: the former check_and_clean on the same values
+        let mut want = 0.0;
+        for (k, chunk) in (0..n)
+            .collect::<Vec<_>>()
+            .chunks(POSITIVITY_CHUNK)
+            .enumerate()
+        {
+            let mut s = 0.0;
+            for &c in chunk {
+                let h = q0h[c] + dt * r[c];
+                assert_eq!(k, c / POSITIVITY_CHUNK);
+                if h < 0.0 {
+                    s -= h * m.cell_area[c];
+                }
+            }
+            want += s;
+        }
+        assert!(want > 0.0);
+        for (threads, bad) in [
+            (1, None),
+            (2, None),
+            (3, None),
+            (1, Some([2500, 77])),
+            (2, Some([2500, 77])),
+            (3, Some([2500, 77])),
+        ] {
+            let opts = SchemeOptions {
+                order: Order::First,
+                parallel: threads > 1,
+                ..Default::default()
+            };
+            let bcs = vec![BoundaryCondition::Wall; m.boundary_tags.len()];
+            let statics = StaticFields {
+                bed: vec![0.0; n],
+                friction: Friction::None,
+            };
+            let mut s = ShallowWaterSolver::new(&m, statics, bcs, opts, SwState::zeros(n));
+            s.q0.h.copy_from_slice(&q0h);
+            s.res1.h.copy_from_slice(&r);
+            if let Some(cells) = bad {
+                for c in cells {
+                    s.res1.h[c] = -1.0; // far below round-off
+                }
+            }
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let out = pool.install(|| {
+                s.with_team(|s, team| s.phase_update::<UPDATE_EULER>(team, dt, true, false))
+            });
+            match bad {
+                None => {
+                    assert_eq!(out, Ok(()));
+                    assert_eq!(
+                        s.clipped_volume.to_bits(),
+                        want.to_bits(),
+                        "{threads} threads"
+                    );
+                    assert!(s.state.h.iter().all(|&h| h >= 0.0));
+                }
+                Some(_) => {
+                    assert_eq!(out, Err(77), "{threads} threads");
+                    assert_eq!(s.clipped_volume, 0.0);
+                }
+            }
+            assert!(
+                s.clip.iter().all(|&x| x.to_bits() == 0),
+                "clip scratch reset"
+            );
+        }
+    }
 }
