@@ -60,7 +60,13 @@
 //! positivity proof of the CFL ≤ 1 step does not carry over.
 //!
 //! Parallelism: the edge loop writes one record per edge and the cell loop gathers its three
-//! edges in a fixed order, so the serial and the rayon paths give **bitwise identical** results.
+//! edges in a fixed order, so the serial and the parallel paths give **bitwise identical**
+//! results. A whole step is ONE parallel region ([`ShallowWaterSolver::step`], the team of
+//! src/solver/par.rs) of fused phases — 4 per step at first order, 6 for MUSCL–Hancock, 8
+//! for SSP-RK2 (was one rayon region per pass: 5, 8 and 12, plus one for friction, with
+//! serial gaps between them) — over fixed units of cells and edges; every reduction (rate,
+//! clipped volume, first bad cell, predictor fallbacks, boundary fluxes per tag) is made in
+//! unit or edge order, so no value depends on the thread count.
 //!
 //! Performance layout (docs/performance.md): the geometry the kernels need is precomputed
 //! per solver (least-squares weights, midpoint offsets, neighbours, gather links); the
@@ -233,7 +239,10 @@ pub struct StaticFields {
     pub friction: Friction,
 }
 
-/// The named phases of one step, timed separately.
+/// The named phases of one step, timed separately. The state update, friction and
+/// positivity run fused in one pass over the cells (and, in the last stage of SSP-RK2 and of
+/// MUSCL–Hancock, with the gather): that pass is booked under [`Phase::Sources`], so
+/// [`Phase::Friction`] and [`Phase::Positivity`] stay at zero.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Phase {
     /// gradients and limiters
@@ -1456,9 +1465,9 @@ fn prefetch<T>(r: &T) {
 /// How many cells ahead the reconstruction prefetches the neighbours' primitive values.
 const RECONSTRUCT_PREFETCH: usize = 8;
 
-/// Cells per task of the reconstruction (the split does not change any value).
+/// Cells per work unit of the cell phases of a step (the split does not change any value).
 const CELL_CHUNK: usize = 512;
-/// Edges per task of the edge-flux loop (the split does not change any value).
+/// Interior edges per work unit of the edge phases (the split does not change any value).
 const EDGE_CHUNK: usize = 1024;
 
 /// Whether the CPU runs AVX2 (x86-64; checked once per solver). The AVX2 copies of the
