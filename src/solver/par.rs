@@ -42,8 +42,9 @@ const TAG_MASK: u64 = 0xffff;
 /// Most units one phase may have.
 pub(crate) const MAX_UNITS: usize = INDEX_MASK as usize;
 
-/// Busy-wait rounds (`spin_loop`, ≈ 10 µs in all) before a waiting member starts yielding.
-const SPIN_ROUNDS: u32 = 256;
+/// Busy-wait rounds (16 `spin_loop` hints each: some 30–60 µs in all on a recent Xeon, where
+/// PAUSE takes about 140 cycles) before a waiting member starts yielding.
+const SPIN_ROUNDS: u32 = 64;
 /// `yield_now` rounds before a waiting helper parks on the condition variable.
 const YIELD_ROUNDS: u32 = 64;
 /// Longest park before a helper looks again by itself (a safety net: wake-ups are sent).
