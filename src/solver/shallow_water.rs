@@ -162,7 +162,8 @@ pub struct SchemeOptions {
     pub dry_depth: f64,
     /// gravity (m/s²)
     pub g: f64,
-    /// use rayon for the loops
+    /// run each step on all threads of the current rayon pool (one parallel region per
+    /// step, src/solver/par.rs); `false`: serially, the same values bit for bit
     pub parallel: bool,
 }
 
