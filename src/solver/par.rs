@@ -28,8 +28,10 @@
 //! Values never depend on which member ran a unit: the jobs write per-unit results that
 //! the leader reduces in unit order.
 
+use std::any::Any;
 use std::marker::PhantomData;
 use std::ops::Range;
+use std::panic::{self, AssertUnwindSafe};
 use std::sync::atomic::{AtomicBool, AtomicPtr, AtomicU64, AtomicUsize, Ordering};
 use std::sync::{Condvar, Mutex};
 use std::time::Duration;
@@ -163,16 +165,24 @@ impl Team {
         }
         self.epoch.store(tag, Ordering::SeqCst);
         self.wake_sleepers();
-        leader_first();
-        self.work(0, tag);
+        // a panic (here or in a unit) is raised only once every unit is done: until then
+        // the helpers may still use the job and what it borrows from this stack
+        let first = panic::catch_unwind(AssertUnwindSafe(leader_first)).err();
+        let in_unit = self.work(0, tag);
         let mut round = 0u32;
         while self.done.load(Ordering::Acquire) != units {
             backoff(&mut round);
         }
+        if let Some(p) = first.or(in_unit) {
+            panic::resume_unwind(p);
+        }
     }
 
-    /// Take units of phase `tag`: own part first, then the others'; run them.
-    fn work(&self, me: usize, tag: u64) {
+    /// Take units of phase `tag`: own part first, then the others'; run them. A unit that
+    /// panics still counts as done (so nobody waits for it forever) and the first panic is
+    /// returned, once no unit is left to take.
+    fn work(&self, me: usize, tag: u64) -> Option<Box<dyn Any + Send>> {
+        let mut failure = None;
         for i in 0..self.members {
             let part = (me + i) % self.members;
             while let Some(k) = self.claim(part, tag) {
@@ -180,10 +190,14 @@ impl Team {
                 // its leader still holds the job (stored before the part words, which the
                 // claim read with acquire).
                 let job = unsafe { &*self.job.load(Ordering::Acquire) };
-                (job.job)(k);
+                let r = panic::catch_unwind(AssertUnwindSafe(|| (job.job)(k)));
                 self.done.fetch_add(1, Ordering::Release);
+                if let Err(p) = r {
+                    failure.get_or_insert(p);
+                }
             }
         }
+        failure
     }
 
     /// Claim the next unit of `part` in phase `tag`, if any is left.
@@ -220,7 +234,11 @@ impl Team {
             let e = self.epoch.load(Ordering::Acquire);
             if seen != Some(e) {
                 seen = Some(e);
-                self.work(me, e);
+                if let Some(p) = self.work(me, e) {
+                    // the leader re-raises its own; this one reaches the caller through
+                    // the rayon scope
+                    panic::resume_unwind(p);
+                }
                 continue;
             }
             self.wait_for_phase(e);
@@ -374,6 +392,34 @@ mod tests {
             });
             // 200 phases, each adding one
             assert!(a.iter().all(|&x| x == 200), "{members} members");
+        }
+    }
+
+    /// A job panicking in one unit (on whichever member runs it) does not hang the team:
+    /// the other units still run (teams of 2 and 4), and the panic reaches the caller.
+    #[test]
+    fn unit_panic_propagates() {
+        for threads in [1, 2, 4] {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let team = Team::new(threads);
+            let ran = AtomicU32::new(0);
+            let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
+                pool.install(|| {
+                    team.run(|team| {
+                        team.phase(40, &|k| {
+                            ran.fetch_add(1, Ordering::Relaxed);
+                            assert!(k != 7, "unit 7 fails");
+                        });
+                    })
+                })
+            }));
+            assert!(r.is_err(), "{threads} threads");
+            // a team of one runs inline and stops at the panic, like a serial loop
+            let want = if threads == 1 { 8 } else { 40 };
+            assert_eq!(ran.load(Ordering::Relaxed), want, "{threads} threads");
         }
     }
 
