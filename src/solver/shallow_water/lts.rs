@@ -63,9 +63,10 @@
 
 use rayon::prelude::*;
 
+use super::super::par::SharedSlice;
 use super::{
-    fmax, hydrostatic_flux, EdgeFlux, Friction, Phase, Prim, ShallowWaterSolver, StepError, H,
-    POSITIVITY_CHUNK, U, V,
+    boundary_states, fmax, hydrostatic_flux, BoundaryCtx, EdgeFlux, Friction, Phase, Prim,
+    ShallowWaterSolver, StepError, H, POSITIVITY_CHUNK, U, V,
 };
 use std::time::Instant;
 
@@ -239,42 +240,11 @@ fn sort_by_level(
     }
 }
 
-/// A raw pointer to a slice written at disjoint indices from several threads.
-#[derive(Clone, Copy)]
-struct Disjoint<T>(*mut T, usize);
-// SAFETY: used only where every index is written by exactly one task (the index lists are
-// permutations of distinct cells or edges), and nothing reads the slice meanwhile.
-unsafe impl<T: Send> Send for Disjoint<T> {}
-unsafe impl<T: Send> Sync for Disjoint<T> {}
-impl<T> Disjoint<T> {
-    fn new(s: &mut [T]) -> Self {
-        Self(s.as_mut_ptr(), s.len())
-    }
-    /// # Safety
-    /// `i` is in bounds (checked) and no other task accesses index `i` meanwhile.
-    #[inline(always)]
-    unsafe fn write(&self, i: usize, v: T) {
-        assert!(i < self.1);
-        unsafe { *self.0.add(i) = v };
-    }
-    /// # Safety
-    /// As [`Self::write`].
-    #[inline(always)]
-    #[allow(clippy::mut_from_ref)]
-    unsafe fn get_mut(&self, i: usize) -> &mut T {
-        assert!(i < self.1);
-        unsafe { &mut *self.0.add(i) }
-    }
-}
-
 impl ShallowWaterSolver<'_> {
     /// One local-time-stepping cycle of at most `dt_max` (s); returns the cycle length.
     /// See the module documentation.
     pub(super) fn step_lts(&mut self, dt_max: f64) -> Result<f64, StepError> {
-        self.q0.h.copy_from_slice(&self.state.h);
-        self.q0.hu.copy_from_slice(&self.state.hu);
-        self.q0.hv.copy_from_slice(&self.state.hv);
-        // full evaluation at the start of the cycle: all edges, their signal speeds
+        // full evaluation at the start of the cycle (q0 ← state): all edges, their speeds
         self.full_fluxes(self.time);
         let max_rate = self.cell_rates_max();
         let mut dt0 = (self.opts.cfl / max_rate).min(dt_max);
@@ -346,15 +316,16 @@ impl ShallowWaterSolver<'_> {
     }
 
     /// Primitive values of every cell, every interior edge flux and every boundary flux at
-    /// the current state (the start of a cycle).
+    /// the current state (the start of a cycle); also `q0 ← state` (the global step's first
+    /// phase).
     fn full_fluxes(&mut self, time: f64) {
-        let t = Instant::now();
-        self.reconstruct();
-        let t = self.timers.add(Phase::Reconstruct, t);
-        self.edge_fluxes();
-        let t = self.timers.add(Phase::EdgeFluxes, t);
-        self.boundary_fluxes(time);
-        self.timers.add(Phase::Boundaries, t);
+        self.with_team(|s, team| {
+            let t = Instant::now();
+            s.phase_start(team);
+            let t = s.timers.add(Phase::Reconstruct, t);
+            let boundaries = s.phase_edges(team, Some(time));
+            s.add_edge_time(t, boundaries);
+        });
     }
 
     /// Every cell's rate `3 max_e l_e s_e / |T|` from the current edge records (into the
@@ -494,7 +465,7 @@ impl ShallowWaterSolver<'_> {
         let dry = self.opts.dry_depth;
         let (st, bed) = (&self.state, &self.statics.bed);
         let cells = self.lts.cells_upto(nu + 1);
-        let prim = Disjoint::new(&mut self.prim);
+        let prim = SharedSlice::new(&mut self.prim);
         let fp = |c: &u32| {
             let c = *c as usize;
             let h = st.h[c];
@@ -504,7 +475,7 @@ impl ShallowWaterSolver<'_> {
                 (0.0, 0.0)
             };
             // SAFETY: `cells` lists distinct cells; `prim` is not read in this pass.
-            unsafe { prim.write(c, [h + bed[c], h, u, v]) };
+            unsafe { *prim.get_mut(c) = [h + bed[c], h, u, v] };
         };
         if par && cells.len() >= LTS_PAR_MIN {
             cells
@@ -518,7 +489,7 @@ impl ShallowWaterSolver<'_> {
         let active = w.edges_upto(nu);
         let (prim, geom) = (&self.prim, &self.edge_geom);
         let (flux, g) = (self.opts.flux, self.opts.g);
-        let out = Disjoint::new(&mut self.edge);
+        let out = SharedSlice::new(&mut self.edge);
         let value = |c: u32| {
             let (p, b): (&Prim, f64) = (&prim[c as usize], bed[c as usize]);
             [p[H], b, p[U], p[V]]
@@ -527,7 +498,7 @@ impl ShallowWaterSolver<'_> {
             let eg = &geom[*e as usize];
             let r = hydrostatic_flux(flux, g, eg.n, eg.l, value(eg.cells[0]), value(eg.cells[1]));
             // SAFETY: `active` lists distinct edges; `edge` is not read in this pass.
-            unsafe { out.write(*e as usize, r) };
+            unsafe { *out.get_mut(*e as usize) = r };
         };
         if par && active.len() >= LTS_PAR_MIN {
             active
@@ -543,8 +514,15 @@ impl ShallowWaterSolver<'_> {
             let eg = self.edge_geom[e];
             let c = eg.cells[0] as usize;
             let p = self.prim[c];
+            let bc = BoundaryCtx {
+                mesh: self.mesh,
+                boundaries: &self.boundaries,
+                edge_geom: &self.edge_geom,
+                tag_length: &self.tag_length,
+                g,
+            };
             let (sin, ghost) =
-                self.boundary_states(e, [p[H], self.statics.bed[c], p[U], p[V]], time);
+                boundary_states(&bc, e, [p[H], self.statics.bed[c], p[U], p[V]], time);
             let fl = self.opts.flux.eval(&sin, &ghost, g);
             let (n, l) = (eg.n, eg.l);
             let mom = [
@@ -571,7 +549,7 @@ impl ShallowWaterSolver<'_> {
         let (links, edge) = (&self.cell_links, &self.edge);
         let elev = &w.edge_level;
         let nu8 = nu as u8;
-        let acc = Disjoint::new(&mut self.lts_acc);
+        let acc = SharedSlice::new(&mut self.lts_acc);
         let f = |c: &u32| {
             let c = *c as usize;
             let lk = &links[c];
@@ -634,11 +612,11 @@ impl ShallowWaterSolver<'_> {
         let level = &w.level;
         let st = &mut self.state;
         let (h, hu, hv) = (
-            Disjoint::new(&mut st.h),
-            Disjoint::new(&mut st.hu),
-            Disjoint::new(&mut st.hv),
+            SharedSlice::new(&mut st.h),
+            SharedSlice::new(&mut st.hu),
+            SharedSlice::new(&mut st.hv),
         );
-        let acc = Disjoint::new(&mut self.lts_acc);
+        let acc = SharedSlice::new(&mut self.lts_acc);
         let chunk = |ch: &[u32]| {
             let mut clipped = 0.0;
             for &c in ch {
@@ -679,7 +657,7 @@ impl ShallowWaterSolver<'_> {
             }
             (None, clipped)
         };
-        let out = &mut self.chunk_clip;
+        let out = &mut self.lts_clip;
         out.clear();
         if par && cells.len() >= LTS_PAR_MIN {
             cells
@@ -692,16 +670,13 @@ impl ShallowWaterSolver<'_> {
         self.timers.add(Phase::Positivity, t);
         let mut clipped = 0.0;
         let mut bad_cell = None;
-        for &(bad, c) in &self.chunk_clip {
+        for &(bad, c) in &self.lts_clip {
             if bad.is_some() {
                 bad_cell = bad;
                 break;
             }
             clipped += c;
         }
-        // the global positivity pass expects one entry per fixed chunk of all cells
-        let n_chunks = self.mesh.n_cells().div_ceil(POSITIVITY_CHUNK);
-        self.chunk_clip.resize(n_chunks, (None, 0.0));
         if let Some(cell) = bad_cell {
             return Err(cell);
         }
