@@ -482,8 +482,10 @@ impl<'m> ShallowWaterSolver<'m> {
         assert_eq!(state.len(), mesh.n_cells());
         assert_eq!(statics.bed.len(), mesh.n_cells());
         assert!(
-            opts.time_levels == 1 || opts.order == Order::First,
-            "local time stepping (time_levels = {}) is built for the first order only",
+            opts.time_levels == 1
+                || opts.order == Order::First
+                || opts.stepping == Stepping::Hancock,
+            "local time stepping (time_levels = {}) is built for the first order and MUSCL–Hancock only",
             opts.time_levels
         );
         let n = mesh.n_cells();

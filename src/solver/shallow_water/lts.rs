@@ -64,8 +64,9 @@
 use rayon::prelude::*;
 
 use super::{
-    fmax, hydrostatic_flux, EdgeFlux, Friction, Phase, Prim, ShallowWaterSolver, StepError, H,
-    POSITIVITY_CHUNK, U, V,
+    fmax, hydrostatic_flux, limiter_lanes, predictor_data, reconstruct_cell, signal_speed,
+    EdgeFlux, Friction, Phase, Pred, Prim, ShallowWaterSolver, SideValue, StepError, EDGE_CHUNK, H,
+    H_SIDE, POSITIVITY_CHUNK, U, U_SIDE, V, V_SIDE,
 };
 use std::time::Instant;
 
@@ -112,6 +113,9 @@ pub(super) struct LtsWork {
     bedge_off: Vec<usize>,
     /// boundary volume per tag exchanged in the current cycle (m³, positive into the domain)
     inflow: Vec<f64>,
+    /// MUSCL–Hancock: the cell keeps its unpredicted midpoint values for its current step
+    /// (a predicted midpoint depth would be negative within the step)
+    hold: Vec<bool>,
 }
 
 /// Counters of local time stepping over a run (diagnostics for the run log).
@@ -157,6 +161,7 @@ impl LtsWork {
             bedges: Vec::with_capacity(n_edges),
             bedge_off: vec![0; TIME_LEVELS_MAX as usize + 1],
             inflow: vec![0.0; n_tags],
+            hold: vec![false; n_cells],
         }
     }
 
@@ -271,8 +276,7 @@ impl ShallowWaterSolver<'_> {
         self.q0.hu.copy_from_slice(&self.state.hu);
         self.q0.hv.copy_from_slice(&self.state.hv);
         // full evaluation at the start of the cycle: all edges, their signal speeds
-        self.full_fluxes(self.time);
-        let max_rate = self.cell_rates_max();
+        let max_rate = self.cycle_start();
         let mut dt0 = (self.opts.cfl / max_rate).min(dt_max);
         if !(dt0 > 0.0) {
             dt0 = dt_max;
@@ -314,9 +318,9 @@ impl ShallowWaterSolver<'_> {
                     } else {
                         dt0 *= 0.5;
                     }
-                    // the substeps overwrote the edge records of the cycle start
-                    self.full_fluxes(self.time);
-                    let max_rate = self.cell_rates_max();
+                    // the substeps overwrote the edge records (and the reconstruction) of
+                    // the cycle start
+                    let max_rate = self.cycle_start();
                     self.assign_levels(max_rate, levels);
                 }
             }
@@ -337,6 +341,64 @@ impl ShallowWaterSolver<'_> {
         self.time += cycle;
         self.steps += 1;
         Ok(cycle)
+    }
+
+    /// The evaluation at the start of a cycle (the current state), and the largest cell
+    /// rate: first order, [`Self::full_fluxes`]; MUSCL–Hancock, the reconstruction of every
+    /// cell and the signal speeds of its unpredicted midpoint values
+    /// ([`Self::hancock_edge_rates`]).
+    fn cycle_start(&mut self) -> f64 {
+        if self.hancock() {
+            let t = Instant::now();
+            self.reconstruct();
+            let t = self.timers.add(Phase::Reconstruct, t);
+            self.hancock_edge_rates(self.time);
+            self.timers.add(Phase::EdgeFluxes, t);
+        } else {
+            self.full_fluxes(self.time);
+        }
+        self.cell_rates_max()
+    }
+
+    /// `l_e s_e` of every edge (into the edge records' `rate`) from the unpredicted
+    /// midpoint values of the current reconstruction, boundary edges with their ghost states
+    /// at `time`: the signal speeds of the global scheme's rate pass, so the largest cell
+    /// rate is bit for bit its value (3 max_e l_e s_e / |T| is monotone in each term).
+    fn hancock_edge_rates(&mut self, time: f64) {
+        let m = self.mesh;
+        let ni = m.n_interior;
+        let side = self.side.as_flattened();
+        let (geom, flux, g) = (&self.edge_geom, self.opts.flux, self.opts.g);
+        let f = |base: usize, out: &mut [EdgeFlux]| {
+            for (i, rec) in out.iter_mut().enumerate() {
+                let e = &geom[base + i];
+                let [lh, lb, lu, lv] = side[e.slots[0] as usize];
+                let [rh, rb, ru, rv] = side[e.slots[1] as usize];
+                // as in `hydrostatic_flux`
+                let bstar = fmax(lb, rb);
+                let hl = fmax(lh + lb - bstar, 0.0);
+                let hr = fmax(rh + rb - bstar, 0.0);
+                let n = e.n;
+                let unl = lu * n[0] + lv * n[1];
+                let unr = ru * n[0] + rv * n[1];
+                rec.rate = e.l * signal_speed(flux, hl, unl, hr, unr, g);
+            }
+        };
+        let out = &mut self.edge[..ni];
+        if self.opts.parallel {
+            out.par_chunks_mut(EDGE_CHUNK)
+                .enumerate()
+                .for_each(|(k, o)| f(k * EDGE_CHUNK, o));
+        } else {
+            out.chunks_mut(EDGE_CHUNK)
+                .enumerate()
+                .for_each(|(k, o)| f(k * EDGE_CHUNK, o));
+        }
+        for e in ni..m.n_edges() {
+            let eg = self.edge_geom[e];
+            let (sin, ghost) = self.boundary_states(e, side[eg.slots[0] as usize], time);
+            self.edge[e].rate = eg.l * signal_speed(flux, sin.h, sin.un, ghost.h, ghost.un, g);
+        }
     }
 
     /// Primitive values of every cell, every interior edge flux and every boundary flux at
@@ -377,7 +439,12 @@ impl ShallowWaterSolver<'_> {
                 })
                 .reduce(|| 0.0, fmax)
         } else {
-            self.lts.rate.iter_mut().enumerate().map(rate).fold(0.0, fmax)
+            self.lts
+                .rate
+                .iter_mut()
+                .enumerate()
+                .map(rate)
+                .fold(0.0, fmax)
         }
     }
 
@@ -456,17 +523,29 @@ impl ShallowWaterSolver<'_> {
             *a = [0.0; 3];
         }
         let substeps = 1usize << (levels - 1);
+        let hancock = self.hancock();
         for s in 0..substeps {
             let nu = if s == 0 {
                 levels - 1
             } else {
                 (s.trailing_zeros() as usize).min(levels - 1)
             };
-            if s > 0 {
+            if hancock {
+                // the cells of level ≤ ν start a step: reconstruct them (at s = 0 the cycle
+                // start did), then the active edges at their midpoint times
+                let t = Instant::now();
+                if s > 0 {
+                    self.lts_reconstruct(nu, dt0);
+                } else {
+                    self.lts_prepare_all(dt0);
+                }
+                self.timers.add(Phase::Reconstruct, t);
+                self.lts_hancock_fluxes(s, nu, dt0);
+            } else if s > 0 {
                 self.lts_fluxes(nu, self.time + s as f64 * dt0);
             }
             let t = Instant::now();
-            self.lts_accumulate(nu, dt0);
+            self.lts_accumulate(nu, dt0, hancock);
             self.timers.add(Phase::Sources, t);
             // cells whose own step ends with this substep
             let done = ((s + 1).trailing_zeros() as usize).min(levels - 1);
@@ -551,14 +630,16 @@ impl ShallowWaterSolver<'_> {
     }
 
     /// Add to the accumulators of the cells of level ≤ ν + 1 the records of their active
-    /// edges (level ≤ ν), each weighted by `2^{m_e}` (its step in units of dt_0); book the
+    /// edges (level ≤ ν), each weighted by `2^{m_e}` (its step in units of dt_0); with
+    /// `source` (MUSCL–Hancock) the cells of level ≤ ν, which start their step, also add
+    /// their bed-slope source at the middle of the step, weighted by `2^{m_i}`; book the
     /// boundary volumes.
-    fn lts_accumulate(&mut self, nu: usize, dt0: f64) {
+    fn lts_accumulate(&mut self, nu: usize, dt0: f64, source: bool) {
         let par = self.opts.parallel;
         let w = &mut self.lts;
         let cells = w.cells_upto(nu + 1);
-        let (links, edge) = (&self.cell_links, &self.edge);
-        let elev = &w.edge_level;
+        let (links, edge, src) = (&self.cell_links, &self.edge, &self.src);
+        let (elev, level) = (&w.edge_level, &w.level);
         let nu8 = nu as u8;
         let acc = Disjoint::new(&mut self.lts_acc);
         let f = |c: &u32| {
@@ -584,6 +665,12 @@ impl ShallowWaterSolver<'_> {
                     r[1] += ef.mom_second[0] * wgt;
                     r[2] += ef.mom_second[1] * wgt;
                 }
+            }
+            // after the edges, as in the global gather (one level: the same sums)
+            if source && level[c] <= nu8 {
+                let wgt = (1u64 << level[c]) as f64;
+                r[1] += src[c][0] * wgt;
+                r[2] += src[c][1] * wgt;
             }
         };
         if par {
@@ -696,5 +783,238 @@ impl ShallowWaterSolver<'_> {
         }
         self.clipped_volume += clipped;
         Ok(())
+    }
+}
+
+/// MUSCL–Hancock under local time stepping: at the start of its step of `2^m dt_0`, whether
+/// cell of level `m` keeps its unpredicted midpoint values `side` for the whole step
+/// (returns true), else its bed-slope source `src` moves to the middle of the step,
+/// `src += Δh(dt_c/2) sb`. The latest time any of its edges is evaluated at is
+/// `dt_c − dt_{e,min}/2` into the step (`emin`: the smallest level of its edges); the
+/// predicted midpoint depths are linear in time and start non-negative, so checking them
+/// there keeps every evaluated depth non-negative. With one level this is the global
+/// predictor's test at dt/2, bit for bit.
+#[inline(always)]
+fn prepare_cell(
+    side: &[SideValue; 3],
+    src: &mut [f64; 2],
+    pred: &Pred,
+    m: u8,
+    emin: u8,
+    dt0: f64,
+) -> bool {
+    // exact: small integers and halves
+    let last = (1u64 << m) as f64 - 0.5 * (1u64 << emin) as f64;
+    let dh = (last * dt0) * pred[0];
+    if side[0][H_SIDE] + dh >= 0.0 && side[1][H_SIDE] + dh >= 0.0 && side[2][H_SIDE] + dh >= 0.0 {
+        let dh = (0.5 * (dt0 * (1u64 << m) as f64)) * pred[0];
+        src[0] += dh * pred[3];
+        src[1] += dh * pred[4];
+        false
+    } else {
+        true
+    }
+}
+
+impl ShallowWaterSolver<'_> {
+    /// MUSCL–Hancock, substep 0: every cell starts its step on the reconstruction of the
+    /// cycle start ([`prepare_cell`]); the fallbacks are counted.
+    fn lts_prepare_all(&mut self, dt0: f64) {
+        let w = &mut self.lts;
+        let (links, side, pred) = (&self.cell_links, &self.side, &self.pred);
+        let (level, elev) = (&w.level, &w.edge_level);
+        let f = |(k, (src, hold)): (usize, (&mut [[f64; 2]], &mut [bool]))| {
+            let mut fallbacks = 0u64;
+            for (i, (sr, hd)) in src.iter_mut().zip(hold.iter_mut()).enumerate() {
+                let c = k * LTS_CHUNK + i;
+                let e = &links[c].edges;
+                let emin = elev[e[0] as usize]
+                    .min(elev[e[1] as usize])
+                    .min(elev[e[2] as usize]);
+                *hd = prepare_cell(&side[c], sr, &pred[c], level[c], emin, dt0);
+                fallbacks += *hd as u64;
+            }
+            fallbacks
+        };
+        let fallbacks: u64 = if self.opts.parallel {
+            self.src
+                .par_chunks_mut(LTS_CHUNK)
+                .zip(w.hold.par_chunks_mut(LTS_CHUNK))
+                .enumerate()
+                .map(f)
+                .sum()
+        } else {
+            self.src
+                .chunks_mut(LTS_CHUNK)
+                .zip(w.hold.chunks_mut(LTS_CHUNK))
+                .enumerate()
+                .map(f)
+                .sum()
+        };
+        self.predictor_fallbacks += fallbacks;
+    }
+
+    /// MUSCL–Hancock, substep s > 0: the cells of level ≤ ν < top start a step. Their
+    /// primitive values from their current state, then their reconstruction (the
+    /// neighbours' primitive values are those of the start of their own step), predictor
+    /// data and [`prepare_cell`]; the fallbacks are counted.
+    fn lts_reconstruct(&mut self, nu: usize, dt0: f64) {
+        let par = self.opts.parallel;
+        let (dry, g) = (self.opts.dry_depth, self.opts.g);
+        let venkat_k = limiter_lanes(self.opts.limiter);
+        let (st, bed) = (&self.state, &self.statics.bed);
+        let hold = Disjoint::new(&mut self.lts.hold);
+        let w = &self.lts;
+        let cells = w.cells_upto(nu);
+        let prim = Disjoint::new(&mut self.prim);
+        let fp = |c: &u32| {
+            let c = *c as usize;
+            let h = st.h[c];
+            let (u, v) = if h > dry {
+                (st.hu[c] / h, st.hv[c] / h)
+            } else {
+                (0.0, 0.0)
+            };
+            // SAFETY: `cells` lists distinct cells; `prim` is not read in this pass.
+            unsafe { prim.write(c, [h + bed[c], h, u, v]) };
+        };
+        if par {
+            cells
+                .par_chunks(LTS_CHUNK)
+                .for_each(|ch| ch.iter().for_each(fp));
+        } else {
+            cells.iter().for_each(fp);
+        }
+        let (geom, links, area, prim) = (
+            &self.cell_geom,
+            &self.cell_links,
+            &self.mesh.cell_area,
+            &self.prim,
+        );
+        let (level, elev) = (&w.level, &w.edge_level);
+        let side = Disjoint::new(&mut self.side);
+        let src = Disjoint::new(&mut self.src);
+        let pred = Disjoint::new(&mut self.pred);
+        let fr = |ch: &[u32]| {
+            let mut fallbacks = 0u64;
+            for &c in ch {
+                let c = c as usize;
+                // SAFETY: `cells` lists distinct cells, one task per chunk; the neighbours'
+                // side values, sources and predictor data are not read in this pass.
+                let (sd, sr, pr, hd) = unsafe {
+                    (
+                        side.get_mut(c),
+                        src.get_mut(c),
+                        pred.get_mut(c),
+                        hold.get_mut(c),
+                    )
+                };
+                let (gx, gy) =
+                    reconstruct_cell(&geom[c], prim, c, area[c], dry, g, venkat_k, sd, sr);
+                *pr = predictor_data(&prim[c], &gx, &gy, g, area[c]);
+                let e = &links[c].edges;
+                let emin = elev[e[0] as usize]
+                    .min(elev[e[1] as usize])
+                    .min(elev[e[2] as usize]);
+                *hd = prepare_cell(sd, sr, pr, level[c], emin, dt0);
+                fallbacks += *hd as u64;
+            }
+            fallbacks
+        };
+        let fallbacks: u64 = if par {
+            cells.par_chunks(LTS_CHUNK).map(fr).sum()
+        } else {
+            cells.chunks(LTS_CHUNK).map(fr).sum()
+        };
+        self.predictor_fallbacks += fallbacks;
+    }
+
+    /// MUSCL–Hancock: the fluxes of the edges active at substep `s` (level ≤ ν, interior
+    /// and boundary), each at its midpoint time `τ_e = s dt_0 + dt_e/2`: either side is its
+    /// cell's midpoint value predicted from the start of the cell's own step to τ_e
+    /// (unpredicted for a cell that holds).
+    fn lts_hancock_fluxes(&mut self, s: usize, nu: usize, dt0: f64) {
+        let t = Instant::now();
+        let par = self.opts.parallel;
+        let (flux, g) = (self.opts.flux, self.opts.g);
+        let w = &self.lts;
+        let (level, elev, hold) = (&w.level, &w.edge_level, &w.hold);
+        let (side, pred) = (self.side.as_flattened(), &self.pred);
+        let side_at = |c: u32, slot: u32, me: u8| -> SideValue {
+            let v = side[slot as usize];
+            let c = c as usize;
+            if hold[c] {
+                return v;
+            }
+            // τ_e minus the start of the cell's step, in units of dt_0 (exact)
+            let into = (s & ((1usize << level[c]) - 1)) as f64 + 0.5 * (1u64 << me) as f64;
+            let dt = into * dt0;
+            let p = &pred[c];
+            [
+                v[H_SIDE] + dt * p[0],
+                v[1],
+                v[U_SIDE] + dt * p[1],
+                v[V_SIDE] + dt * p[2],
+            ]
+        };
+        let geom = &self.edge_geom;
+        let fe = |e: usize| -> EdgeFlux {
+            let eg = &geom[e];
+            let me = elev[e];
+            let l = side_at(eg.cells[0], eg.slots[0], me);
+            let r = side_at(eg.cells[1], eg.slots[1], me);
+            hydrostatic_flux(flux, g, eg.n, eg.l, l, r)
+        };
+        let ni = self.mesh.n_interior;
+        if nu >= w.top() {
+            let out = &mut self.edge[..ni];
+            let f = |(k, o): (usize, &mut [EdgeFlux])| {
+                for (i, rec) in o.iter_mut().enumerate() {
+                    *rec = fe(k * LTS_CHUNK + i);
+                }
+            };
+            if par {
+                out.par_chunks_mut(LTS_CHUNK).enumerate().for_each(f);
+            } else {
+                out.chunks_mut(LTS_CHUNK).enumerate().for_each(f);
+            }
+        } else {
+            let active = w.edges_upto(nu);
+            let out = Disjoint::new(&mut self.edge);
+            let f = |e: &u32| {
+                // SAFETY: `active` lists distinct edges; `edge` is not read in this pass.
+                unsafe { out.write(*e as usize, fe(*e as usize)) };
+            };
+            if par {
+                active
+                    .par_chunks(LTS_CHUNK)
+                    .for_each(|ch| ch.iter().for_each(f));
+            } else {
+                active.iter().for_each(f);
+            }
+        }
+        let t = self.timers.add(Phase::EdgeFluxes, t);
+        let nb_active = w.bedges_upto(nu).len();
+        for k in 0..nb_active {
+            let e = w.bedges_upto(nu)[k] as usize;
+            let eg = self.edge_geom[e];
+            let me = elev[e];
+            let value = side_at(eg.cells[0], eg.slots[0], me);
+            let tau = s as f64 + 0.5 * (1u64 << me) as f64;
+            let (sin, ghost) = self.boundary_states(e, value, self.time + tau * dt0);
+            let fl = flux.eval(&sin, &ghost, g);
+            let (n, l) = (eg.n, eg.l);
+            let mom = [
+                l * (fl.mom_n * n[0] - fl.mom_t * n[1]),
+                l * (fl.mom_n * n[1] + fl.mom_t * n[0]),
+            ];
+            self.edge[e] = EdgeFlux {
+                mass: l * fl.mass,
+                mom_first: mom,
+                mom_second: mom,
+                rate: l * fl.speed,
+            };
+        }
+        self.timers.add(Phase::Boundaries, t);
     }
 }
