@@ -469,7 +469,8 @@ pub struct NumericsSection {
     /// threads: 0 = all cores (default), 1 = serial
     #[serde(default)]
     pub threads: usize,
-    /// local time stepping (shallow-water member, order 1): number of step levels L; each
+    /// local time stepping (shallow-water member, order 1, or order 2 with
+    /// `stepping = "hancock"`): number of step levels L; each
     /// cell advances with `2^k dt_0`, `k < L`, chosen from its own stable step (1 = one global
     /// step, default; at most 8). See `lahar::solver::shallow_water::lts`.
     #[serde(default = "default_time_levels")]
@@ -930,10 +931,12 @@ impl Scene {
                 c.time_levels
             ));
         }
-        if c.time_levels > 1 && c.order != 1 {
+        if c.time_levels > 1 && c.order != 1 && c.stepping != Stepping::Hancock {
             return Err(format!(
-                "[numerics] time_levels = {}: local time stepping is built for order = 1 only (this scene has order = {}); set order = 1 or time_levels = 1",
-                c.time_levels, c.order
+                "[numerics] time_levels = {}: local time stepping is built for order = 1 and for order = 2 with stepping = \"hancock\" only (this scene has order = {}, stepping = \"{}\"); set stepping = \"hancock\", order = 1 or time_levels = 1",
+                c.time_levels,
+                c.order,
+                c.stepping.name()
             ));
         }
         if c.time_levels > 1 && two_phase {
@@ -1218,10 +1221,18 @@ mod tests {
         let t = format!("{BASE}[numerics]\norder = 1\ntime_levels = 4\n");
         let s = Scene::from_str(&t, Path::new("s.toml")).unwrap();
         assert_eq!(s.numerics.time_levels, 4);
+        let t = format!("{BASE}[numerics]\norder = 2\nstepping = \"hancock\"\ntime_levels = 4\n");
+        let s = Scene::from_str(&t, Path::new("s.toml")).unwrap();
+        assert_eq!(s.numerics.time_levels, 4);
+        assert_eq!(s.numerics.stepping, Stepping::Hancock);
         for (bad, want) in [
             ("order = 1\ntime_levels = 0", "expected 1"),
             ("order = 1\ntime_levels = 9", "expected 1"),
-            ("order = 2\ntime_levels = 3", "order = 1 only"),
+            ("order = 2\ntime_levels = 3", "stepping = \"hancock\""),
+            (
+                "order = 2\nstepping = \"runge-kutta\"\ntime_levels = 3",
+                "stepping = \"runge-kutta\"",
+            ),
         ] {
             let t = format!("{BASE}[numerics]\n{bad}\n");
             let e = Scene::from_str(&t, Path::new("s.toml"))
