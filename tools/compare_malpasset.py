@@ -3,6 +3,7 @@
 
     python3 tools/compare_malpasset.py --mesh small --order 2          # convert, run, compare
     python3 tools/compare_malpasset.py --mesh large --order 1 --threads 1
+    python3 tools/compare_malpasset.py --mesh small --order 2 --stepping hancock --time-levels 4
     python3 tools/compare_malpasset.py --mesh small --order 2 --no-run # compare an earlier run
     python3 tools/compare_malpasset.py --markdown   # tables of every finished run (docs/validation.md)
     python3 tools/compare_malpasset.py --window 1500 small-o1 small-o2-t1500   # runs over 0-1500 s
@@ -83,11 +84,13 @@ def ensure_mesh(mesh):
     return msh
 
 
-def variant_scene(mesh, order, threads, end=None, checkpoint_minutes=0.0, time_levels=1):
+def variant_scene(mesh, order, threads, end=None, checkpoint_minutes=0.0, time_levels=1,
+                  stepping=None):
     """Write the scene variant; return (scene path, output folder, tag)."""
     src = os.path.join(ROOT, "scenes", "malpasset", f"{mesh}.toml")
     text = open(src, encoding="utf-8").read()
-    tag = f"{mesh}-o{order}" + ("" if time_levels == 1 else f"-lts{time_levels}") + (
+    tag = f"{mesh}-o{order}" + ("" if stepping is None else f"-{stepping}") + (
+        "" if time_levels == 1 else f"-lts{time_levels}") + (
         "" if end is None else f"-t{end:g}")
     out = os.path.join(ROOT, "out", "malpasset", tag)
     msh = ensure_mesh(mesh)
@@ -97,6 +100,8 @@ def variant_scene(mesh, order, threads, end=None, checkpoint_minutes=0.0, time_l
     if (n1, n2, n3) != (1, 1, 1):
         sys.exit(f"compare_malpasset: {src}: cannot find the mesh file, order or output dir line")
     extra = "" if time_levels == 1 else f"\ntime_levels = {time_levels}"
+    if stepping is not None:
+        extra += f'\nstepping = "{stepping}"'
     text = re.sub(r"(?m)^\[numerics\]$", f"[numerics]\nthreads = {threads}{extra}", text, count=1)
     if end is not None:
         text = re.sub(r"(?m)^end = .*$", f"end = {end}", text, count=1)
@@ -415,12 +420,15 @@ def main():
     ap.add_argument("--resume", action="store_true",
                     help="continue the run from its newest checkpoint")
     ap.add_argument("--time-levels", type=int, default=1,
-                    help="local time stepping levels (order 1; 1 = one global step)")
+                    help="local time stepping levels (order 1, or order 2 with --stepping "
+                         "hancock; 1 = one global step)")
+    ap.add_argument("--stepping", choices=("runge-kutta", "hancock"),
+                    help="time integration of order 2 (default: the scene's)")
     ap.add_argument("--no-charts", action="store_true")
     a = ap.parse_args()
     obs = read_observations(os.path.join(data_dir(), "malpasset", "malpasset_observations.csv"))
     scene, out, tag = variant_scene(a.mesh, a.order, a.threads, a.end, a.checkpoint_minutes,
-                                    a.time_levels)
+                                    a.time_levels, a.stepping)
     cmd = f"target/release/lahar run {os.path.relpath(scene, ROOT)} --quiet"
     if not a.no_run:
         print(f"running {cmd}", flush=True)
