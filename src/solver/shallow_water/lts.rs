@@ -266,6 +266,13 @@ impl<T> Disjoint<T> {
         assert!(i < self.1);
         unsafe { &mut *self.0.add(i) }
     }
+    /// # Safety
+    /// `i` is in bounds (checked) and no task writes index `i` meanwhile.
+    #[inline(always)]
+    unsafe fn get(&self, i: usize) -> &T {
+        assert!(i < self.1);
+        unsafe { &*self.0.add(i) }
+    }
 }
 
 impl ShallowWaterSolver<'_> {
@@ -535,7 +542,7 @@ impl ShallowWaterSolver<'_> {
                 // start did), then the active edges at their midpoint times
                 let t = Instant::now();
                 if s > 0 {
-                    self.lts_reconstruct(nu, dt0);
+                    self.lts_reconstruct(s, nu, dt0);
                 } else {
                     self.lts_prepare_all(dt0);
                 }
@@ -858,7 +865,7 @@ impl ShallowWaterSolver<'_> {
     /// primitive values from their current state, then their reconstruction (the
     /// neighbours' primitive values are those of the start of their own step), predictor
     /// data and [`prepare_cell`]; the fallbacks are counted.
-    fn lts_reconstruct(&mut self, nu: usize, dt0: f64) {
+    fn lts_reconstruct(&mut self, s: usize, nu: usize, dt0: f64) {
         let par = self.opts.parallel;
         let (dry, g) = (self.opts.dry_depth, self.opts.g);
         let venkat_k = limiter_lanes(self.opts.limiter);
@@ -909,8 +916,33 @@ impl ShallowWaterSolver<'_> {
                         hold.get_mut(c),
                     )
                 };
-                let (gx, gy) =
-                    reconstruct_cell(&geom[c], prim, c, area[c], dry, g, venkat_k, sd, sr);
+                // the cell and its neighbours at the current time: a neighbour in the
+                // middle of its step gives its step-start values advanced by its centre
+                // time derivatives (unless it holds); local indices 0 (the cell), 1..=3
+                let gc = &geom[c];
+                let mut lg = *gc;
+                let mut loc = [prim[c]; 4];
+                for k in 0..3 {
+                    let j = gc.nb[k] as usize;
+                    if j == c {
+                        lg.nb[k] = 0;
+                        continue;
+                    }
+                    lg.nb[k] = k as u32 + 1;
+                    let mj = level[j];
+                    // SAFETY: j is in the middle of its step (level above ν), so no task
+                    // writes its predictor data or hold flag in this pass
+                    if mj as usize > nu && !unsafe { *hold.get(j) } {
+                        let tau = (s & ((1usize << mj) - 1)) as f64 * dt0;
+                        let pr = unsafe { pred.get(j) };
+                        let p = &prim[j];
+                        let h = fmax(p[H] + tau * pr[0], 0.0);
+                        loc[k + 1] = [h + bed[j], h, p[U] + tau * pr[1], p[V] + tau * pr[2]];
+                    } else {
+                        loc[k + 1] = prim[j];
+                    }
+                }
+                let (gx, gy) = reconstruct_cell(&lg, &loc, 0, area[c], dry, g, venkat_k, sd, sr);
                 *pr = predictor_data(&prim[c], &gx, &gy, g, area[c]);
                 let e = &links[c].edges;
                 let emin = elev[e[0] as usize]
