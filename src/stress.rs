@@ -21,7 +21,7 @@ use crate::flux::NumericalFlux;
 use crate::mesh::{Mesh, MeshSource};
 use crate::raster::Raster;
 use crate::solver::{
-    Friction, Limiter, Order, SchemeOptions, ShallowWaterSolver, StaticFields, SwState,
+    Friction, Limiter, Order, SchemeOptions, ShallowWaterSolver, StaticFields, Stepping, SwState,
 };
 
 /// A scheme option of the shallow-water member.
@@ -37,6 +37,8 @@ pub struct SchemeChoice {
     pub cfl: f64,
     /// local time stepping levels (1: one global step)
     pub time_levels: u32,
+    /// time integration of order 2
+    pub stepping: Stepping,
 }
 
 impl SchemeChoice {
@@ -49,6 +51,7 @@ impl SchemeChoice {
             limiter: d.limiter,
             cfl: d.cfl,
             time_levels: d.time_levels,
+            stepping: d.stepping,
         }
     }
     /// Every shipped option at the default CFL.
@@ -65,6 +68,7 @@ impl SchemeChoice {
                 limiter: Limiter::default(),
                 cfl: 0.9,
                 time_levels: 1,
+                stepping: Stepping::default(),
             });
             if flux == NumericalFlux::Hll {
                 // local time stepping, first order only
@@ -74,6 +78,7 @@ impl SchemeChoice {
                     limiter: Limiter::default(),
                     cfl: 0.9,
                     time_levels: 4,
+                    stepping: Stepping::default(),
                 });
             }
             for limiter in [Limiter::Venkatakrishnan, Limiter::BarthJespersen] {
@@ -83,6 +88,18 @@ impl SchemeChoice {
                     limiter,
                     cfl: 0.9,
                     time_levels: 1,
+                    stepping: Stepping::default(),
+                });
+            }
+            if flux == NumericalFlux::Hll {
+                // local time stepping of MUSCL–Hancock
+                v.push(Self {
+                    flux,
+                    order: Order::Second,
+                    limiter: Limiter::default(),
+                    cfl: 0.9,
+                    time_levels: 4,
+                    stepping: Stepping::Hancock,
                 });
             }
         }
@@ -95,6 +112,14 @@ impl SchemeChoice {
                 format!("{} o1 lts{}", self.flux.name(), self.time_levels)
             }
             Order::First => format!("{} o1", self.flux.name()),
+            Order::Second if self.time_levels > 1 => {
+                format!(
+                    "{} o2 {} lts{}",
+                    self.flux.name(),
+                    self.stepping.name(),
+                    self.time_levels
+                )
+            }
             Order::Second => format!(
                 "{} o2 {}",
                 self.flux.name(),
@@ -440,6 +465,7 @@ pub fn run_scene(scene: &StressScene, opt: SchemeChoice, parallel: bool) -> Stre
         cfl: opt.cfl,
         parallel,
         time_levels: opt.time_levels,
+        stepping: opt.stepping,
         ..Default::default()
     };
     let mut rec = StressRecord {
