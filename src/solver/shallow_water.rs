@@ -163,7 +163,8 @@ pub struct SchemeOptions {
     /// use rayon for the loops
     pub parallel: bool,
     /// local time stepping: number of step levels (1 = one global step, default; first
-    /// order only, at most [`TIME_LEVELS_MAX`]; module [`lts`])
+    /// order, or second order with MUSCL–Hancock stepping; at most [`TIME_LEVELS_MAX`];
+    /// module [`lts`])
     pub time_levels: u32,
 }
 

@@ -1,5 +1,7 @@
-//! Local time stepping (LTS) of the first-order shallow-water scheme (`[numerics]
-//! time_levels = L`, L > 1).
+//! Local time stepping (LTS) of the first-order shallow-water scheme and of MUSCL–Hancock
+//! (`[numerics] time_levels = L`, L > 1; second order with `stepping = "hancock"` only: the
+//! Runge–Kutta stages have no local form here). The first-order scheme is described first;
+//! the section **MUSCL–Hancock** below gives what changes for the second order.
 //!
 //! The global scheme advances every cell with the step of the most constrained cell,
 //! `dt_0 = CFL / max_i r_i` with the cell rate `r_i = 3 max_{e∈i} l_e s_e / |T_i|`. On a
@@ -60,6 +62,39 @@
 //! are prefixes. The run log reports the cell-updates taken against the global scheme's.
 //! Results are bitwise the same serially and with rayon (each cell and edge is computed
 //! independently; reductions are over fixed chunks in order).
+//!
+//! **MUSCL–Hancock** (a local space-time predictor; levels, lists, accumulation, the update
+//! at the end of a cell's own step, friction, positivity and rejection as above):
+//!
+//! - *Levels* come from the rates of the unpredicted reconstruction at the cycle start: every
+//!   cell is reconstructed (limited midpoint values, bed-slope source `src`, predictor data
+//!   `pred`, as the global step), every edge gets the signal speed of the global rate pass,
+//!   and `r_i = 3 max_e l_e s_e / |T_i|` (so `dt_0` is the global Hancock dt bit for bit).
+//! - *Reconstruction at the start of each own step*: a cell of level m reconstructs from
+//!   its current value at every substep with `s mod 2^m = 0` and keeps its midpoint values,
+//!   source and predictor data for the whole step. A neighbour in the middle of its own step
+//!   enters with its step-start value advanced to the current time by its cell-centre time
+//!   derivatives (`q_j + (t − t_j) ∂t q_j`, depth clipped at 0; its step-start value if it
+//!   holds, below). (The simpler choice, the neighbour's step-start value, is first order in
+//!   time at level interfaces; measured on Thacker's oscillation it gave 1.11× the global
+//!   L1 error on thacker_0.1.msh against 1.09× with the advanced value.)
+//! - *Edges at their midpoint times*: an edge active at substep s is evaluated at
+//!   `τ_e = s dt_0 + dt_e / 2`; each side is its cell's midpoint value predicted from the start
+//!   of that cell's own step, `side + (τ_e − t_c) (∂t h, ·, ∂t u, ∂t v)` (all offsets are
+//!   exact multiples of dt_0/2). Boundary edges likewise, their ghost states at `τ_e`.
+//! - *Fallback*: a cell keeps its unpredicted midpoint values for its whole step when a
+//!   predicted midpoint depth would be negative at the latest time one of its edges is
+//!   evaluated, `dt_c − dt_{e,min}/2` into its step (the depths are linear in time, so all
+//!   evaluated depths are ≥ 0); counted in `predictor_fallbacks`. With one level this is the
+//!   global test at dt/2.
+//! - *Source*: the bed-slope source of a cell is taken at the middle of its own step,
+//!   `src + Δh(dt_c/2) sb` (unpredicted if the cell holds), and added once per own step with
+//!   the weight `2^{m_i}`, after its edges of that substep (the global gather's order).
+//! - With one level a cycle is the global Hancock step bit for bit (same reconstruction,
+//!   dt, predicted values, sums and update); the lake at rest is kept (all derivatives are
+//!   exactly zero, every edge contributes `2^{m_i}` times its at-rest flux over the cell's
+//!   step, which the source cancels). Positivity is not guaranteed (as for the global
+//!   Hancock step): a negative depth rejects the cycle, as above.
 
 use rayon::prelude::*;
 
