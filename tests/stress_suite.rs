@@ -7,7 +7,8 @@
 //!   that the default really fails and that the named option survives (so the list stays true);
 //! * CFL 1 and 1.8 run, CFL 2.1 is refused;
 //! * local time stepping (`hll o1 lts4`) has the outcome of the global first-order step on
-//!   every scene, its reference error at most 10 % larger.
+//!   every scene, its reference error at most 10 % larger; MUSCL–Hancock with local time
+//!   stepping (`hll o2 hancock lts4`) has the outcome of the default global second order.
 use lahar::stress::*;
 
 /// Scenes where the default (HLL, order 2, Venkatakrishnan) misses the reference tolerance,
@@ -97,6 +98,15 @@ fn stress_suite_every_option() {
             (g.survived(), g.within_tolerance, g.stopped.is_some()),
             (l.survived(), l.within_tolerance, l.stopped.is_some()),
             "{}: LTS {l:?} against the global step {g:?}",
+            sc.name
+        );
+        // second order: MUSCL–Hancock with local time stepping keeps the outcome of the
+        // default global second-order step
+        let (g2, l2) = (find("hll o2 VK"), find("hll o2 hancock lts4"));
+        assert_eq!(
+            (g2.survived(), g2.within_tolerance, g2.stopped.is_some()),
+            (l2.survived(), l2.within_tolerance, l2.stopped.is_some()),
+            "{}: Hancock LTS {l2:?} against the global step {g2:?}",
             sc.name
         );
         if g.reference_error.is_finite() {

@@ -351,6 +351,17 @@ impl<'a, T> SharedSlice<'a, T> {
         // SAFETY: in bounds (checked); exclusive by the caller's contract.
         unsafe { &mut *self.ptr.add(i) }
     }
+
+    /// The element `i` (bounds-checked), read while other tasks write other indices.
+    ///
+    /// # Safety
+    /// No task may write element `i` while the result is alive.
+    #[inline(always)]
+    pub(crate) unsafe fn get(&self, i: usize) -> &T {
+        assert!(i < self.len, "index out of bounds");
+        // SAFETY: in bounds (checked); not written meanwhile by the caller's contract.
+        unsafe { &*self.ptr.add(i) }
+    }
 }
 
 #[cfg(test)]

@@ -169,7 +169,8 @@ pub struct SchemeOptions {
     /// step, src/solver/par.rs); `false`: serially, the same values bit for bit
     pub parallel: bool,
     /// local time stepping: number of step levels (1 = one global step, default; first
-    /// order only, at most [`TIME_LEVELS_MAX`]; module [`lts`])
+    /// order, or second order with MUSCL–Hancock stepping; at most [`TIME_LEVELS_MAX`];
+    /// module [`lts`])
     pub time_levels: u32,
 }
 
@@ -500,8 +501,10 @@ impl<'m> ShallowWaterSolver<'m> {
         assert_eq!(state.len(), mesh.n_cells());
         assert_eq!(statics.bed.len(), mesh.n_cells());
         assert!(
-            opts.time_levels == 1 || opts.order == Order::First,
-            "local time stepping (time_levels = {}) is built for the first order only",
+            opts.time_levels == 1
+                || opts.order == Order::First
+                || opts.stepping == Stepping::Hancock,
+            "local time stepping (time_levels = {}) is built for the first order and MUSCL–Hancock only",
             opts.time_levels
         );
         let n = mesh.n_cells();

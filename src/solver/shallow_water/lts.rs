@@ -1,5 +1,7 @@
-//! Local time stepping (LTS) of the first-order shallow-water scheme (`[numerics]
-//! time_levels = L`, L > 1).
+//! Local time stepping (LTS) of the first-order shallow-water scheme and of MUSCL–Hancock
+//! (`[numerics] time_levels = L`, L > 1; second order with `stepping = "hancock"` only: the
+//! Runge–Kutta stages have no local form here). The first-order scheme is described first;
+//! the section **MUSCL–Hancock** below gives what changes for the second order.
 //!
 //! The global scheme advances every cell with the step of the most constrained cell,
 //! `dt_0 = CFL / max_i r_i` with the cell rate `r_i = 3 max_{e∈i} l_e s_e / |T_i|`. On a
@@ -60,14 +62,49 @@
 //! are prefixes. The run log reports the cell-updates taken against the global scheme's.
 //! Results are bitwise the same serially and with rayon (each cell and edge is computed
 //! independently; reductions are over fixed chunks in order).
+//!
+//! **MUSCL–Hancock** (a local space-time predictor; levels, lists, accumulation, the update
+//! at the end of a cell's own step, friction, positivity and rejection as above):
+//!
+//! - *Levels* come from the rates of the unpredicted reconstruction at the cycle start: every
+//!   cell is reconstructed (limited midpoint values, bed-slope source `src`, predictor data
+//!   `pred`, as the global step), every edge gets the signal speed of the global rate pass,
+//!   and `r_i = 3 max_e l_e s_e / |T_i|` (so `dt_0` is the global Hancock dt bit for bit).
+//! - *Reconstruction at the start of each own step*: a cell of level m reconstructs from
+//!   its current value at every substep with `s mod 2^m = 0` and keeps its midpoint values,
+//!   source and predictor data for the whole step. A neighbour in the middle of its own step
+//!   enters with its step-start value advanced to the current time by its cell-centre time
+//!   derivatives (`q_j + (t − t_j) ∂t q_j`, depth clipped at 0; its step-start value if it
+//!   holds, below). (The simpler choice, the neighbour's step-start value, is first order in
+//!   time at level interfaces; measured on Thacker's oscillation it gave 1.11× the global
+//!   L1 error on thacker_0.1.msh against 1.09× with the advanced value.)
+//! - *Edges at their midpoint times*: an edge active at substep s is evaluated at
+//!   `τ_e = s dt_0 + dt_e / 2`; each side is its cell's midpoint value predicted from the start
+//!   of that cell's own step, `side + (τ_e − t_c) (∂t h, ·, ∂t u, ∂t v)` (all offsets are
+//!   exact multiples of dt_0/2). Boundary edges likewise, their ghost states at `τ_e`.
+//! - *Fallback*: a cell keeps its unpredicted midpoint values for its whole step when a
+//!   predicted midpoint depth would be negative at the latest time one of its edges is
+//!   evaluated, `dt_c − dt_{e,min}/2` into its step (the depths are linear in time, so all
+//!   evaluated depths are ≥ 0); counted in `predictor_fallbacks`. With one level this is the
+//!   global test at dt/2.
+//! - *Source*: the bed-slope source of a cell is taken at the middle of its own step,
+//!   `src + Δh(dt_c/2) sb` (unpredicted if the cell holds), and added once per own step with
+//!   the weight `2^{m_i}`, after its edges of that substep (the global gather's order).
+//! - With one level a cycle is the global Hancock step bit for bit (same reconstruction,
+//!   dt, predicted values, sums and update); the lake at rest is kept (all derivatives are
+//!   exactly zero, every edge contributes `2^{m_i}` times its at-rest flux over the cell's
+//!   step, which the source cancels). Positivity is not guaranteed (as for the global
+//!   Hancock step): a negative depth rejects the cycle, as above.
 
 use rayon::prelude::*;
 
 use super::super::par::SharedSlice;
 use super::{
-    boundary_states, fmax, hydrostatic_flux, BoundaryCtx, EdgeFlux, Friction, Phase, Prim,
-    ShallowWaterSolver, StepError, H, POSITIVITY_CHUNK, U, V,
+    boundary_states, fmax, hydrostatic_flux, limiter_lanes, predictor_data, reconstruct_cell,
+    signal_speed, BoundaryCtx, EdgeFlux, Friction, Phase, Pred, Prim, ShallowWaterSolver,
+    SideValue, StepError, EDGE_CHUNK, H, H_SIDE, POSITIVITY_CHUNK, U, U_SIDE, V, V_SIDE,
 };
+use crate::flux::Sw1d;
 use std::time::Instant;
 
 /// Largest accepted number of levels (cycle of 2^7 = 128 smallest steps).
@@ -117,6 +154,9 @@ pub(super) struct LtsWork {
     bedge_off: Vec<usize>,
     /// boundary volume per tag exchanged in the current cycle (m³, positive into the domain)
     inflow: Vec<f64>,
+    /// MUSCL–Hancock: the cell keeps its unpredicted midpoint values for its current step
+    /// (a predicted midpoint depth would be negative within the step)
+    hold: Vec<bool>,
 }
 
 /// Counters of local time stepping over a run (diagnostics for the run log).
@@ -162,6 +202,7 @@ impl LtsWork {
             bedges: Vec::with_capacity(n_edges),
             bedge_off: vec![0; TIME_LEVELS_MAX as usize + 1],
             inflow: vec![0.0; n_tags],
+            hold: vec![false; n_cells],
         }
     }
 
@@ -245,8 +286,7 @@ impl ShallowWaterSolver<'_> {
     /// See the module documentation.
     pub(super) fn step_lts(&mut self, dt_max: f64) -> Result<f64, StepError> {
         // full evaluation at the start of the cycle (q0 ← state): all edges, their speeds
-        self.full_fluxes(self.time);
-        let max_rate = self.cell_rates_max();
+        let max_rate = self.cycle_start();
         let mut dt0 = (self.opts.cfl / max_rate).min(dt_max);
         if !(dt0 > 0.0) {
             dt0 = dt_max;
@@ -290,9 +330,9 @@ impl ShallowWaterSolver<'_> {
                     } else {
                         dt0 *= 0.5;
                     }
-                    // the substeps overwrote the edge records of the cycle start
-                    self.full_fluxes(self.time);
-                    let max_rate = self.cell_rates_max();
+                    // the substeps overwrote the edge records (and the reconstruction) of
+                    // the cycle start
+                    let max_rate = self.cycle_start();
                     self.assign_levels(max_rate, levels);
                 }
             }
@@ -313,6 +353,77 @@ impl ShallowWaterSolver<'_> {
         self.time += cycle;
         self.steps += 1;
         Ok(cycle)
+    }
+
+    /// Inner and ghost states of boundary edge `e` for the cell value `[h, b, u, v]` at
+    /// `time` (the global scheme's boundary conditions).
+    fn lts_boundary_states(&self, e: usize, value: SideValue, time: f64) -> (Sw1d, Sw1d) {
+        let bc = BoundaryCtx {
+            mesh: self.mesh,
+            boundaries: &self.boundaries,
+            edge_geom: &self.edge_geom,
+            tag_length: &self.tag_length,
+            g: self.opts.g,
+        };
+        boundary_states(&bc, e, value, time)
+    }
+
+    /// The evaluation at the start of a cycle (the current state), and the largest cell
+    /// rate: first order, [`Self::full_fluxes`]; MUSCL–Hancock, the reconstruction of every
+    /// cell and the signal speeds of its unpredicted midpoint values
+    /// ([`Self::hancock_edge_rates`]).
+    fn cycle_start(&mut self) -> f64 {
+        if self.hancock() {
+            let t = Instant::now();
+            self.reconstruct();
+            let t = self.timers.add(Phase::Reconstruct, t);
+            self.hancock_edge_rates(self.time);
+            self.timers.add(Phase::EdgeFluxes, t);
+        } else {
+            self.full_fluxes(self.time);
+        }
+        self.cell_rates_max()
+    }
+
+    /// `l_e s_e` of every edge (into the edge records' `rate`) from the unpredicted
+    /// midpoint values of the current reconstruction, boundary edges with their ghost states
+    /// at `time`: the signal speeds of the global scheme's rate pass, so the largest cell
+    /// rate is bit for bit its value (3 max_e l_e s_e / |T| is monotone in each term).
+    fn hancock_edge_rates(&mut self, time: f64) {
+        let m = self.mesh;
+        let ni = m.n_interior;
+        let side = self.side.as_flattened();
+        let (geom, flux, g) = (&self.edge_geom, self.opts.flux, self.opts.g);
+        let f = |base: usize, out: &mut [EdgeFlux]| {
+            for (i, rec) in out.iter_mut().enumerate() {
+                let e = &geom[base + i];
+                let [lh, lb, lu, lv] = side[e.slots[0] as usize];
+                let [rh, rb, ru, rv] = side[e.slots[1] as usize];
+                // as in `hydrostatic_flux`
+                let bstar = fmax(lb, rb);
+                let hl = fmax(lh + lb - bstar, 0.0);
+                let hr = fmax(rh + rb - bstar, 0.0);
+                let n = e.n;
+                let unl = lu * n[0] + lv * n[1];
+                let unr = ru * n[0] + rv * n[1];
+                rec.rate = e.l * signal_speed(flux, hl, unl, hr, unr, g);
+            }
+        };
+        let out = &mut self.edge[..ni];
+        if self.opts.parallel {
+            out.par_chunks_mut(EDGE_CHUNK)
+                .enumerate()
+                .for_each(|(k, o)| f(k * EDGE_CHUNK, o));
+        } else {
+            out.chunks_mut(EDGE_CHUNK)
+                .enumerate()
+                .for_each(|(k, o)| f(k * EDGE_CHUNK, o));
+        }
+        for e in ni..m.n_edges() {
+            let eg = self.edge_geom[e];
+            let (sin, ghost) = self.lts_boundary_states(e, side[eg.slots[0] as usize], time);
+            self.edge[e].rate = eg.l * signal_speed(flux, sin.h, sin.un, ghost.h, ghost.un, g);
+        }
     }
 
     /// Primitive values of every cell, every interior edge flux and every boundary flux at
@@ -438,17 +549,29 @@ impl ShallowWaterSolver<'_> {
             *a = [0.0; 3];
         }
         let substeps = 1usize << (levels - 1);
+        let hancock = self.hancock();
         for s in 0..substeps {
             let nu = if s == 0 {
                 levels - 1
             } else {
                 (s.trailing_zeros() as usize).min(levels - 1)
             };
-            if s > 0 {
+            if hancock {
+                // the cells of level ≤ ν start a step: reconstruct them (at s = 0 the cycle
+                // start did), then the active edges at their midpoint times
+                let t = Instant::now();
+                if s > 0 {
+                    self.lts_reconstruct(s, nu, dt0);
+                } else {
+                    self.lts_prepare_all(dt0);
+                }
+                self.timers.add(Phase::Reconstruct, t);
+                self.lts_hancock_fluxes(s, nu, dt0);
+            } else if s > 0 {
                 self.lts_fluxes(nu, self.time + s as f64 * dt0);
             }
             let t = Instant::now();
-            self.lts_accumulate(nu, dt0);
+            self.lts_accumulate(nu, dt0, hancock);
             self.timers.add(Phase::Sources, t);
             // cells whose own step ends with this substep
             let done = ((s + 1).trailing_zeros() as usize).min(levels - 1);
@@ -514,15 +637,8 @@ impl ShallowWaterSolver<'_> {
             let eg = self.edge_geom[e];
             let c = eg.cells[0] as usize;
             let p = self.prim[c];
-            let bc = BoundaryCtx {
-                mesh: self.mesh,
-                boundaries: &self.boundaries,
-                edge_geom: &self.edge_geom,
-                tag_length: &self.tag_length,
-                g,
-            };
             let (sin, ghost) =
-                boundary_states(&bc, e, [p[H], self.statics.bed[c], p[U], p[V]], time);
+                self.lts_boundary_states(e, [p[H], self.statics.bed[c], p[U], p[V]], time);
             let fl = self.opts.flux.eval(&sin, &ghost, g);
             let (n, l) = (eg.n, eg.l);
             let mom = [
@@ -540,14 +656,16 @@ impl ShallowWaterSolver<'_> {
     }
 
     /// Add to the accumulators of the cells of level ≤ ν + 1 the records of their active
-    /// edges (level ≤ ν), each weighted by `2^{m_e}` (its step in units of dt_0); book the
+    /// edges (level ≤ ν), each weighted by `2^{m_e}` (its step in units of dt_0); with
+    /// `source` (MUSCL–Hancock) the cells of level ≤ ν, which start their step, also add
+    /// their bed-slope source at the middle of the step, weighted by `2^{m_i}`; book the
     /// boundary volumes.
-    fn lts_accumulate(&mut self, nu: usize, dt0: f64) {
+    fn lts_accumulate(&mut self, nu: usize, dt0: f64, source: bool) {
         let par = self.opts.parallel;
         let w = &mut self.lts;
         let cells = w.cells_upto(nu + 1);
-        let (links, edge) = (&self.cell_links, &self.edge);
-        let elev = &w.edge_level;
+        let (links, edge, src) = (&self.cell_links, &self.edge, &self.src);
+        let (elev, level) = (&w.edge_level, &w.level);
         let nu8 = nu as u8;
         let acc = SharedSlice::new(&mut self.lts_acc);
         let f = |c: &u32| {
@@ -573,6 +691,12 @@ impl ShallowWaterSolver<'_> {
                     r[1] += ef.mom_second[0] * wgt;
                     r[2] += ef.mom_second[1] * wgt;
                 }
+            }
+            // after the edges, as in the global gather (one level: the same sums)
+            if source && level[c] <= nu8 {
+                let wgt = (1u64 << level[c]) as f64;
+                r[1] += src[c][0] * wgt;
+                r[2] += src[c][1] * wgt;
             }
         };
         if par && cells.len() >= LTS_PAR_MIN {
@@ -682,5 +806,266 @@ impl ShallowWaterSolver<'_> {
         }
         self.clipped_volume += clipped;
         Ok(())
+    }
+}
+
+/// MUSCL–Hancock under local time stepping: at the start of its step of `2^m dt_0`, whether
+/// cell of level `m` keeps its unpredicted midpoint values `side` for the whole step
+/// (returns true), else its bed-slope source `src` moves to the middle of the step,
+/// `src += Δh(dt_c/2) sb`. The latest time any of its edges is evaluated at is
+/// `dt_c − dt_{e,min}/2` into the step (`emin`: the smallest level of its edges); the
+/// predicted midpoint depths are linear in time and start non-negative, so checking them
+/// there keeps every evaluated depth non-negative. With one level this is the global
+/// predictor's test at dt/2, bit for bit.
+#[inline(always)]
+fn prepare_cell(
+    side: &[SideValue; 3],
+    src: &mut [f64; 2],
+    pred: &Pred,
+    m: u8,
+    emin: u8,
+    dt0: f64,
+) -> bool {
+    // exact: small integers and halves
+    let last = (1u64 << m) as f64 - 0.5 * (1u64 << emin) as f64;
+    let dh = (last * dt0) * pred[0];
+    if side[0][H_SIDE] + dh >= 0.0 && side[1][H_SIDE] + dh >= 0.0 && side[2][H_SIDE] + dh >= 0.0 {
+        let dh = (0.5 * (dt0 * (1u64 << m) as f64)) * pred[0];
+        src[0] += dh * pred[3];
+        src[1] += dh * pred[4];
+        false
+    } else {
+        true
+    }
+}
+
+impl ShallowWaterSolver<'_> {
+    /// MUSCL–Hancock, substep 0: every cell starts its step on the reconstruction of the
+    /// cycle start ([`prepare_cell`]); the fallbacks are counted.
+    fn lts_prepare_all(&mut self, dt0: f64) {
+        let w = &mut self.lts;
+        let (links, side, pred) = (&self.cell_links, &self.side, &self.pred);
+        let (level, elev) = (&w.level, &w.edge_level);
+        let f = |(k, (src, hold)): (usize, (&mut [[f64; 2]], &mut [bool]))| {
+            let mut fallbacks = 0u64;
+            for (i, (sr, hd)) in src.iter_mut().zip(hold.iter_mut()).enumerate() {
+                let c = k * LTS_CHUNK + i;
+                let e = &links[c].edges;
+                let emin = elev[e[0] as usize]
+                    .min(elev[e[1] as usize])
+                    .min(elev[e[2] as usize]);
+                *hd = prepare_cell(&side[c], sr, &pred[c], level[c], emin, dt0);
+                fallbacks += *hd as u64;
+            }
+            fallbacks
+        };
+        let fallbacks: u64 = if self.opts.parallel {
+            self.src
+                .par_chunks_mut(LTS_CHUNK)
+                .zip(w.hold.par_chunks_mut(LTS_CHUNK))
+                .enumerate()
+                .map(f)
+                .sum()
+        } else {
+            self.src
+                .chunks_mut(LTS_CHUNK)
+                .zip(w.hold.chunks_mut(LTS_CHUNK))
+                .enumerate()
+                .map(f)
+                .sum()
+        };
+        self.predictor_fallbacks += fallbacks;
+    }
+
+    /// MUSCL–Hancock, substep s > 0: the cells of level ≤ ν < top start a step. Their
+    /// primitive values from their current state, then their reconstruction (the
+    /// neighbours' primitive values are those of the start of their own step), predictor
+    /// data and [`prepare_cell`]; the fallbacks are counted.
+    fn lts_reconstruct(&mut self, s: usize, nu: usize, dt0: f64) {
+        let par = self.opts.parallel;
+        let (dry, g) = (self.opts.dry_depth, self.opts.g);
+        let venkat_k = limiter_lanes(self.opts.limiter);
+        let (st, bed) = (&self.state, &self.statics.bed);
+        // moved out for the pass (no allocation): the pass writes it while reading the lists
+        let mut hold_flags = std::mem::take(&mut self.lts.hold);
+        let hold = SharedSlice::new(&mut hold_flags);
+        let w = &self.lts;
+        let cells = w.cells_upto(nu);
+        let prim = SharedSlice::new(&mut self.prim);
+        let fp = |c: &u32| {
+            let c = *c as usize;
+            let h = st.h[c];
+            let (u, v) = if h > dry {
+                (st.hu[c] / h, st.hv[c] / h)
+            } else {
+                (0.0, 0.0)
+            };
+            // SAFETY: `cells` lists distinct cells; `prim` is not read in this pass.
+            unsafe { *prim.get_mut(c) = [h + bed[c], h, u, v] };
+        };
+        if par {
+            cells
+                .par_chunks(LTS_CHUNK)
+                .for_each(|ch| ch.iter().for_each(fp));
+        } else {
+            cells.iter().for_each(fp);
+        }
+        let (geom, links, area, prim) = (
+            &self.cell_geom,
+            &self.cell_links,
+            &self.mesh.cell_area,
+            &self.prim,
+        );
+        let (level, elev) = (&w.level, &w.edge_level);
+        let side = SharedSlice::new(&mut self.side);
+        let src = SharedSlice::new(&mut self.src);
+        let pred = SharedSlice::new(&mut self.pred);
+        let fr = |ch: &[u32]| {
+            let mut fallbacks = 0u64;
+            for &c in ch {
+                let c = c as usize;
+                // SAFETY: `cells` lists distinct cells, one task per chunk; the neighbours'
+                // side values, sources and predictor data are not read in this pass.
+                let (sd, sr, pr, hd) = unsafe {
+                    (
+                        side.get_mut(c),
+                        src.get_mut(c),
+                        pred.get_mut(c),
+                        hold.get_mut(c),
+                    )
+                };
+                // the cell and its neighbours at the current time: a neighbour in the
+                // middle of its step gives its step-start values advanced by its centre
+                // time derivatives (unless it holds); local indices 0 (the cell), 1..=3
+                let gc = &geom[c];
+                let mut lg = *gc;
+                let mut loc = [prim[c]; 4];
+                for k in 0..3 {
+                    let j = gc.nb[k] as usize;
+                    if j == c {
+                        lg.nb[k] = 0;
+                        continue;
+                    }
+                    lg.nb[k] = k as u32 + 1;
+                    let mj = level[j];
+                    // SAFETY: j is in the middle of its step (level above ν), so no task
+                    // writes its predictor data or hold flag in this pass
+                    if mj as usize > nu && !unsafe { *hold.get(j) } {
+                        let tau = (s & ((1usize << mj) - 1)) as f64 * dt0;
+                        let pr = unsafe { pred.get(j) };
+                        let p = &prim[j];
+                        let h = fmax(p[H] + tau * pr[0], 0.0);
+                        loc[k + 1] = [h + bed[j], h, p[U] + tau * pr[1], p[V] + tau * pr[2]];
+                    } else {
+                        loc[k + 1] = prim[j];
+                    }
+                }
+                let (gx, gy) = reconstruct_cell(&lg, &loc, 0, area[c], dry, g, venkat_k, sd, sr);
+                *pr = predictor_data(&prim[c], &gx, &gy, g, area[c]);
+                let e = &links[c].edges;
+                let emin = elev[e[0] as usize]
+                    .min(elev[e[1] as usize])
+                    .min(elev[e[2] as usize]);
+                *hd = prepare_cell(sd, sr, pr, level[c], emin, dt0);
+                fallbacks += *hd as u64;
+            }
+            fallbacks
+        };
+        let fallbacks: u64 = if par {
+            cells.par_chunks(LTS_CHUNK).map(fr).sum()
+        } else {
+            cells.chunks(LTS_CHUNK).map(fr).sum()
+        };
+        self.lts.hold = hold_flags;
+        self.predictor_fallbacks += fallbacks;
+    }
+
+    /// MUSCL–Hancock: the fluxes of the edges active at substep `s` (level ≤ ν, interior
+    /// and boundary), each at its midpoint time `τ_e = s dt_0 + dt_e/2`: either side is its
+    /// cell's midpoint value predicted from the start of the cell's own step to τ_e
+    /// (unpredicted for a cell that holds).
+    fn lts_hancock_fluxes(&mut self, s: usize, nu: usize, dt0: f64) {
+        let t = Instant::now();
+        let par = self.opts.parallel;
+        let (flux, g) = (self.opts.flux, self.opts.g);
+        let w = &self.lts;
+        let (level, elev, hold) = (&w.level, &w.edge_level, &w.hold);
+        let (side, pred) = (self.side.as_flattened(), &self.pred);
+        let side_at = |c: u32, slot: u32, me: u8| -> SideValue {
+            let v = side[slot as usize];
+            let c = c as usize;
+            if hold[c] {
+                return v;
+            }
+            // τ_e minus the start of the cell's step, in units of dt_0 (exact)
+            let into = (s & ((1usize << level[c]) - 1)) as f64 + 0.5 * (1u64 << me) as f64;
+            let dt = into * dt0;
+            let p = &pred[c];
+            [
+                v[H_SIDE] + dt * p[0],
+                v[1],
+                v[U_SIDE] + dt * p[1],
+                v[V_SIDE] + dt * p[2],
+            ]
+        };
+        let geom = &self.edge_geom;
+        let fe = |e: usize| -> EdgeFlux {
+            let eg = &geom[e];
+            let me = elev[e];
+            let l = side_at(eg.cells[0], eg.slots[0], me);
+            let r = side_at(eg.cells[1], eg.slots[1], me);
+            hydrostatic_flux(flux, g, eg.n, eg.l, l, r)
+        };
+        let ni = self.mesh.n_interior;
+        if nu >= w.top() {
+            let out = &mut self.edge[..ni];
+            let f = |(k, o): (usize, &mut [EdgeFlux])| {
+                for (i, rec) in o.iter_mut().enumerate() {
+                    *rec = fe(k * LTS_CHUNK + i);
+                }
+            };
+            if par {
+                out.par_chunks_mut(LTS_CHUNK).enumerate().for_each(f);
+            } else {
+                out.chunks_mut(LTS_CHUNK).enumerate().for_each(f);
+            }
+        } else {
+            let active = w.edges_upto(nu);
+            let out = SharedSlice::new(&mut self.edge);
+            let f = |e: &u32| {
+                // SAFETY: `active` lists distinct edges; `edge` is not read in this pass.
+                unsafe { *out.get_mut(*e as usize) = fe(*e as usize) };
+            };
+            if par {
+                active
+                    .par_chunks(LTS_CHUNK)
+                    .for_each(|ch| ch.iter().for_each(f));
+            } else {
+                active.iter().for_each(f);
+            }
+        }
+        let t = self.timers.add(Phase::EdgeFluxes, t);
+        let nb_active = w.bedges_upto(nu).len();
+        for k in 0..nb_active {
+            let e = w.bedges_upto(nu)[k] as usize;
+            let eg = self.edge_geom[e];
+            let me = elev[e];
+            let value = side_at(eg.cells[0], eg.slots[0], me);
+            let tau = s as f64 + 0.5 * (1u64 << me) as f64;
+            let (sin, ghost) = self.lts_boundary_states(e, value, self.time + tau * dt0);
+            let fl = flux.eval(&sin, &ghost, g);
+            let (n, l) = (eg.n, eg.l);
+            let mom = [
+                l * (fl.mom_n * n[0] - fl.mom_t * n[1]),
+                l * (fl.mom_n * n[1] + fl.mom_t * n[0]),
+            ];
+            self.edge[e] = EdgeFlux {
+                mass: l * fl.mass,
+                mom_first: mom,
+                mom_second: mom,
+                rate: l * fl.speed,
+            };
+        }
+        self.timers.add(Phase::Boundaries, t);
     }
 }
