@@ -331,8 +331,9 @@ def plot(s, g, base):
 def markdown():
     """Print the tables of docs/validation.md from every out/malpasset/*_summary.json."""
     runs = []
-    for tag in ("small-o1", "small-o1-lts4", "small-o2", "small-o2-t1500", "large-o1",
-                "large-o1-lts4", "large-o2"):
+    for tag in ("small-o1", "small-o1-lts4", "small-o2", "small-o2-hancock",
+                "small-o2-hancock-lts4", "small-o2-t1500", "large-o1", "large-o1-lts4", "large-o2",
+                "large-o2-hancock-lts4"):
         p = os.path.join(ROOT, "out", "malpasset", f"{tag}_summary.json")
         if os.path.exists(p):
             runs.append((tag, json.load(open(p, encoding="utf-8"))))
