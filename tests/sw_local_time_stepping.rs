@@ -24,22 +24,10 @@
 mod common;
 use common::*;
 use lahar::exact::riemann::dam_break;
-use lahar::mesh::{Mesh, MeshSource};
+use lahar::mesh::Mesh;
 use lahar::solver::{Friction, Order, SchemeOptions, ShallowWaterSolver, StaticFields, SwState};
 
 const G: f64 = 9.81;
-
-/// The graded channel with `nx × ny` quads (two triangles each).
-fn graded_channel(nx: usize, ny: usize) -> Mesh {
-    let mut src = MeshSource::rectangle(0.0, 0.0, 1.0, 4.0, nx, ny, 0.0);
-    for p in src.nodes.iter_mut() {
-        let xi = p[0];
-        let s = 2.0 * xi - 1.0;
-        // ∫ (1 + 7 s²) dξ, scaled to [0, 100]
-        p[0] = 30.0 * (xi + 7.0 * (s * s * s + 1.0) / 6.0);
-    }
-    Mesh::build(&src).unwrap_or_else(|e| panic!("{e}")).0
-}
 
 fn opts(levels: u32, parallel: bool) -> SchemeOptions {
     SchemeOptions {
@@ -50,33 +38,11 @@ fn opts(levels: u32, parallel: bool) -> SchemeOptions {
     }
 }
 
-fn dam<'m>(m: &'m Mesh, h_r: f64, o: SchemeOptions) -> ShallowWaterSolver<'m> {
-    let n = m.n_cells();
-    let mut st = SwState::zeros(n);
-    for c in 0..n {
-        st.h[c] = if m.centroid_world(c)[0] < 50.0 {
-            1.0
-        } else {
-            h_r
-        };
-    }
-    ShallowWaterSolver::new(
-        m,
-        StaticFields {
-            bed: vec![0.0; n],
-            friction: Friction::None,
-        },
-        walls(m),
-        o,
-        st,
-    )
-}
-
 #[test]
 fn one_level_cycles_are_the_global_step_bitwise() {
     let m = graded_channel(100, 4);
-    let mut g = dam(&m, 0.1, opts(1, false));
-    let mut l = dam(&m, 0.1, opts(4, false));
+    let mut g = dam_break_solver(&m, 0.1, opts(1, false));
+    let mut l = dam_break_solver(&m, 0.1, opts(4, false));
     // a dt_max below the stable step forces one level per cycle
     for _ in 0..50 {
         let a = g.step(1e-3).unwrap();
@@ -93,7 +59,7 @@ fn one_level_cycles_are_the_global_step_bitwise() {
 #[test]
 fn ritter_conserves_volume_with_four_levels() {
     let m = graded_channel(200, 8);
-    let mut s = dam(&m, 0.0, opts(4, true));
+    let mut s = dam_break_solver(&m, 0.0, opts(4, true));
     let v0 = s.volume();
     run_to(&mut s, 6.0);
     let dv = (s.volume() - v0).abs() / v0;
@@ -175,7 +141,7 @@ fn lake_at_rest_with_shorelines_is_kept() {
 
 /// L1 depth error of Stoker at t = 6 s and the work ratio.
 fn stoker(m: &Mesh, levels: u32) -> (f64, f64) {
-    let mut s = dam(m, 0.1, opts(levels, true));
+    let mut s = dam_break_solver(m, 0.1, opts(levels, true));
     let v0 = s.volume();
     run_to(&mut s, 6.0);
     let dv = (s.volume() - v0).abs() / v0;
@@ -271,8 +237,8 @@ fn thacker_shoreline_matches_the_global_step() {
 fn serial_and_parallel_are_bitwise_equal() {
     // 12 800 cells: the lists of the lower levels are long enough to run in parallel
     let m = graded_channel(400, 16);
-    let mut a = dam(&m, 0.0, opts(4, false));
-    let mut b = dam(&m, 0.0, opts(4, true));
+    let mut a = dam_break_solver(&m, 0.0, opts(4, false));
+    let mut b = dam_break_solver(&m, 0.0, opts(4, true));
     run_to(&mut a, 2.0);
     run_to(&mut b, 2.0);
     assert_eq!(a.steps, b.steps);
@@ -287,15 +253,15 @@ fn serial_and_parallel_are_bitwise_equal() {
 fn restart_from_the_state_alone_is_bitwise() {
     let m = graded_channel(200, 8);
     let t_end = 3.0;
-    let mut a = dam(&m, 0.0, opts(4, true));
+    let mut a = dam_break_solver(&m, 0.0, opts(4, true));
     for _ in 0..60 {
         a.step(t_end - a.time).unwrap();
     }
-    let mut b = dam(&m, 0.0, opts(4, true));
+    let mut b = dam_break_solver(&m, 0.0, opts(4, true));
     for _ in 0..25 {
         b.step(t_end - b.time).unwrap();
     }
-    let mut c = dam(&m, 0.0, opts(4, true));
+    let mut c = dam_break_solver(&m, 0.0, opts(4, true));
     c.state = b.state.clone();
     c.time = b.time;
     c.steps = b.steps;
@@ -314,7 +280,7 @@ fn restart_from_the_state_alone_is_bitwise() {
 #[test]
 fn a_hopeless_cycle_is_a_clear_error() {
     let m = graded_channel(100, 4);
-    let mut s = dam(&m, 0.1, opts(4, false));
+    let mut s = dam_break_solver(&m, 0.1, opts(4, false));
     s.state.hu[7] = f64::NAN;
     let before = s.state.clone();
     let e = s.step(1.0).unwrap_err().to_string();

@@ -27,24 +27,12 @@ use common::*;
 use lahar::boundary::{BoundaryCondition, TimeSeries};
 use lahar::exact::bump::{BumpCase, BumpSolution};
 use lahar::exact::riemann::dam_break;
-use lahar::mesh::{Mesh, MeshSource};
+use lahar::mesh::Mesh;
 use lahar::solver::{
     Friction, Order, SchemeOptions, ShallowWaterSolver, StaticFields, Stepping, SwState,
 };
 
 const G: f64 = 9.81;
-
-/// The graded channel with `nx × ny` quads (two triangles each), as in
-/// tests/sw_local_time_stepping.rs.
-fn graded_channel(nx: usize, ny: usize) -> Mesh {
-    let mut src = MeshSource::rectangle(0.0, 0.0, 1.0, 4.0, nx, ny, 0.0);
-    for p in src.nodes.iter_mut() {
-        let xi = p[0];
-        let s = 2.0 * xi - 1.0;
-        p[0] = 30.0 * (xi + 7.0 * (s * s * s + 1.0) / 6.0);
-    }
-    Mesh::build(&src).unwrap_or_else(|e| panic!("{e}")).0
-}
 
 fn opts(levels: u32, parallel: bool) -> SchemeOptions {
     SchemeOptions {
@@ -56,34 +44,12 @@ fn opts(levels: u32, parallel: bool) -> SchemeOptions {
     }
 }
 
-fn dam<'m>(m: &'m Mesh, h_r: f64, o: SchemeOptions) -> ShallowWaterSolver<'m> {
-    let n = m.n_cells();
-    let mut st = SwState::zeros(n);
-    for c in 0..n {
-        st.h[c] = if m.centroid_world(c)[0] < 50.0 {
-            1.0
-        } else {
-            h_r
-        };
-    }
-    ShallowWaterSolver::new(
-        m,
-        StaticFields {
-            bed: vec![0.0; n],
-            friction: Friction::None,
-        },
-        walls(m),
-        o,
-        st,
-    )
-}
-
 #[test]
 fn one_level_cycles_are_the_global_hancock_step_bitwise() {
     let m = graded_channel(100, 4);
     for h_r in [0.1, 0.0] {
-        let mut g = dam(&m, h_r, opts(1, false));
-        let mut l = dam(&m, h_r, opts(4, false));
+        let mut g = dam_break_solver(&m, h_r, opts(1, false));
+        let mut l = dam_break_solver(&m, h_r, opts(4, false));
         // a dt_max below the stable step forces one level per cycle
         for _ in 0..100 {
             let a = g.step(1e-3).unwrap();
@@ -156,7 +122,7 @@ fn lake_at_rest_with_shorelines_is_kept() {
 #[test]
 fn ritter_conserves_volume_with_four_levels() {
     let m = graded_channel(200, 8);
-    let mut s = dam(&m, 0.0, opts(4, true));
+    let mut s = dam_break_solver(&m, 0.0, opts(4, true));
     let v0 = s.volume();
     run_to(&mut s, 6.0);
     let dv = (s.volume() - v0).abs() / v0;
@@ -186,7 +152,7 @@ fn ritter_conserves_volume_with_four_levels() {
 
 /// L1 depth error of Stoker at t = 6 s.
 fn stoker(m: &Mesh, levels: u32) -> f64 {
-    let mut s = dam(m, 0.1, opts(levels, true));
+    let mut s = dam_break_solver(m, 0.1, opts(levels, true));
     let v0 = s.volume();
     run_to(&mut s, 6.0);
     let dv = (s.volume() - v0).abs() / v0;
@@ -351,8 +317,8 @@ fn bump_matches_the_global_hancock_step() {
 #[test]
 fn serial_and_parallel_are_bitwise_equal() {
     let m = graded_channel(200, 8);
-    let mut a = dam(&m, 0.0, opts(4, false));
-    let mut b = dam(&m, 0.0, opts(4, true));
+    let mut a = dam_break_solver(&m, 0.0, opts(4, false));
+    let mut b = dam_break_solver(&m, 0.0, opts(4, true));
     run_to(&mut a, 2.0);
     run_to(&mut b, 2.0);
     assert_eq!(a.steps, b.steps);

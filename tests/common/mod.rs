@@ -94,3 +94,40 @@ pub fn thacker_initial(m: &Mesh, th: &lahar::exact::thacker::ThackerPlanar) -> (
     }
     (bed, st)
 }
+
+/// A channel [0, 100] × [0, 4] m of `nx × ny` quads (two triangles each) whose columns are
+/// graded along x, spacing ratio 8 between the middle (x = 50 m, finest) and the ends:
+/// `dx/dξ ∝ 1 + 7 (2ξ − 1)²` (the local-time-stepping tests).
+pub fn graded_channel(nx: usize, ny: usize) -> Mesh {
+    let mut src = lahar::mesh::MeshSource::rectangle(0.0, 0.0, 1.0, 4.0, nx, ny, 0.0);
+    for p in src.nodes.iter_mut() {
+        let xi = p[0];
+        let s = 2.0 * xi - 1.0;
+        // ∫ (1 + 7 s²) dξ, scaled to [0, 100]
+        p[0] = 30.0 * (xi + 7.0 * (s * s * s + 1.0) / 6.0);
+    }
+    Mesh::build(&src).unwrap_or_else(|e| panic!("{e}")).0
+}
+
+/// A dam break at x = 50 m (depth 1 m | `h_r`) on a flat bed with walls and no friction.
+pub fn dam_break_solver<'m>(m: &'m Mesh, h_r: f64, o: SchemeOptions) -> ShallowWaterSolver<'m> {
+    let n = m.n_cells();
+    let mut st = SwState::zeros(n);
+    for c in 0..n {
+        st.h[c] = if m.centroid_world(c)[0] < 50.0 {
+            1.0
+        } else {
+            h_r
+        };
+    }
+    ShallowWaterSolver::new(
+        m,
+        StaticFields {
+            bed: vec![0.0; n],
+            friction: Friction::None,
+        },
+        walls(m),
+        o,
+        st,
+    )
+}

@@ -368,6 +368,24 @@ impl ShallowWaterSolver<'_> {
         boundary_states(&bc, e, value, time)
     }
 
+    /// The record of boundary edge `e` (flux of the cell value `[h, b, u, v]` against its
+    /// ghost state at `time`, times the edge length), as the global scheme's.
+    fn lts_boundary_record(&self, e: usize, value: SideValue, time: f64) -> EdgeFlux {
+        let (sin, ghost) = self.lts_boundary_states(e, value, time);
+        let fl = self.opts.flux.eval(&sin, &ghost, self.opts.g);
+        let (n, l) = (self.edge_geom[e].n, self.edge_geom[e].l);
+        let mom = [
+            l * (fl.mom_n * n[0] - fl.mom_t * n[1]),
+            l * (fl.mom_n * n[1] + fl.mom_t * n[0]),
+        ];
+        EdgeFlux {
+            mass: l * fl.mass,
+            mom_first: mom,
+            mom_second: mom,
+            rate: l * fl.speed,
+        }
+    }
+
     /// The evaluation at the start of a cycle (the current state), and the largest cell
     /// rate: first order, [`Self::full_fluxes`]; MUSCL–Hancock, the reconstruction of every
     /// cell and the signal speeds of its unpredicted midpoint values
@@ -637,20 +655,8 @@ impl ShallowWaterSolver<'_> {
             let eg = self.edge_geom[e];
             let c = eg.cells[0] as usize;
             let p = self.prim[c];
-            let (sin, ghost) =
-                self.lts_boundary_states(e, [p[H], self.statics.bed[c], p[U], p[V]], time);
-            let fl = self.opts.flux.eval(&sin, &ghost, g);
-            let (n, l) = (eg.n, eg.l);
-            let mom = [
-                l * (fl.mom_n * n[0] - fl.mom_t * n[1]),
-                l * (fl.mom_n * n[1] + fl.mom_t * n[0]),
-            ];
-            self.edge[e] = EdgeFlux {
-                mass: l * fl.mass,
-                mom_first: mom,
-                mom_second: mom,
-                rate: l * fl.speed,
-            };
+            self.edge[e] =
+                self.lts_boundary_record(e, [p[H], self.statics.bed[c], p[U], p[V]], time);
         }
         self.timers.add(Phase::Boundaries, t);
     }
@@ -1052,19 +1058,7 @@ impl ShallowWaterSolver<'_> {
             let me = elev[e];
             let value = side_at(eg.cells[0], eg.slots[0], me);
             let tau = s as f64 + 0.5 * (1u64 << me) as f64;
-            let (sin, ghost) = self.lts_boundary_states(e, value, self.time + tau * dt0);
-            let fl = flux.eval(&sin, &ghost, g);
-            let (n, l) = (eg.n, eg.l);
-            let mom = [
-                l * (fl.mom_n * n[0] - fl.mom_t * n[1]),
-                l * (fl.mom_n * n[1] + fl.mom_t * n[0]),
-            ];
-            self.edge[e] = EdgeFlux {
-                mass: l * fl.mass,
-                mom_first: mom,
-                mom_second: mom,
-                rate: l * fl.speed,
-            };
+            self.edge[e] = self.lts_boundary_record(e, value, self.time + tau * dt0);
         }
         self.timers.add(Phase::Boundaries, t);
     }
