@@ -25,7 +25,7 @@ mod common;
 use common::*;
 use lahar::exact::riemann::dam_break;
 use lahar::mesh::Mesh;
-use lahar::solver::{Friction, Order, SchemeOptions, ShallowWaterSolver, StaticFields, SwState};
+use lahar::solver::{Friction, Order, SchemeOptions, ShallowWaterSolver, StaticFields};
 
 const G: f64 = 9.81;
 
@@ -89,53 +89,8 @@ fn ritter_conserves_volume_with_four_levels() {
 
 #[test]
 fn lake_at_rest_with_shorelines_is_kept() {
-    let m = graded_channel(100, 8);
-    let n = m.n_cells();
-    let eta0 = 0.5;
-    let bed: Vec<f64> = (0..n)
-        .map(|c| {
-            let p = m.centroid_world(c);
-            // bumps that emerge (shorelines) and a deep trough: very different speeds
-            0.8 * (-((p[0] - 30.0) / 4.0).powi(2)).exp() + 0.3 * (p[1] * 1.3).sin()
-                - 0.4 * (-((p[0] - 70.0) / 8.0).powi(2)).exp()
-        })
-        .collect();
-    let mut st = SwState::zeros(n);
-    for c in 0..n {
-        st.h[c] = (eta0 - bed[c]).max(0.0);
-    }
-    assert!(st.h.iter().any(|&h| h == 0.0), "no dry cell");
-    let mut s = ShallowWaterSolver::new(
-        &m,
-        StaticFields {
-            bed: bed.clone(),
-            friction: Friction::Manning(vec![0.03; n]),
-        },
-        walls(&m),
-        opts(4, true),
-        st,
-    );
-    for _ in 0..200 {
-        s.step(10.0).unwrap();
-    }
-    let c = s.lts_counters;
-    println!(
-        "lake at rest: cells per level {:?}",
-        &c.cells_per_level[..4]
-    );
-    assert!(
-        c.cells_per_level[1] > 0 && c.cells_per_level[3] > 0,
-        "{c:?}"
-    );
-    let mut worst: f64 = 0.0;
-    let mut worst_q: f64 = 0.0;
-    for i in 0..n {
-        if s.state.h[i] > 0.0 {
-            worst = worst.max((s.state.h[i] + bed[i] - eta0).abs());
-        }
-        worst_q = worst_q.max(s.state.hu[i].abs()).max(s.state.hv[i].abs());
-    }
-    println!("lake at rest: max |η − η0| = {worst:.2e} m, max |q| = {worst_q:.2e} m²/s");
+    let (worst, worst_q, levels) = lake_at_rest_on_graded_channel(opts(4, true));
+    assert!(levels[1] > 0 && levels[3] > 0, "{levels:?}");
     assert!(worst <= 1e-12 && worst_q <= 1e-12);
 }
 

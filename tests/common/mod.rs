@@ -131,3 +131,52 @@ pub fn dam_break_solver<'m>(m: &'m Mesh, h_r: f64, o: SchemeOptions) -> ShallowW
         st,
     )
 }
+
+/// The lake at rest at η = 0.5 m over bumps that emerge (shorelines) and a trough on the
+/// graded channel (100 × 8), Manning 0.03, walls, solved with `o` for 200 steps of up to
+/// 10 s: (max |η − η₀| over wet cells, max |hu|, |hv|, cells per level of the run).
+pub fn lake_at_rest_on_graded_channel(o: SchemeOptions) -> (f64, f64, Vec<u64>) {
+    let m = graded_channel(100, 8);
+    let n = m.n_cells();
+    let eta0 = 0.5;
+    let bed: Vec<f64> = (0..n)
+        .map(|c| {
+            let p = m.centroid_world(c);
+            // bumps that emerge (shorelines) and a deep trough: very different speeds
+            0.8 * (-((p[0] - 30.0) / 4.0).powi(2)).exp() + 0.3 * (p[1] * 1.3).sin()
+                - 0.4 * (-((p[0] - 70.0) / 8.0).powi(2)).exp()
+        })
+        .collect();
+    let mut st = SwState::zeros(n);
+    for c in 0..n {
+        st.h[c] = (eta0 - bed[c]).max(0.0);
+    }
+    assert!(st.h.iter().any(|&h| h == 0.0), "no dry cell");
+    let mut s = ShallowWaterSolver::new(
+        &m,
+        StaticFields {
+            bed: bed.clone(),
+            friction: Friction::Manning(vec![0.03; n]),
+        },
+        walls(&m),
+        o,
+        st,
+    );
+    for _ in 0..200 {
+        s.step(10.0).unwrap();
+    }
+    let mut worst: f64 = 0.0;
+    let mut worst_q: f64 = 0.0;
+    for i in 0..n {
+        if s.state.h[i] > 0.0 {
+            worst = worst.max((s.state.h[i] + bed[i] - eta0).abs());
+        }
+        worst_q = worst_q.max(s.state.hu[i].abs()).max(s.state.hv[i].abs());
+    }
+    let levels = s.lts_counters.cells_per_level.to_vec();
+    println!(
+        "lake at rest: cells per level {:?}, max |η − η0| = {worst:.2e} m, max |q| = {worst_q:.2e} m²/s",
+        &levels[..4]
+    );
+    (worst, worst_q, levels)
+}
