@@ -100,9 +100,10 @@ use rayon::prelude::*;
 
 use super::super::par::SharedSlice;
 use super::{
-    boundary_states, fmax, hydrostatic_flux, limiter_lanes, predictor_data, reconstruct_cell,
-    signal_speed, BoundaryCtx, EdgeFlux, Friction, Phase, Pred, Prim, ShallowWaterSolver,
-    SideValue, StepError, EDGE_CHUNK, H, H_SIDE, POSITIVITY_CHUNK, U, U_SIDE, V, V_SIDE,
+    boundary_states, clean_cell, fmax, friction_cell, hydrostatic_flux, limiter_lanes,
+    predictor_data, prim_of, reconstruct_cell, signal_speed, BoundaryCtx, Clean, EdgeFlux,
+    Friction, Phase, Pred, Prim, ShallowWaterSolver, SideValue, StepError, EDGE_CHUNK, H, H_SIDE,
+    POSITIVITY_CHUNK, U, U_SIDE, V, V_SIDE,
 };
 use crate::flux::Sw1d;
 use std::time::Instant;
@@ -598,25 +599,17 @@ impl ShallowWaterSolver<'_> {
         Ok(())
     }
 
-    /// Primitive values of the cells of level ≤ ν + 1 and the fluxes of the edges of level
-    /// ≤ ν (interior and boundary) at `time`.
-    fn lts_fluxes(&mut self, nu: usize, time: f64) {
-        let t = Instant::now();
+    /// Primitive values of the cells of level ≤ m from their current state.
+    fn lts_prim(&mut self, m: usize) {
         let par = self.opts.parallel;
         let dry = self.opts.dry_depth;
         let (st, bed) = (&self.state, &self.statics.bed);
-        let cells = self.lts.cells_upto(nu + 1);
+        let cells = self.lts.cells_upto(m);
         let prim = SharedSlice::new(&mut self.prim);
         let fp = |c: &u32| {
             let c = *c as usize;
-            let h = st.h[c];
-            let (u, v) = if h > dry {
-                (st.hu[c] / h, st.hv[c] / h)
-            } else {
-                (0.0, 0.0)
-            };
             // SAFETY: `cells` lists distinct cells; `prim` is not read in this pass.
-            unsafe { *prim.get_mut(c) = [h + bed[c], h, u, v] };
+            unsafe { *prim.get_mut(c) = prim_of(st.h[c], st.hu[c], st.hv[c], bed[c], dry) };
         };
         if par && cells.len() >= LTS_PAR_MIN {
             cells
@@ -625,6 +618,15 @@ impl ShallowWaterSolver<'_> {
         } else {
             cells.iter().for_each(fp);
         }
+    }
+
+    /// Primitive values of the cells of level ≤ ν + 1 and the fluxes of the edges of level
+    /// ≤ ν (interior and boundary) at `time`.
+    fn lts_fluxes(&mut self, nu: usize, time: f64) {
+        let t = Instant::now();
+        let par = self.opts.parallel;
+        self.lts_prim(nu + 1);
+        let bed = &self.statics.bed;
         let t = self.timers.add(Phase::Reconstruct, t);
         let w = &self.lts;
         let active = w.edges_upto(nu);
@@ -761,28 +763,13 @@ impl ShallowWaterSolver<'_> {
                 *hv += dt0 * (a[2] * inv);
                 *a = [0.0; 3];
                 if let Some(n) = manning {
-                    if *h > dry {
-                        let dt = dt0 * (1u64 << level[c]) as f64;
-                        let speed = (*hu * *hu + *hv * *hv).sqrt() / *h;
-                        let k = 1.0 + dt * g * n[c] * n[c] * speed / h.powf(4.0 / 3.0);
-                        *hu /= k;
-                        *hv /= k;
-                    }
+                    let dt = dt0 * (1u64 << level[c]) as f64;
+                    friction_cell(*h, hu, hv, n[c], dt, g, dry);
                 }
-                if !(h.is_finite() && hu.is_finite() && hv.is_finite()) {
-                    return (Some(c), clipped);
-                }
-                if *h < 0.0 {
-                    let scale = q0h[c].max(1e-3);
-                    if *h < -1e-10 * scale {
-                        return (Some(c), clipped);
-                    }
-                    clipped -= *h * area[c];
-                    *h = 0.0;
-                }
-                if *h <= dry {
-                    *hu = 0.0;
-                    *hv = 0.0;
+                match clean_cell(h, hu, hv, q0h[c], area[c], dry) {
+                    Clean::Bad => return (Some(c), clipped),
+                    Clean::Clipped(v) => clipped -= v,
+                    Clean::Kept => {}
                 }
             }
             (None, clipped)
@@ -891,31 +878,13 @@ impl ShallowWaterSolver<'_> {
         let par = self.opts.parallel;
         let (dry, g) = (self.opts.dry_depth, self.opts.g);
         let venkat_k = limiter_lanes(self.opts.limiter);
-        let (st, bed) = (&self.state, &self.statics.bed);
+        self.lts_prim(nu);
+        let bed = &self.statics.bed;
         // moved out for the pass (no allocation): the pass writes it while reading the lists
         let mut hold_flags = std::mem::take(&mut self.lts.hold);
         let hold = SharedSlice::new(&mut hold_flags);
         let w = &self.lts;
         let cells = w.cells_upto(nu);
-        let prim = SharedSlice::new(&mut self.prim);
-        let fp = |c: &u32| {
-            let c = *c as usize;
-            let h = st.h[c];
-            let (u, v) = if h > dry {
-                (st.hu[c] / h, st.hv[c] / h)
-            } else {
-                (0.0, 0.0)
-            };
-            // SAFETY: `cells` lists distinct cells; `prim` is not read in this pass.
-            unsafe { *prim.get_mut(c) = [h + bed[c], h, u, v] };
-        };
-        if par {
-            cells
-                .par_chunks(LTS_CHUNK)
-                .for_each(|ch| ch.iter().for_each(fp));
-        } else {
-            cells.iter().for_each(fp);
-        }
         let (geom, links, area, prim) = (
             &self.cell_geom,
             &self.cell_links,
