@@ -328,12 +328,13 @@ def plot(s, g, base):
     plt.close(fig)
 
 
-def markdown():
-    """Print the tables of docs/validation.md from every out/malpasset/*_summary.json."""
+def markdown(tags=None):
+    """Print the tables of docs/validation.md from the out/malpasset/TAG_summary.json of the
+    given runs (default: every known run that exists)."""
     runs = []
-    for tag in ("small-o1", "small-o1-lts4", "small-o2", "small-o2-hancock",
-                "small-o2-hancock-lts4", "small-o2-t1500", "large-o1", "large-o1-lts4", "large-o2",
-                "large-o2-hancock-lts4"):
+    for tag in tags or ("small-o1", "small-o1-lts4", "small-o2", "small-o2-hancock",
+                        "small-o2-hancock-lts4", "small-o2-t1500", "large-o1", "large-o1-lts4",
+                        "large-o2", "large-o2-hancock-lts4"):
         p = os.path.join(ROOT, "out", "malpasset", f"{tag}_summary.json")
         if os.path.exists(p):
             runs.append((tag, json.load(open(p, encoding="utf-8"))))
@@ -409,7 +410,8 @@ def main():
         window(sys.argv[k + 2:], float(sys.argv[k + 1]))
         return
     if "--markdown" in sys.argv:
-        markdown()
+        # --markdown [TAG ...]: the tables of these runs only
+        markdown(sys.argv[sys.argv.index("--markdown") + 1:])
         return
     ap = argparse.ArgumentParser(description=__doc__.split("\n")[0])
     ap.add_argument("--mesh", choices=("small", "large"), default="small")
