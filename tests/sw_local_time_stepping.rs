@@ -25,7 +25,7 @@ mod common;
 use common::*;
 use lahar::exact::riemann::dam_break;
 use lahar::mesh::Mesh;
-use lahar::solver::{Friction, Order, SchemeOptions, ShallowWaterSolver, StaticFields};
+use lahar::solver::{Order, SchemeOptions};
 
 const G: f64 = 9.81;
 
@@ -152,40 +152,7 @@ fn stoker_error_and_order_match_the_global_step() {
 
 #[test]
 fn thacker_shoreline_matches_the_global_step() {
-    use lahar::exact::thacker::ThackerPlanar;
-    let th = ThackerPlanar::default();
-    for name in ["thacker_0.1.msh", "thacker_0.05.msh"] {
-        let m = shipped_mesh(name);
-        let (bed, st) = thacker_initial(&m, &th);
-        let t_end = th.period();
-        let mut errs = Vec::new();
-        for levels in [1, 4] {
-            let mut s = ShallowWaterSolver::new(
-                &m,
-                StaticFields {
-                    bed: bed.clone(),
-                    friction: Friction::None,
-                },
-                walls(&m),
-                opts(levels, true),
-                st.clone(),
-            );
-            run_to(&mut s, t_end);
-            let e = l1(&m, |c| {
-                let p = m.centroid_world(c);
-                s.state.h[c] - th.depth(p[0], p[1], t_end)
-            });
-            let c = s.lts_counters;
-            println!(
-                "Thacker {name}, {levels} level(s): L1(h) = {e:.4e} m, {} steps/cycles, cells per level {:?}, {} rejected",
-                s.steps,
-                &c.cells_per_level[..4],
-                s.rejected_steps
-            );
-            errs.push(e);
-        }
-        assert!(errs[1] <= 1.1 * errs[0], "{name}: {errs:?}");
-    }
+    thacker_lts_against_global(|levels| opts(levels, true));
 }
 
 #[test]

@@ -164,44 +164,7 @@ fn stoker_error_and_order_match_the_global_hancock_step() {
 
 #[test]
 fn thacker_shoreline_matches_the_global_hancock_step() {
-    use lahar::exact::thacker::ThackerPlanar;
-    let th = ThackerPlanar::default();
-    for name in ["thacker_0.1.msh", "thacker_0.05.msh"] {
-        let m = shipped_mesh(name);
-        let (bed, st) = thacker_initial(&m, &th);
-        let t_end = th.period();
-        let mut errs = Vec::new();
-        for levels in [1, 4] {
-            let mut s = ShallowWaterSolver::new(
-                &m,
-                StaticFields {
-                    bed: bed.clone(),
-                    friction: Friction::None,
-                },
-                walls(&m),
-                opts(levels, true),
-                st.clone(),
-            );
-            let v0 = s.volume();
-            run_to(&mut s, t_end);
-            let dv = (s.volume() - v0).abs() / v0;
-            let e = l1(&m, |c| {
-                let p = m.centroid_world(c);
-                s.state.h[c] - th.depth(p[0], p[1], t_end)
-            });
-            let c = s.lts_counters;
-            println!(
-                "Thacker {name}, {levels} level(s): L1(h) = {e:.4e} m, {} steps/cycles, cells per level {:?}, {} rejected, {} fallbacks, volume drift {dv:.1e}",
-                s.steps,
-                &c.cells_per_level[..4],
-                s.rejected_steps,
-                s.predictor_fallbacks
-            );
-            assert!(dv < 1e-12, "{name}: volume drift {dv:e}");
-            errs.push(e);
-        }
-        assert!(errs[1] <= 1.1 * errs[0], "{name}: {errs:?}");
-    }
+    thacker_lts_against_global(|levels| opts(levels, true));
 }
 
 /// The transcritical bump of tests/sw_hancock.rs at t = 150 s: L1 depth error off the jump

@@ -180,3 +180,47 @@ pub fn lake_at_rest_on_graded_channel(o: SchemeOptions) -> (f64, f64, Vec<u64>) 
     );
     (worst, worst_q, levels)
 }
+
+/// Thacker's planar oscillation over one period on the shipped meshes 0.1 and 0.05, with
+/// `opts(1)` (global step) and `opts(4)` (four levels): asserts the volume to 1e-12 and that
+/// the four-level L1 depth error is at most 10 % above the global one.
+pub fn thacker_lts_against_global(opts: impl Fn(u32) -> SchemeOptions) {
+    use lahar::exact::thacker::ThackerPlanar;
+    let th = ThackerPlanar::default();
+    for name in ["thacker_0.1.msh", "thacker_0.05.msh"] {
+        let m = shipped_mesh(name);
+        let (bed, st) = thacker_initial(&m, &th);
+        let t_end = th.period();
+        let mut errs = Vec::new();
+        for levels in [1, 4] {
+            let mut s = ShallowWaterSolver::new(
+                &m,
+                StaticFields {
+                    bed: bed.clone(),
+                    friction: Friction::None,
+                },
+                walls(&m),
+                opts(levels),
+                st.clone(),
+            );
+            let v0 = s.volume();
+            run_to(&mut s, t_end);
+            let dv = (s.volume() - v0).abs() / v0;
+            let e = l1(&m, |c| {
+                let p = m.centroid_world(c);
+                s.state.h[c] - th.depth(p[0], p[1], t_end)
+            });
+            let c = s.lts_counters;
+            println!(
+                "Thacker {name}, {levels} level(s): L1(h) = {e:.4e} m, {} steps/cycles, cells per level {:?}, {} rejected, {} fallbacks, volume drift {dv:.1e}",
+                s.steps,
+                &c.cells_per_level[..4],
+                s.rejected_steps,
+                s.predictor_fallbacks
+            );
+            assert!(dv < 1e-12, "{name}: volume drift {dv:e}");
+            errs.push(e);
+        }
+        assert!(errs[1] <= 1.1 * errs[0], "{name}: {errs:?}");
+    }
+}
