@@ -195,6 +195,10 @@ pub struct BenchArgs {
     /// time integrations of order 2: runge-kutta, hancock (order 1 is forward Euler)
     #[arg(long, value_delimiter = ',', default_values_t = vec!["runge-kutta".to_string()])]
     pub stepping: Vec<String>,
+    /// local time stepping: up to this many levels (1 = the global step; order 1, or order 2
+    /// with `--stepping hancock`)
+    #[arg(long, default_value_t = 1)]
+    pub time_levels: u32,
     /// skip the memory-bandwidth measurement
     #[arg(long)]
     pub no_bandwidth: bool,
@@ -288,12 +292,12 @@ fn scene(case: Case, mesh: &Mesh, g: f64, t_end: Option<f64>) -> Scene {
     let mut state = SwState::zeros(n);
     match case {
         Case::DamBreak => {
+            // finite-volume initial data: the exact cell average of the step 1 m | 0.1 m
+            // (a cell cut by the dam holds its share of each side)
             for c in 0..n {
-                state.h[c] = if mesh.centroid_world(c)[0] < 50.0 {
-                    1.0
-                } else {
-                    0.1
-                };
+                let left =
+                    area_fraction_left_of(mesh.cell_nodes(c).map(|p| mesh.to_world(p)), 50.0);
+                state.h[c] = 0.1 + 0.9 * left;
             }
             Scene {
                 bed: vec![0.0; n],
@@ -330,6 +334,34 @@ fn scene(case: Case, mesh: &Mesh, g: f64, t_end: Option<f64>) -> Scene {
 }
 
 /// Area-weighted L1 depth error (1/|Ω|) Σ |T| |h − h_exact(centroid, t)|.
+/// Fraction of the area of triangle `t` that lies at x < `x0` (the triangle clipped by the
+/// half-plane, Sutherland–Hodgman, then the shoelace area).
+pub fn area_fraction_left_of(t: [[f64; 2]; 3], x0: f64) -> f64 {
+    let area = |p: &[[f64; 2]]| {
+        let mut a = 0.0;
+        for i in 0..p.len() {
+            let (q, r) = (p[i], p[(i + 1) % p.len()]);
+            a += q[0] * r[1] - r[0] * q[1];
+        }
+        0.5 * a.abs()
+    };
+    let mut kept: Vec<[f64; 2]> = Vec::with_capacity(4);
+    for i in 0..3 {
+        let (q, r) = (t[i], t[(i + 1) % 3]);
+        if q[0] < x0 {
+            kept.push(q);
+        }
+        if (q[0] < x0) != (r[0] < x0) {
+            let s = (x0 - q[0]) / (r[0] - q[0]);
+            kept.push([x0, q[1] + s * (r[1] - q[1])]);
+        }
+    }
+    if kept.len() < 3 {
+        return 0.0;
+    }
+    (area(&kept) / area(&t)).clamp(0.0, 1.0)
+}
+
 fn l1_error(mesh: &Mesh, h: &[f64], t: f64, exact: &(dyn Fn([f64; 2], f64) -> f64 + Sync)) -> f64 {
     (0..mesh.n_cells())
         .map(|c| mesh.cell_area[c] * (h[c] - exact(mesh.centroid_world(c), t)).abs())
@@ -395,6 +427,7 @@ pub fn measure(
     let mut l1 = None;
     let mut bytes = 0.0;
     let mut rejected = 0;
+    let mut lts_updates: Option<u64> = None;
     pool.install(|| -> Result<()> {
         for rep in 0..=repeats {
             // CPU seconds over exactly the timed interval
@@ -441,6 +474,12 @@ pub fn measure(
                     run_steps = s.steps;
                     rejected = s.rejected_steps;
                     bytes = s.step_bytes() * s.steps as f64;
+                    if opts.time_levels > 1 {
+                        // one step is one cycle: count the cells' own steps
+                        lts_updates = Some(s.lts_counters.cell_updates);
+                        rejected += s.lts_counters.rejected_cycles;
+                        bytes = 0.0;
+                    }
                     l1 = Some(l1_error(mesh, &s.state.h, s.time, &*sc.exact));
                     sec
                 }
@@ -456,8 +495,9 @@ pub fn measure(
         (Order::Second, Stepping::RungeKutta) => 2.0,
         _ => 1.0,
     };
-    let cell_updates_per_s = match kernel {
-        Kernel::Flux => n as f64 * steps as f64 / (stages * median),
+    let cell_updates_per_s = match (kernel, lts_updates) {
+        (Kernel::Flux, _) => n as f64 * steps as f64 / (stages * median),
+        (_, Some(u)) => u as f64 / median,
         _ => n as f64 * run_steps as f64 / median,
     };
     Ok(BenchRow {
@@ -527,11 +567,13 @@ pub fn two_phase_dam_break(
     let mut st = TwoPhaseState::zeros(n);
     for c in 0..n {
         let left = mesh.centroid_world(c)[0] < 50.0;
+        // the pure-water Stoker dam break with the shallow-water scene's cell averages
+        let fraction_left =
+            area_fraction_left_of(mesh.cell_nodes(c).map(|p| mesh.to_world(p)), 50.0);
         let (hm, hf) = match (layers, left) {
             (TwoPhaseLayers::Mixture, true) => (0.5, top(0.3)),
             (TwoPhaseLayers::Mixture, false) => (0.05, top(0.05)),
-            (TwoPhaseLayers::PureWater, true) => (0.0, 1.0),
-            (TwoPhaseLayers::PureWater, false) => (0.0, 0.1),
+            (TwoPhaseLayers::PureWater, _) => (0.0, 0.1 + 0.9 * fraction_left),
             (TwoPhaseLayers::Dry, _) => (0.0, 0.0),
             (TwoPhaseLayers::HalfDry, true) => (0.5, top(0.3)),
             (TwoPhaseLayers::HalfDry, false) => (0.0, 0.0),
@@ -785,6 +827,12 @@ fn limiter_name(l: Limiter) -> &'static str {
 pub fn run(args: &BenchArgs) -> Result<()> {
     let flux = parse_flux(&args.flux)?;
     let limiter = parse_limiter(&args.limiter)?;
+    if args.time_levels > 1 && args.kernels.iter().any(|&k| k != Kernel::Run) {
+        bail!(
+            "--time-levels {}: local time stepping is measured with --kernels run only (a step is a whole cycle of 2^(L-1) substeps)",
+            args.time_levels
+        );
+    }
     let steppings = args
         .stepping
         .iter()
@@ -875,6 +923,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         limiter,
         stepping,
         cfl: args.cfl,
+        time_levels: args.time_levels,
         ..Default::default()
     };
     // the order-1 rows once (forward Euler whatever the stepping), order 2 per stepping
@@ -1022,11 +1071,11 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         }
     }
     if let Some(path) = &args.csv {
-        let mut s = String::from("member,layers,case,kernel,mesh,cells,order,flux,limiter,cfl,threads,median_s,min_s,max_s,cpu_s,steps,cell_updates_per_s,l1,model_gb_per_s,bandwidth_gb_per_s,cost_vs_sw_cpu,cost_vs_sw_wall,stepping,rejected\n");
+        let mut s = String::from("member,layers,case,kernel,mesh,cells,order,flux,limiter,cfl,threads,median_s,min_s,max_s,cpu_s,steps,cell_updates_per_s,l1,model_gb_per_s,bandwidth_gb_per_s,cost_vs_sw_cpu,cost_vs_sw_wall,stepping,rejected,time_levels\n");
         for (r, bw, ratio) in &rows {
             let two_phase = r.member != Member::ShallowWater;
             s.push_str(&format!(
-                "{},{},{},{},{},{},{},{},{},{},{},{:e},{:e},{:e},{},{},{:e},{},{},{},{},{},{},{}\n",
+                "{},{},{},{},{},{},{},{},{},{},{},{:e},{:e},{:e},{},{},{:e},{},{},{},{},{},{},{},{}\n",
                 r.member.name(),
                 r.layers.map_or("", |l| l.name()),
                 case_name(r.case),
@@ -1063,6 +1112,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                     ""
                 },
                 r.rejected,
+                if two_phase { 1 } else { r.opts.time_levels },
             ));
         }
         let tmp = path.with_extension("csv.tmp");
@@ -1090,6 +1140,27 @@ mod tests {
         // tools/compare_codes.py computes the same Stoker state in Python (h_m = 0.3961748168)
         let s = dam_break(1.0, 0.1, 9.81, 50.0, 55.0, 5.0);
         assert!((s.h - 0.396_174_816_8).abs() < 1e-9, "h_m = {}", s.h);
+    }
+
+    #[test]
+    fn dam_break_starts_from_exact_cell_averages() {
+        // a cut triangle: (0,0) (2,0) (0,2) cut at x = 1 keeps 3/4 of its area on the left
+        let t = [[0.0, 0.0], [2.0, 0.0], [0.0, 2.0]];
+        assert!((area_fraction_left_of(t, 1.0) - 0.75).abs() < 1e-15);
+        assert_eq!(area_fraction_left_of(t, -1.0), 0.0);
+        assert_eq!(area_fraction_left_of(t, 3.0), 1.0);
+        // the scene holds exactly the volume of the step: 50 m × 20 m × 1 m + 50 × 20 × 0.1
+        let mesh = dam_break_mesh(2000);
+        let sc = scene(Case::DamBreak, &mesh, 9.81, None);
+        let cut = sc.state.h.iter().filter(|&&h| h > 0.1 && h < 1.0).count();
+        assert!(
+            cut > 0,
+            "no triangle is cut by the dam: the test would prove nothing"
+        );
+        let volume: f64 = (0..mesh.n_cells())
+            .map(|c| mesh.cell_area[c] * sc.state.h[c])
+            .sum();
+        assert!((volume - 1100.0).abs() < 1e-10, "volume {volume}");
     }
 
     #[test]

@@ -226,6 +226,38 @@ def run_lahar(mesh, orders, threads, repeats):
 
 
 # ---------------------------------------------------------------- ANUGA
+def dam_break_cell_averages(pts, tris):
+    """Exact cell averages of the initial depth H_L | H_R (dam at x = X0): a triangle cut by
+    the dam holds its share of each side — the finite-volume initial data lahar's bench uses
+    (lahar::bench::area_fraction_left_of), so every code starts from the same state."""
+    import numpy as np
+
+    def area(poly):
+        return 0.5 * abs(sum(p[0] * q[1] - q[0] * p[1] for p, q in zip(poly, poly[1:] + poly[:1])))
+
+    h = np.empty(len(tris))
+    for i, t in enumerate(tris):
+        tri = [tuple(pts[k]) for k in t]
+        kept = []
+        for a, b in zip(tri, tri[1:] + tri[:1]):
+            if a[0] < X0:
+                kept.append(a)
+            if (a[0] < X0) != (b[0] < X0):
+                s = (X0 - a[0]) / (b[0] - a[0])
+                kept.append((X0, a[1] + s * (b[1] - a[1])))
+        left = area(kept) / area(tri) if len(kept) >= 3 else 0.0
+        h[i] = H_R + (H_L - H_R) * min(max(left, 0.0), 1.0)
+    return h
+
+
+def anuga_set_dam_break(domain, pts, tris):
+    """Flat bed, no friction, the exact cell averages of the dam break as ANUGA's centroid
+    stage (ANUGA keeps the triangles in the order given)."""
+    domain.set_quantity("elevation", 0.0)
+    domain.set_quantity("friction", 0.0)
+    domain.set_quantity("stage", dam_break_cell_averages(pts, tris), location="centroids")
+
+
 def anuga_worker(mesh, algorithm, threads):
     """One ANUGA run (in its own process, so OMP_NUM_THREADS applies); prints a JSON row."""
     import numpy as np
@@ -240,9 +272,7 @@ def anuga_worker(mesh, algorithm, threads):
     domain.set_name("dam_anuga")
     domain.set_datadir(os.path.dirname(mesh))
     domain.set_store(False)
-    domain.set_quantity("elevation", 0.0)
-    domain.set_quantity("friction", 0.0)
-    domain.set_quantity("stage", lambda x, y: np.where(x < X0, H_L, H_R))
+    anuga_set_dam_break(domain, pts, tris)
     domain.set_boundary({tag: anuga.Reflective_boundary(domain) for tag in domain.get_boundary_tags()})
     steps = 0
     w0, c0 = time.perf_counter(), time.process_time()

@@ -129,8 +129,7 @@ def anuga_worker(case, mesh, algorithm):
     domain.set_quantity("friction", 0.0)
     if case == "dam-break":
         t_end = cc.T_END
-        domain.set_quantity("elevation", 0.0)
-        domain.set_quantity("stage", lambda x, y: np.where(x < cc.X0, cc.H_L, cc.H_R))
+        cc.anuga_set_dam_break(domain, pts, tris)
     else:
         t_end = TH_PERIOD
         u0, v0 = th_velocity(0.0)
