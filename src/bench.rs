@@ -716,17 +716,19 @@ pub fn measure_two_phase(
     })
 }
 
-/// CPU seconds used so far by the live threads of this process (Linux: the run times in
-/// `/proc/self/task/*/schedstat`, in ns); `None` where unavailable. Unlike wall time, it
-/// does not grow when other processes share the cores.
+/// CPU seconds used so far by all threads of this process (`clock_gettime` of
+/// `CLOCK_PROCESS_CPUTIME_ID`, exact to the nanosecond: it includes the slice the calling
+/// thread is running, which `/proc/self/task/*/schedstat` only books at the next scheduler
+/// tick, 4 ms here); `None` where unavailable. Unlike wall time, it does not grow when other
+/// processes share the cores.
 pub fn process_cpu_seconds() -> Option<f64> {
-    let mut total = 0u64;
-    for entry in std::fs::read_dir("/proc/self/task").ok()? {
-        let path = entry.ok()?.path().join("schedstat");
-        let text = std::fs::read_to_string(path).ok()?;
-        total += text.split_whitespace().next()?.parse::<u64>().ok()?;
-    }
-    Some(total as f64 * 1e-9)
+    let mut ts = libc::timespec {
+        tv_sec: 0,
+        tv_nsec: 0,
+    };
+    // SAFETY: `ts` is a valid, writable timespec for the duration of the call.
+    let rc = unsafe { libc::clock_gettime(libc::CLOCK_PROCESS_CPUTIME_ID, &mut ts) };
+    (rc == 0).then(|| ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9)
 }
 
 /// Memory bandwidth (bytes/s) of a STREAM-like triad `a = b + s c` on `threads` threads,

@@ -205,20 +205,23 @@ def read_mesh(path):
 
 
 # ---------------------------------------------------------------- lahar
-def run_lahar(mesh, orders, threads, repeats):
+def run_lahar(mesh, orders, threads, repeats, stepping="runge-kutta"):
     exe = lahar_binary()
     csv = mesh + ".lahar.csv"
     cmd = [exe, "bench", "--mesh", mesh, "--kernels", "run", "--case", "dam-break",
            "--t-end", str(T_END), "--orders", ",".join(map(str, orders)),
            "--threads", ",".join(map(str, threads)), "--repeats", str(repeats),
-           "--no-bandwidth", "--csv", csv]
+           "--stepping", stepping, "--no-bandwidth", "--csv", csv]
     subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
     rows = []
     with open(csv) as f:
         head = f.readline().strip().split(",")
         for line in f:
             r = dict(zip(head, line.strip().split(",")))
-            rows.append(dict(code="lahar", scheme=f"order {r['order']} ({r['flux']}, {r['limiter']})",
+            name = f"order {r['order']} ({r['flux']}, {r['limiter']}"
+            if r["order"] == "2" and r.get("stepping") == "hancock":
+                name += ", hancock"
+            rows.append(dict(code="lahar", scheme=name + ")",
                              order=int(r["order"]), cells=int(r["cells"]), threads=int(r["threads"]),
                              wall_s=float(r["median_s"]), cpu_s=float(r["cpu_s"]) if r["cpu_s"] else None,
                              steps=int(r["steps"]), l1=float(r["l1"])))
@@ -535,6 +538,8 @@ def main():
     ap.add_argument("--repeats", type=int, default=5)
     ap.add_argument("--codes", default="lahar,anuga,geoclaw")
     ap.add_argument("--orders", default="1,2")
+    ap.add_argument("--stepping", default="runge-kutta,hancock",
+                    help="lahar's second-order time stepping(s): runge-kutta, hancock")
     ap.add_argument("--json", help="write all rows to this JSON file")
     a = ap.parse_args()
     self_check()
@@ -552,7 +557,7 @@ def main():
     for n in sizes:
         mesh = make_mesh(py, scratch, n)
         if "lahar" in codes:
-            rows += run_lahar(mesh, orders, threads, a.repeats)
+            rows += run_lahar(mesh, orders, threads, a.repeats, a.stepping)
         if "anuga" in codes:
             rows += run_anuga(py, mesh, [("DE0", "DE1")[o - 1] for o in orders], threads, a.repeats)
         if "geoclaw" in codes:

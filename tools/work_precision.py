@@ -7,7 +7,9 @@ GeoClaw order 1 / 2 on Cartesian grids of about the same cell counts), single th
 
 Cases:
 * stoker  — the dam break of tools/compare_codes.py (100 m x 20 m, 1 m | 0.1 m, 5 s,
-  walls), gmsh meshes of --stoker-sizes triangles; exact: Stoker.
+  walls), gmsh meshes of --stoker-sizes triangles (1.25k–80k, ratio ≈ √2: the
+  frontal meshes' errors are not smooth in the size, a dense series reads the curves fairly);
+  every code starts from the exact cell averages of the step; exact: Stoker.
 * thacker — Thacker's planar oscillation in the paraboloid (SWASHES values a = 1 m,
   h0 = 0.1 m, eta = 0.5 m, L = 4 m), one period, walls, on meshes/thacker_{0.1,0.05,0.025}.msh
   (lahar and ANUGA; GeoClaw is not run on this case); exact: Thacker (1981).
@@ -77,6 +79,7 @@ LAHAR_OPTIONS = [
     (2, "hll", "venkatakrishnan", "hancock", 0.9),
     (2, "hll", "venkatakrishnan", "runge-kutta", 1.8),
     (2, "hll", "barth-jespersen", "runge-kutta", 1.8),
+    (2, "hll", "barth-jespersen", "hancock", 1.8),
 ]
 
 
@@ -233,7 +236,7 @@ def main():
     ap.add_argument("--scratch", default="/tmp/lahar_compare")
     ap.add_argument("--codes", default="lahar,anuga,geoclaw")
     ap.add_argument("--cases", default="stoker,thacker")
-    ap.add_argument("--stoker-sizes", default="2500,5000,10000,20000,40000,80000")
+    ap.add_argument("--stoker-sizes", default="1250,1800,2500,3500,5000,7000,10000,14000,20000,28000,40000,56000,80000")
     ap.add_argument("--json", default=os.path.join(ROOT, "docs", "data", "work_precision.json"))
     ap.add_argument("--out", default=os.path.join(ROOT, "docs", "img"))
     ap.add_argument("--plot-only", action="store_true")
