@@ -2866,6 +2866,126 @@ mod tests {
         v
     }
 
+    /// FNV-1a hash of [`bits`].
+    fn hash_bits(v: &[u64]) -> u64 {
+        let mut h: u64 = 0xcbf2_9ce4_8422_2325;
+        for x in v {
+            for b in x.to_le_bytes() {
+                h ^= b as u64;
+                h = h.wrapping_mul(0x0100_0000_01b3);
+            }
+        }
+        h
+    }
+
+    /// Prints one hash of [`bits`] per scene (every member × layer set, serial and parallel,
+    /// and variants of the physics on the tilted bumpy bed): run before and after a
+    /// performance change to check that results are bitwise unchanged
+    /// (`cargo test --release --lib state_hashes -- --ignored --nocapture`).
+    #[test]
+    #[ignore = "prints hashes to compare by hand"]
+    fn state_hashes() {
+        let mesh = dam_break_mesh(1500);
+        let n = mesh.n_cells();
+        let law = ExponentialCriticalPressure {
+            p0: 1000.0,
+            phi_min: 0.5,
+            a: 0.05,
+        };
+        let mut all = Vec::new();
+        for layers in [
+            TwoPhaseLayers::Mixture,
+            TwoPhaseLayers::PureWater,
+            TwoPhaseLayers::Dry,
+            TwoPhaseLayers::HalfDry,
+        ] {
+            for member in [
+                Member::ThreeVelocity,
+                Member::TwoVelocity,
+                Member::TwoLayer,
+                Member::SubmarineAvalanche,
+                Member::DryGranular,
+                Member::ShallowWater,
+            ] {
+                for variant in 0..7 {
+                    if variant > 0
+                        && !matches!(layers, TwoPhaseLayers::Mixture | TwoPhaseLayers::HalfDry)
+                    {
+                        continue;
+                    }
+                    let parallel = variant % 2 == 1;
+                    let Ok(base) = two_phase_dam_break(&mesh, member, layers, parallel) else {
+                        continue;
+                    };
+                    let mut statics = base.statics.clone();
+                    let mut params = base.params;
+                    let mut state = base.state.clone();
+                    let mut shear = ShearTreatment::Detect;
+                    if variant >= 2 {
+                        params.slope_angle = -0.1;
+                        for c in 0..n {
+                            let x = mesh.cell_centroid[c];
+                            statics.bed[c] = 0.05 * (0.3 * x[0]).sin() + 0.02 * (0.7 * x[1]).cos();
+                            statics.manning[c] = if x[1] > 10.0 { 0.03 } else { 0.0 };
+                            statics.tan_delta[c] = 0.2 + 0.1 * (0.1 * x[1]).sin();
+                            if member != Member::DryGranular
+                                && x[0] > 60.0
+                                && x[0] < 70.0
+                                && state.hf[c] == 0.0
+                            {
+                                state.hf[c] = 0.02;
+                                state.fu[0][c] = 0.01;
+                            }
+                        }
+                        for (i, b) in statics.boundaries.iter_mut().enumerate() {
+                            *b = match i % 3 {
+                                0 => TwoPhaseBoundary::Open,
+                                1 => TwoPhaseBoundary::LaterallyUniform,
+                                _ => TwoPhaseBoundary::Wall,
+                            };
+                        }
+                    }
+                    match variant {
+                        3 => params.dilatancy = Dilatancy::B(law),
+                        4 => params.dilatancy = Dilatancy::C { law, k_p: 1e-3 },
+                        5 => {
+                            params.dilatancy = Dilatancy::Off;
+                            params.k_i = FluidFriction::Constant(5.0);
+                            params.k_b = FluidFriction::Quadratic(0.01);
+                            params.viscous_friction = false;
+                            shear = ShearTreatment::InterfaceFriction;
+                        }
+                        6 => {
+                            params.coulomb = false;
+                            params.k_b = FluidFriction::Constant(2.0);
+                        }
+                        _ => {}
+                    }
+                    let opts = base.opts;
+                    let Ok(mut s) = TwoPhaseSolver::new(&mesh, statics, params, opts, state) else {
+                        continue;
+                    };
+                    s.shear_treatment = shear;
+                    let mut ok = true;
+                    for _ in 0..40 {
+                        if s.step(1.0).is_err() {
+                            ok = false;
+                            break;
+                        }
+                    }
+                    let h = hash_bits(&bits(&s));
+                    println!(
+                        "HASH {} {} v{variant} ok={ok} {h:016x}",
+                        member.name(),
+                        layers.name()
+                    );
+                    all.push(h);
+                }
+            }
+        }
+        println!("HASH total {:016x} ({} scenes)", hash_bits(&all), all.len());
+    }
+
     /// The half-dry and pure-water dam breaks (fronts running into dry cells, cells with and
     /// without mixture next to each other), on a tilted bumpy bed with open and wall
     /// boundaries and Manning friction on the top fluid, with the fast paths on and off.
