@@ -584,6 +584,10 @@ struct CellLink {
     first: u8,
     /// bit k: edge k is a boundary edge
     boundary: u8,
+    /// signed length of edge k for "into the cell": −l if the cell is first, else +l
+    s: [f64; 3],
+    /// unit normal of edge k (from the first cell of the edge to the second)
+    n: [[f64; 2]; 3],
 }
 
 impl CellLink {
@@ -599,6 +603,9 @@ impl CellLink {
             if e >= m.n_interior {
                 l.boundary |= 1 << k;
             }
+            let len = m.edge_length[e];
+            l.s[k] = if l.is_first(k) { -len } else { len };
+            l.n[k] = m.edge_normal[e];
         }
         l
     }
@@ -733,6 +740,8 @@ pub struct TwoPhaseSolver<'m> {
     occ: Vec<u8>,
     /// occupancy bits of each cell or any of its neighbours
     near: Vec<u8>,
+    /// run the AVX2 copies of the kernels ([`detect_avx2`])
+    avx2: bool,
 }
 
 impl<'m> TwoPhaseSolver<'m> {
@@ -769,6 +778,23 @@ impl<'m> TwoPhaseSolver<'m> {
             statics.boundaries.len(),
             mesh.boundary_tags.len(),
         )?;
+        // the kernels index per-cell arrays through the connectivity without bounds checks
+        assert!(
+            mesh.edge_cells.len() == mesh.n_edges()
+                && mesh.cell_edges.len() == n
+                && mesh.edge_cells[..mesh.n_interior]
+                    .iter()
+                    .all(|c| (c[0] as usize) < n && (c[1] as usize) < n)
+                && mesh.edge_cells[mesh.n_interior..]
+                    .iter()
+                    .all(|c| (c[0] as usize) < n)
+                && mesh
+                    .cell_edges
+                    .iter()
+                    .all(|es| es.iter().all(|&e| (e as usize) < mesh.n_edges())),
+            "mesh {}: inconsistent connectivity",
+            mesh.source_name
+        );
         let member = params.member;
         let bad = |cell: usize, what: String| TwoPhaseError::State {
             cell,
@@ -915,6 +941,7 @@ impl<'m> TwoPhaseSolver<'m> {
                 .collect(),
             occ: vec![0; n],
             near: vec![0; n],
+            avx2: detect_avx2(),
         })
     }
 
@@ -1186,8 +1213,37 @@ impl<'m> TwoPhaseSolver<'m> {
         }
     }
 
+    /// The public per-cell fields still have one value per cell (the kernels index them
+    /// without bounds checks through the mesh connectivity); a field resized between steps
+    /// is a programming error, reported like an out-of-bounds index.
+    fn check_lengths(&self) {
+        let n = self.mesh.n_cells();
+        let st = &self.state;
+        let sx = &self.statics;
+        let lens = [
+            st.sol.len(),
+            st.mw.len(),
+            st.hf.len(),
+            st.sv[0].len(),
+            st.sv[1].len(),
+            st.wu[0].len(),
+            st.wu[1].len(),
+            st.fu[0].len(),
+            st.fu[1].len(),
+            sx.bed.len(),
+            sx.tan_delta.len(),
+            sx.permeability_factor.len(),
+            sx.manning.len(),
+        ];
+        assert!(
+            lens.iter().all(|&l| l == n),
+            "two-phase solver: a state or static field was resized ({lens:?}, mesh {n} cells)"
+        );
+    }
+
     /// Advance one step of at most `dt_max` (s). Returns the dt taken.
     pub fn step(&mut self, dt_max: f64) -> Result<f64, TwoPhaseStepError> {
+        self.check_lengths();
         // q0 := the start-of-step state; every attempt rewrites all of `state` from q0
         std::mem::swap(&mut self.q0, &mut self.state);
         let t = Instant::now();
@@ -1287,6 +1343,7 @@ impl<'m> TwoPhaseSolver<'m> {
             params: &self.params,
             dry: self.opts.dry_depth,
             dt,
+            avx2: self.avx2,
         }
     }
 
@@ -1313,27 +1370,33 @@ impl<'m> TwoPhaseSolver<'m> {
     fn primitives(&mut self) {
         let st = &self.q0;
         let dry = self.opts.dry_depth;
-        let f = |(i, (p, o)): (usize, (&mut Prim, &mut u8))| {
-            *p = primitive(st, i, dry);
-            *o = occupancy(p);
+        let avx2 = self.avx2;
+        let f = |base: usize, p: &mut [Prim], o: &mut [u8]| {
+            #[cfg(target_arch = "x86_64")]
+            if avx2 {
+                // SAFETY: `avx2` is set only where the CPU was detected to support AVX2.
+                unsafe { primitives_avx2(st, base, p, o, dry) };
+                return;
+            }
+            primitives_generic(st, base, p, o, dry);
         };
         if self.opts.parallel {
             self.prim
-                .par_iter_mut()
-                .zip(self.occ.par_iter_mut())
+                .par_chunks_mut(CELL_CHUNK)
+                .zip(self.occ.par_chunks_mut(CELL_CHUNK))
                 .enumerate()
-                .for_each(f);
+                .for_each(|(k, (p, o))| f(k * CELL_CHUNK, p, o));
         } else {
-            self.prim
-                .iter_mut()
-                .zip(self.occ.iter_mut())
-                .enumerate()
-                .for_each(f);
+            f(0, &mut self.prim, &mut self.occ);
         }
         let (occ, links) = (&self.occ, &self.links);
         let g = |(c, x): (usize, &mut u8)| {
             let nb = links[c].nb;
-            *x = occ[c] | occ[nb[0] as usize] | occ[nb[1] as usize] | occ[nb[2] as usize];
+            // SAFETY: the links index cells of the mesh; `occ` has one value per cell
+            *x = occ[c]
+                | unsafe {
+                    at(occ, nb[0] as usize) | at(occ, nb[1] as usize) | at(occ, nb[2] as usize)
+                };
         };
         if self.opts.parallel {
             self.near.par_iter_mut().enumerate().for_each(g);
@@ -1345,50 +1408,27 @@ impl<'m> TwoPhaseSolver<'m> {
     /// Interior edge records; returns the largest time-step rate 3 l_e s_e/|T| of these
     /// edges over both of their cells (the CFL condition of the module doc).
     fn edge_fluxes(&mut self) -> f64 {
-        let m = self.mesh;
-        let min_area = &self.edge_min_area;
-        let (prim, bed, tan_d) = (&self.prim, &self.statics.bed, &self.statics.tan_delta);
-        let (tilt, occ, dist) = (&self.tilt, &self.occ, &self.edge_dist);
-        let ph = self.phys;
-        let f = |(e, out): (usize, &mut EdgeRec)| -> f64 {
-            let [a, b] = m.edge_cells[e];
-            let (a, b) = (a as usize, b as usize);
-            if occ[a] | occ[b] == 0 {
-                *out = EdgeRec::default();
-                return 0.0;
-            }
-            let fr = EdgeFriction {
-                tan_delta: if ph.coulomb {
-                    tan_d[a].min(tan_d[b]).max(0.0)
-                } else {
-                    0.0
-                },
-                dist: dist[e],
-            };
-            *out = edge_flux(
-                &ph,
-                m.edge_normal[e],
-                &prim[a],
-                (bed[a], tilt[a]),
-                &prim[b],
-                (bed[b], tilt[b]),
-                fr,
-            );
-            edge_rate(m.edge_length[e], out.speed, min_area[e])
+        let ctx = EdgeCtx {
+            m: self.mesh,
+            min_area: &self.edge_min_area,
+            prim: &self.prim,
+            bed: &self.statics.bed,
+            tan_d: &self.statics.tan_delta,
+            tilt: &self.tilt,
+            occ: &self.occ,
+            dist: &self.edge_dist,
+            ph: self.phys,
+            avx2: self.avx2,
         };
-        let ni = m.n_interior;
+        let ni = self.mesh.n_interior;
         if self.opts.parallel {
             self.edge[..ni]
-                .par_iter_mut()
+                .par_chunks_mut(EDGE_CHUNK)
                 .enumerate()
-                .map(f)
+                .map(|(k, out)| ctx.run(k * EDGE_CHUNK, out))
                 .reduce(|| 0.0, f64::max)
         } else {
-            self.edge[..ni]
-                .iter_mut()
-                .enumerate()
-                .map(f)
-                .fold(0.0, f64::max)
+            ctx.run(0, &mut self.edge[..ni])
         }
     }
 
@@ -1473,11 +1513,11 @@ impl<'m> TwoPhaseSolver<'m> {
             let (mut out_f, mut out_r) = (0.0, 0.0);
             let lk = &links[c];
             for (k, &e) in lk.edges.iter().enumerate() {
-                let e = e as usize;
-                let sign = if lk.is_first(k) { 1.0 } else { -1.0 };
-                let s = sign * m.edge_length[e];
-                out_f += (s * edge[e].hf).max(0.0);
-                out_r += (s * edge[e].rel).max(0.0);
+                // SAFETY: as in [`UpdateCtx::cell`]
+                let r = unsafe { at(edge, e as usize) };
+                let s = -lk.s[k]; // outward: +l where the cell is first
+                out_f += (s * r.hf).max(0.0);
+                out_r += (s * r.rel).max(0.0);
             }
             if out_r > 0.0 {
                 let avail = hf[c] * m.cell_area[c] / dt - out_f;
@@ -1511,10 +1551,8 @@ impl<'m> TwoPhaseSolver<'m> {
             params: &self.params,
             dry: self.opts.dry_depth,
             dt,
+            avx2: self.avx2,
         };
-        let dry = self.opts.dry_depth;
-        let ph = self.phys;
-        let q0 = &self.q0;
         // new values, positivity and dry-layer cleanup (as [`Self::check_and_clean`]) and the
         // shear number F of the cleaned values, written straight into the state
         let g = |c: usize,
@@ -1524,25 +1562,10 @@ impl<'m> TwoPhaseSolver<'m> {
                  fl: &mut u8,
                  raw: &mut [f64; 3]|
          -> u8 {
-            if ph.fast_paths && ctx.near[c] & OCC_MATERIAL == 0 && dry >= 0.0 {
-                // empty cell with empty neighbours: the empty state, nothing to check
-                *d = CellDiag::default();
-                *sh = 0.0;
-                *fl = 0;
-                for x in x {
-                    *x = 0.0;
-                }
-                return 0;
-            }
-            let (mut o, diag) = ctx.cell(c);
+            let (o, diag, shear, flag) = ctx.finished(c, raw);
             *d = diag;
-            let flag = finish_cell(&mut o, q0.sol[c] + q0.mw[c] + q0.hf[c], dry, raw);
             *fl = flag;
-            *sh = if ph.has_fluid {
-                shear_of(&o, &ph, dry)
-            } else {
-                0.0
-            };
+            *sh = shear;
             for (x, v) in x.into_iter().zip(o) {
                 *x = v;
             }
@@ -1657,6 +1680,63 @@ impl<'m> TwoPhaseSolver<'m> {
     }
 }
 
+/// `x[i]` without the bounds check.
+///
+/// # Safety
+/// `i < x.len()`: the callers index per-cell and per-edge arrays with the mesh's own
+/// connectivity, and [`TwoPhaseSolver::check_lengths`] holds.
+#[inline(always)]
+unsafe fn at<T>(x: &[T], i: usize) -> &T {
+    debug_assert!(i < x.len());
+    // SAFETY: the caller's contract
+    unsafe { x.get_unchecked(i) }
+}
+
+/// The nine conserved values of cell `i` (sol, mw, h_f, sv, wu, fu) without bounds checks.
+///
+/// # Safety
+/// `i` is below the length of every array of `st`.
+#[inline(always)]
+unsafe fn conserved(st: &TwoPhaseState, i: usize) -> [f64; 9] {
+    // SAFETY: the caller's contract
+    unsafe {
+        [
+            *at(&st.sol, i),
+            *at(&st.mw, i),
+            *at(&st.hf, i),
+            *at(&st.sv[0], i),
+            *at(&st.sv[1], i),
+            *at(&st.wu[0], i),
+            *at(&st.wu[1], i),
+            *at(&st.fu[0], i),
+            *at(&st.fu[1], i),
+        ]
+    }
+}
+
+/// `a.max(b)` for operands that are not NaN, as one `maxsd`: the x86-64 lowering of
+/// `f64::max` of two unknown operands is `b > a ? b : a` followed by a NaN select; this is
+/// the same value (signed zeros included) without the select. NaN operands only arise from
+/// states that the positivity check rejects.
+#[inline(always)]
+fn max_num(a: f64, b: f64) -> f64 {
+    if b > a {
+        b
+    } else {
+        a
+    }
+}
+
+/// `a.min(b)` for operands that are not NaN, as one `minsd` (see [`max_num`]).
+#[inline(always)]
+fn min_num(a: f64, b: f64) -> f64 {
+    if b < a {
+        b
+    } else {
+        a
+    }
+}
+
 /// Time-step rate 3 l s/|T| of an edge of length `l` and wave speed `s` for its smaller cell
 /// (|T| = `min_area`). The largest over all edges is the largest over all cells of
 /// 3 max_e(l_e s_e)/|T| (rounding is monotone), so dt = CFL/rate is that of the per-cell form.
@@ -1712,7 +1792,7 @@ fn dot_area(x: &[f64], a: &[f64]) -> f64 {
 
 /// Primitive values of cell `i`: velocities zero in dry layers; u := v without pore fluid,
 /// v := u without solid (the interface is then carried by the fluid).
-#[inline]
+#[inline(always)]
 fn primitive(st: &TwoPhaseState, i: usize, dry: f64) -> Prim {
     primitive_with(
         (st.sol[i], st.mw[i], st.hf[i]),
@@ -1850,15 +1930,21 @@ fn layer_flux(
     let fr = [qr, qr * unr, qr * utr];
     let cl = [hl, ql, hl * utl];
     let cr = [hr, qr, hr * utr];
-    let mut out = [0.0; 3];
-    for k in 0..3 {
-        out[k] = if centred {
-            0.5 * (fl[k] + fr[k])
-        } else {
-            hll(sl, sr, inv, cl[k], cr[k], fl[k], fr[k])
-        };
+    // [`hll`] per component, with its branch taken once for the three
+    if centred {
+        [
+            0.5 * (fl[0] + fr[0]),
+            0.5 * (fl[1] + fr[1]),
+            0.5 * (fl[2] + fr[2]),
+        ]
+    } else if sl >= 0.0 {
+        fl
+    } else if sr <= 0.0 {
+        fr
+    } else {
+        let mix = |k: usize| (sr * fl[k] - sl * fr[k] + sl * sr * (cr[k] - cl[k])) * inv;
+        [mix(0), mix(1), mix(2)]
     }
-    out
 }
 
 /// The edge record between a left and a right state (normal `n` from left to right).
@@ -1887,13 +1973,13 @@ fn edge_flux(
     }
     let friction = fr_edge.tan_delta > 0.0;
     let g = ph.g_n;
-    let bstar = bl.max(br);
+    let bstar = max_num(bl, br);
     // column over b (wave speeds) and over b + b̃ (pressure, well-balanced on the plane)
     let (col_l, col_r) = (l.hm + l.hf, r.hm + r.hf);
     let hcl0 = (col_l + bl - bstar).max(0.0);
     let hcr0 = (col_r + br - bstar).max(0.0);
     let (btl, btr) = (bl + tl, br + tr);
-    let btstar = btl.max(btr);
+    let btstar = max_num(btl, btr);
     let hcl = (col_l + btl - btstar).max(0.0);
     let hcr = (col_r + btr - btstar).max(0.0);
     // mixture over b
@@ -1901,7 +1987,7 @@ fn edge_flux(
     let hmr = (r.hm + br - bstar).max(0.0);
     // top fluid over b + b̃ + h_m
     let (bfl, bfr) = (btl + l.hm, btr + r.hm);
-    let bfs = bfl.max(bfr);
+    let bfs = max_num(bfl, bfr);
     let hfl = (l.hf + bfl - bfs).max(0.0);
     let hfr = (r.hf + bfr - bfs).max(0.0);
     let rot = |w: [f64; 2]| (w[0] * n[0] + w[1] * n[1], -w[0] * n[1] + w[1] * n[0]);
@@ -1929,8 +2015,8 @@ fn edge_flux(
     let (cel_l, cel_r) = ((g * hcl0).sqrt(), (g * hcr0).sqrt());
     let mut bound = |a: f64, b: f64| {
         let (x, y) = column_wave_speeds(hcl0, hcr0, cel_l, cel_r, a, b);
-        sl = sl.min(x);
-        sr = sr.max(y);
+        sl = min_num(sl, x);
+        sr = max_num(sr, y);
     };
     if top {
         bound(fl.0, fr.0);
@@ -1945,7 +2031,7 @@ fn edge_flux(
         return rec;
     }
     let inv = 1.0 / (sr - sl);
-    rec.speed = sl.abs().max(sr.abs());
+    rec.speed = max_num(sl.abs(), sr.abs());
     let to_world = |mn: f64, mt: f64| [mn * n[0] - mt * n[1], mn * n[1] + mt * n[0]];
     let pressure = |pl: f64, pr: f64, centred: bool| {
         if centred {
@@ -2013,7 +2099,7 @@ fn column_wave_speeds(hl: f64, hr: f64, cl: f64, cr: f64, ul: f64, ur: f64) -> (
     let cs = 0.5 * (cl + cr) + 0.25 * (ul - ur);
     let us = 0.5 * (ul + ur) + cl - cr;
     let cs = cs.max(0.0);
-    ((ul - cl).min(us - cs), (ur + cr).max(us + cs))
+    (min_num(ul - cl, us - cs), max_num(ur + cr, us + cs))
 }
 
 /// The edge record of [`edge_flux`] where neither side has mixture (h_m = 0 on both): the
@@ -2088,6 +2174,123 @@ fn edge_flux_top(
     rec
 }
 
+/// Cells per work unit of the primitives pass (the split does not change any value).
+const CELL_CHUNK: usize = 1024;
+
+/// Primitives and occupancy bits of the cells `base..base + p.len()` of `st`.
+#[inline(always)]
+fn primitives_generic(st: &TwoPhaseState, base: usize, p: &mut [Prim], o: &mut [u8], dry: f64) {
+    for (i, (p, o)) in p.iter_mut().zip(o.iter_mut()).enumerate() {
+        *p = primitive(st, base + i, dry);
+        *o = occupancy(p);
+    }
+}
+
+/// [`primitives_generic`] compiled for AVX2.
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn primitives_avx2(st: &TwoPhaseState, base: usize, p: &mut [Prim], o: &mut [u8], dry: f64) {
+    primitives_generic(st, base, p, o, dry)
+}
+
+/// Interior edges per work unit of the edge pass (the split does not change any value).
+const EDGE_CHUNK: usize = 1024;
+
+/// Whether the CPU runs AVX2 (x86-64; checked once per solver). The AVX2 copies of the
+/// kernels are the same source compiled for the wider instruction set: without FMA
+/// contraction the results are bitwise identical to the baseline build (as in
+/// [`crate::solver::shallow_water`]).
+fn detect_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
+/// Everything the interior edge pass reads.
+#[derive(Clone, Copy)]
+struct EdgeCtx<'a> {
+    m: &'a Mesh,
+    min_area: &'a [f64],
+    prim: &'a [Prim],
+    bed: &'a [f64],
+    tan_d: &'a [f64],
+    tilt: &'a [f64],
+    occ: &'a [u8],
+    dist: &'a [f64],
+    ph: Physics,
+    avx2: bool,
+}
+
+impl EdgeCtx<'_> {
+    /// The records of the interior edges `base..base + out.len()`; returns their largest
+    /// time-step rate.
+    fn run(&self, base: usize, out: &mut [EdgeRec]) -> f64 {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: `avx2` is set only where the CPU was detected to support AVX2.
+            return unsafe { self.run_avx2(base, out) };
+        }
+        self.run_generic(base, out)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn run_avx2(&self, base: usize, out: &mut [EdgeRec]) -> f64 {
+        self.run_generic(base, out)
+    }
+
+    #[inline(always)]
+    fn run_generic(&self, base: usize, out: &mut [EdgeRec]) -> f64 {
+        let m = self.m;
+        let ph = self.ph;
+        let (prim, bed, tilt, occ) = (self.prim, self.bed, self.tilt, self.occ);
+        let edges = &m.edge_cells[base..base + out.len()];
+        let normals = &m.edge_normal[base..base + out.len()];
+        let lengths = &m.edge_length[base..base + out.len()];
+        let min_area = &self.min_area[base..base + out.len()];
+        let dist = &self.dist[base..base + out.len()];
+        let mut rate: f64 = 0.0;
+        for (i, rec) in out.iter_mut().enumerate() {
+            let [a, b] = edges[i];
+            let (a, b) = (a as usize, b as usize);
+            // SAFETY: interior edges join two cells of the mesh, and every per-cell array has
+            // one value per cell ([`TwoPhaseSolver::check_lengths`])
+            if unsafe { at(occ, a) | at(occ, b) } == 0 {
+                *rec = EdgeRec::default();
+                continue;
+            }
+            let (pa, pb, ba, bb, ta, tb, da, db) = unsafe {
+                (
+                    at(prim, a),
+                    at(prim, b),
+                    *at(bed, a),
+                    *at(bed, b),
+                    *at(tilt, a),
+                    *at(tilt, b),
+                    *at(self.tan_d, a),
+                    *at(self.tan_d, b),
+                )
+            };
+            let fr = EdgeFriction {
+                tan_delta: if ph.coulomb {
+                    min_num(da, db).max(0.0)
+                } else {
+                    0.0
+                },
+                dist: dist[i],
+            };
+            *rec = edge_flux(&ph, normals[i], pa, (ba, ta), pb, (bb, tb), fr);
+            rate = rate.max(edge_rate(lengths[i], rec.speed, min_area[i]));
+        }
+        rate
+    }
+}
+
 /// Read-only context of the per-cell update.
 struct UpdateCtx<'a> {
     m: &'a Mesh,
@@ -2104,6 +2307,8 @@ struct UpdateCtx<'a> {
     params: &'a TwoPhaseParams,
     dry: f64,
     dt: f64,
+    /// run the AVX2 copy of [`Self::finished`]
+    avx2: bool,
 }
 
 /// The material state of a mixture column entering its basal closure: h_m, φ, tan δ, the
@@ -2129,6 +2334,7 @@ struct BedClosure {
 impl UpdateCtx<'_> {
     /// The shear-rate independent part of the basal closure of cell `c` with volumes
     /// (sol, mw).
+    #[inline(always)]
     fn bed_material(&self, c: usize, sol: f64, mw: f64) -> BedMaterial {
         let ph = &self.ph;
         let cl = &self.params.closures;
@@ -2159,6 +2365,7 @@ impl UpdateCtx<'_> {
     }
 
     /// The basal closure of a mixture ([`Self::bed_material`]) at shear rate γ̇ (case (I)).
+    #[inline(always)]
     fn bed_closure(&self, b: &BedMaterial, gd: f64) -> BedClosure {
         let ph = &self.ph;
         let cl = &self.params.closures;
@@ -2209,10 +2416,48 @@ impl UpdateCtx<'_> {
         }
     }
 
+    /// The new values of cell `c` after the positivity check and the dry-layer cleanup
+    /// ([`finish_cell`], the values before clipping into `raw`), its diagnostics, the shear
+    /// number F of the new values and the [`finish_cell`] flags.
+    fn finished(&self, c: usize, raw: &mut [f64; 3]) -> ([f64; 9], CellDiag, f64, u8) {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: `avx2` is set only where the CPU was detected to support AVX2.
+            return unsafe { self.finished_avx2(c, raw) };
+        }
+        self.finished_generic(c, raw)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn finished_avx2(&self, c: usize, raw: &mut [f64; 3]) -> ([f64; 9], CellDiag, f64, u8) {
+        self.finished_generic(c, raw)
+    }
+
+    #[inline(always)]
+    fn finished_generic(&self, c: usize, raw: &mut [f64; 3]) -> ([f64; 9], CellDiag, f64, u8) {
+        let ph = &self.ph;
+        let dry = self.dry;
+        if ph.fast_paths && self.near[c] & OCC_MATERIAL == 0 && dry >= 0.0 {
+            // empty cell with empty neighbours: the empty state, nothing to check
+            return ([0.0; 9], CellDiag::default(), 0.0, 0);
+        }
+        let (mut o, diag) = self.cell(c);
+        let q0 = self.q0;
+        let flag = finish_cell(&mut o, q0.sol[c] + q0.mw[c] + q0.hf[c], dry, raw);
+        let shear = if ph.has_fluid {
+            shear_of(&o, ph, dry)
+        } else {
+            0.0
+        };
+        (o, diag, shear, flag)
+    }
+
     /// [`Self::cell`] for a cell with no mixture in it or next to it: every mixture flux and
     /// R through its edges is zero, h_m stays 0, and the update is the shallow-water path of
     /// the general code for the top layer (the same arithmetic, with the zero mixture terms
     /// kept where they could change a signed zero, so bitwise the same result).
+    #[inline(always)]
     fn cell_top(&self, c: usize) -> ([f64; 9], CellDiag) {
         let m = self.m;
         let ph = &self.ph;
@@ -2224,11 +2469,11 @@ impl UpdateCtx<'_> {
         let mut f_col = [0.0f64; 2];
         for k in 0..3 {
             let e = lk.edges[k] as usize;
-            let r = &self.edge[e];
-            let l = m.edge_length[e];
-            let n = m.edge_normal[e];
+            // SAFETY: as in [`Self::cell`]
+            let r = unsafe { at(self.edge, e) };
+            let n = lk.n[k];
             let first = lk.is_first(k);
-            let s = if first { -l } else { l }; // sign for "into the cell"
+            let s = lk.s[k]; // sign for "into the cell"
             let side = if first { 0 } else { 1 };
             d_hf += s * r.hf;
             d_fu[0] += s * r.mfu[0];
@@ -2279,6 +2524,7 @@ impl UpdateCtx<'_> {
     }
 
     /// New conserved values of cell `c` and its diagnostics.
+    #[inline(always)]
     fn cell(&self, c: usize) -> ([f64; 9], CellDiag) {
         let m = self.m;
         // the cell and all its neighbours are empty: every flux through its edges is zero
@@ -2291,35 +2537,55 @@ impl UpdateCtx<'_> {
         }
         let ph = &self.ph;
         let dt = self.dt;
-        let area = m.cell_area[c];
-        let p0 = &self.prim[c];
-        let q0 = self.q0;
+        // SAFETY: `c` is a cell of the mesh and every per-cell array has one value per cell
+        // ([`TwoPhaseSolver::check_lengths`])
+        let (area, p0, alpha_c, od, lk, q, gb, tan_delta, perm, n_m) = unsafe {
+            (
+                *at(&m.cell_area, c),
+                at(self.prim, c),
+                *at(self.alpha, c),
+                at(self.old_diag, c),
+                at(self.links, c),
+                conserved(self.q0, c),
+                *at(self.grad_b, c),
+                *at(&self.statics.tan_delta, c),
+                *at(&self.statics.permeability_factor, c),
+                *at(&self.statics.manning, c),
+            )
+        };
         // --- gather of the edge fluxes
         let mut d = [0.0f64; 9];
         let mut f_col = [0.0f64; 2];
         let mut f_sol = [0.0f64; 2];
         let mut div_rel = 0.0;
         let mut grad_pe = [0.0f64; 2];
-        let mut limited = self.alpha[c] < 1.0;
-        let pe_c = self.old_diag[c].p_e_mean * p0.hm;
-        let lk = &self.links[c];
+        let mut limited = alpha_c < 1.0;
+        let pe_c = od.p_e_mean * p0.hm;
         for k in 0..3 {
             let e = lk.edges[k] as usize;
             let nb = lk.nb[k] as usize;
-            let r = &self.edge[e];
-            let l = m.edge_length[e];
-            let n = m.edge_normal[e];
+            // SAFETY: the links index the solver's own per-edge and per-cell arrays
+            // ([`TwoPhaseSolver::check_lengths`])
+            let (r, alpha_nb, diag_nb, prim_nb) = unsafe {
+                (
+                    at(self.edge, e),
+                    *at(self.alpha, nb),
+                    at(self.old_diag, nb),
+                    at(self.prim, nb),
+                )
+            };
+            let n = lk.n[k];
             let first = lk.is_first(k);
-            let s = if first { -l } else { l }; // sign for "into the cell"
+            let s = lk.s[k]; // sign for "into the cell"
             let side = if first { 0 } else { 1 };
             // relative flux, limited by its donor (the first cell of the edge if R > 0)
             let rel = if r.rel != 0.0 {
                 let a = if (r.rel > 0.0) == first {
-                    self.alpha[c]
+                    alpha_c
                 } else if lk.boundary & (1 << k) != 0 {
                     1.0
                 } else {
-                    self.alpha[nb]
+                    alpha_nb
                 };
                 a * r.rel
             } else {
@@ -2342,16 +2608,16 @@ impl UpdateCtx<'_> {
             f_sol[0] += s * ps * n[0];
             f_sol[1] += s * ps * n[1];
             // Green–Gauss gradient of h_m p̄_e (previous step), outward normal
-            let pe_e = 0.5 * (pe_c + self.old_diag[nb].p_e_mean * self.prim[nb].hm);
+            let pe_e = 0.5 * (pe_c + diag_nb.p_e_mean * prim_nb.hm);
             grad_pe[0] -= s * pe_e * n[0];
             grad_pe[1] -= s * pe_e * n[1];
         }
         let inv = 1.0 / area;
-        let sol = q0.sol[c] + dt * (d[0] * inv);
-        let mut mw = q0.mw[c] + dt * (d[1] * inv);
-        let mut hf = q0.hf[c] + dt * (d[2] * inv);
+        let sol = q[0] + dt * (d[0] * inv);
+        let mut mw = q[1] + dt * (d[1] * inv);
+        let mut hf = q[2] + dt * (d[2] * inv);
         let div_rel = div_rel * inv;
-        let (s0, w0, h0) = (q0.sol[c], q0.mw[c], q0.hf[c]);
+        let (s0, w0, h0) = (q[0], q[1], q[2]);
         let col0 = s0 + w0 + h0;
         let mut sv = [0.0; 2];
         let mut wu = [0.0; 2];
@@ -2363,9 +2629,9 @@ impl UpdateCtx<'_> {
             } else {
                 (0.0, 0.0, 0.0)
             };
-            sv[k] = q0.sv[k][c] + dt * (d[3 + k] * inv + a_s * fc + f_sol[k] * inv);
-            wu[k] = q0.wu[k][c] + dt * (d[5 + k] * inv + a_w * fc);
-            fu[k] = q0.fu[k][c] + dt * (d[7 + k] * inv + a_f * fc);
+            sv[k] = q[3 + k] + dt * (d[3 + k] * inv + a_s * fc + f_sol[k] * inv);
+            wu[k] = q[5 + k] + dt * (d[5 + k] * inv + a_w * fc);
+            fu[k] = q[7 + k] + dt * (d[7 + k] * inv + a_f * fc);
         }
         let mut diag = CellDiag::default();
         let hm0 = p0.hm;
@@ -2378,7 +2644,6 @@ impl UpdateCtx<'_> {
             sv[0] -= dt * ph.reduced * ph.g_t * sol;
             // Manning friction of the top fluid on the bed, implicit:
             // (h u)_new = (h u)* / (1 + dt g n² |u| / h^{4/3})
-            let n_m = self.statics.manning[c];
             if n_m > 0.0 && hf > self.dry {
                 let speed = (fu[0] * fu[0] + fu[1] * fu[1]).sqrt() / hf;
                 let k = 1.0 / (1.0 + dt * self.params.g * n_m * n_m * speed / hf.powf(4.0 / 3.0));
@@ -2396,11 +2661,10 @@ impl UpdateCtx<'_> {
         // implicit friction acts on) and the excess-pore-pressure force (4.14)
         sv[0] -= dt * ph.reduced * ph.g_t * sol;
         if ph.has_fluid {
-            let od = &self.old_diag[c];
             let fluid = 1.0 - p0.phi;
             for k in 0..2 {
                 // h_m (1−φ) ∇̄p_e = (1−φ)(∇(h_m p̄_e) + p_e|b ∇b), per unit area (N/m²·m)
-                let force = fluid * (grad_pe[k] * inv + od.p_e_b * self.grad_b[c][k]);
+                let force = fluid * (grad_pe[k] * inv + od.p_e_b * gb[k]);
                 sv[k] += dt * force / ph.rho_s;
                 wu[k] -= dt * force / ph.rho_f;
             }
@@ -2415,11 +2679,10 @@ impl UpdateCtx<'_> {
         } else {
             0.0
         };
-        let tan_delta = self.statics.tan_delta[c];
         let fluid = 1.0 - phi;
         let pore = ph.has_fluid && mw > 1e-12 * hm && sol > 1e-12 * hm;
         let beta = if ph.drag && pore {
-            let kappa = self.statics.permeability_factor[c] * cl.permeability(phi);
+            let kappa = perm * cl.permeability(phi);
             (fluid * fluid * cl.eta_f / kappa).min(f64::MAX)
         } else {
             0.0
@@ -2579,8 +2842,11 @@ impl UpdateCtx<'_> {
             if !velocity_dependent {
                 return coulomb(p, mm, dt * tau);
             }
+            if !(mm > 0.0) || below_threshold(p, dt * tau) {
+                return [0.0, 0.0];
+            }
             let pn = p[0].hypot(p[1]);
-            if !(mm > 0.0) || pn <= dt * tau {
+            if pn <= dt * tau {
                 return [0.0, 0.0];
             }
             let f = |s: f64| {
@@ -2774,6 +3040,19 @@ fn implicit_fraction(phi: f64, r: f64, phi_c: f64, dt: f64) -> f64 {
     let w = dt * r * phi;
     let phi_c = phi_c.clamp(0.0, 1.0);
     (phi + w * phi_c) / (1.0 + w)
+}
+
+/// Whether |p| = `p[0].hypot(p[1])` ≤ `threshold` is certain without the `hypot` call:
+/// √(p₀² + p₁²) is within a few ulp of `hypot` where p₀² + p₁² is a normal number, so a
+/// margin of 10⁻¹² decides every case but the near-ties (those return false and are decided by
+/// `hypot`, so the result is exactly that of the `hypot` test).
+#[inline(always)]
+fn below_threshold(p: [f64; 2], threshold: f64) -> bool {
+    if p[0] == 0.0 && p[1] == 0.0 {
+        return 0.0 <= threshold;
+    }
+    let n2 = p[0] * p[0] + p[1] * p[1];
+    n2 > 1e-290 && n2 < 1e290 && n2.sqrt() * (1.0 + 1e-12) < threshold
 }
 
 /// Set-valued Coulomb step: v = max(0, 1 − J/|P|) P/M, with J = dt τ the friction impulse.
