@@ -620,18 +620,13 @@ impl CellLink {
 /// fluxes in world axes.
 #[derive(Debug, Clone, Copy, Default)]
 struct EdgeRec {
-    /// solid volume flux
-    sol: f64,
-    /// pore-fluid volume flux carried with the solid velocity
-    mwv: f64,
+    /// the fluxes of the nine conserved values, in the order of the state (and of the
+    /// gather, which adds them as one vector): solid volume, pore-fluid volume carried with
+    /// the solid velocity, top-fluid volume, then the advective momentum fluxes of the solid,
+    /// the pore fluid and the top fluid (x, y each)
+    q: [f64; 9],
     /// relative pore-fluid flux R (to the top layer), before limiting
     rel: f64,
-    /// top-fluid volume flux
-    hf: f64,
-    /// advective momentum fluxes (solid, pore fluid, top fluid)
-    msv: [f64; 2],
-    mwu: [f64; 2],
-    mfu: [f64; 2],
     /// column pressure g'H*²/2 and side corrections
     p_col: f64,
     corr_col: [f64; 2],
@@ -640,6 +635,9 @@ struct EdgeRec {
     corr_sol: [f64; 2],
     speed: f64,
 }
+
+/// Index of the top-fluid volume flux in [`EdgeRec::q`].
+const FLUX_HF: usize = 2;
 
 /// Cell diagnostics of the last step.
 #[derive(Debug, Clone, Copy, Default)]
@@ -1516,7 +1514,7 @@ impl<'m> TwoPhaseSolver<'m> {
                 // SAFETY: as in [`UpdateCtx::cell`]
                 let r = unsafe { at(edge, e as usize) };
                 let s = -lk.s[k]; // outward: +l where the cell is first
-                out_f += (s * r.hf).max(0.0);
+                out_f += (s * r.q[FLUX_HF]).max(0.0);
                 out_r += (s * r.rel).max(0.0);
             }
             if out_r > 0.0 {
@@ -1603,13 +1601,20 @@ impl<'m> TwoPhaseSolver<'m> {
                 .reduce(|| 0, |a, b| a | b)
         } else {
             let mut flags = 0;
-            for c in 0..st.sol.len() {
+            // every array sliced to the cell count once: no bounds check in the loop
+            let n = st.sol.len();
+            let (sol, mw, hf) = (&mut st.sol[..n], &mut st.mw[..n], &mut st.hf[..n]);
+            let (sv0, sv1, wu0, wu1) = (&mut sv0[..n], &mut sv1[..n], &mut wu0[..n], &mut wu1[..n]);
+            let (fu0, fu1) = (&mut fu0[..n], &mut fu1[..n]);
+            let (nd, ns) = (&mut self.new_diag[..n], &mut self.new_shear[..n]);
+            let (nf, nu) = (&mut self.finish_flag[..n], &mut self.unclipped[..n]);
+            for c in 0..n {
                 flags |= g(
                     c,
                     [
-                        &mut st.sol[c],
-                        &mut st.mw[c],
-                        &mut st.hf[c],
+                        &mut sol[c],
+                        &mut mw[c],
+                        &mut hf[c],
                         &mut sv0[c],
                         &mut sv1[c],
                         &mut wu0[c],
@@ -1617,10 +1622,10 @@ impl<'m> TwoPhaseSolver<'m> {
                         &mut fu0[c],
                         &mut fu1[c],
                     ],
-                    &mut self.new_diag[c],
-                    &mut self.new_shear[c],
-                    &mut self.finish_flag[c],
-                    &mut self.unclipped[c],
+                    &mut nd[c],
+                    &mut ns[c],
+                    &mut nf[c],
+                    &mut nu[c],
                 );
             }
             flags
@@ -2043,17 +2048,17 @@ fn edge_flux(
     rec.p_col = pressure(0.5 * g * hcl * hcl, 0.5 * g * hcr * hcr, false);
     if top {
         let f = layer_flux(sl, sr, inv, hfl, hfr, fl, fr, false);
-        rec.hf = f[0];
-        rec.mfu = to_world(f[1], f[2]);
+        rec.q[FLUX_HF] = f[0];
+        [rec.q[7], rec.q[8]] = to_world(f[1], f[2]);
     }
     if mixture {
         // solid at rest on both sides and held by friction: no viscosity (granular rest)
         let held = friction && l.v == [0.0, 0.0] && r.v == [0.0, 0.0];
         let fv = layer_flux(sl, sr, inv, hml, hmr, vl, vr, held);
         let phi_v = if fv[0] >= 0.0 { l.phi } else { r.phi };
-        rec.sol = phi_v * fv[0];
-        rec.mwv = (1.0 - phi_v) * fv[0];
-        rec.msv = to_world(phi_v * fv[1], phi_v * fv[2]);
+        rec.q[0] = phi_v * fv[0];
+        rec.q[1] = (1.0 - phi_v) * fv[0];
+        [rec.q[3], rec.q[4]] = to_world(phi_v * fv[1], phi_v * fv[2]);
         let (psl, psr) = (
             ph.reduced * 0.5 * g * l.phi * hml * hml,
             ph.reduced * 0.5 * g * r.phi * hmr * hmr,
@@ -2078,8 +2083,8 @@ fn edge_flux(
             let fu = layer_flux(sl, sr, inv, hml, hmr, ul, ur, held);
             let phi_u = if fu[0] >= 0.0 { l.phi } else { r.phi };
             let w = 1.0 - phi_u;
-            rec.rel = w * fu[0] - rec.mwv;
-            rec.mwu = to_world(w * fu[1], w * fu[2]);
+            rec.rel = w * fu[0] - rec.q[1];
+            [rec.q[5], rec.q[6]] = to_world(w * fu[1], w * fu[2]);
         }
     }
     rec
@@ -2169,8 +2174,9 @@ fn edge_flux_top(
         0.5 * g * hcr * hcr,
     );
     let f = layer_flux(sl, sr, inv, hfl, hfr, fl, fr, false);
-    rec.hf = f[0];
-    rec.mfu = [f[1] * n[0] - f[2] * n[1], f[1] * n[1] + f[2] * n[0]];
+    rec.q[FLUX_HF] = f[0];
+    rec.q[7] = f[1] * n[0] - f[2] * n[1];
+    rec.q[8] = f[1] * n[1] + f[2] * n[0];
     rec
 }
 
@@ -2475,9 +2481,9 @@ impl UpdateCtx<'_> {
             let first = lk.is_first(k);
             let s = lk.s[k]; // sign for "into the cell"
             let side = if first { 0 } else { 1 };
-            d_hf += s * r.hf;
-            d_fu[0] += s * r.mfu[0];
-            d_fu[1] += s * r.mfu[1];
+            d_hf += s * r.q[FLUX_HF];
+            d_fu[0] += s * r.q[7];
+            d_fu[1] += s * r.q[8];
             let pc = r.p_col + r.corr_col[side];
             f_col[0] += s * pc * n[0];
             f_col[1] += s * pc * n[1];
@@ -2591,16 +2597,13 @@ impl UpdateCtx<'_> {
             } else {
                 0.0
             };
-            d[0] += s * r.sol;
-            d[1] += s * r.mwv;
-            d[2] += s * (r.hf + rel);
+            // the top layer also receives the limited relative flux
+            let mut fx = r.q;
+            fx[FLUX_HF] += rel;
+            for (dj, fj) in d.iter_mut().zip(fx) {
+                *dj += s * fj;
+            }
             div_rel -= s * rel;
-            d[3] += s * r.msv[0];
-            d[4] += s * r.msv[1];
-            d[5] += s * r.mwu[0];
-            d[6] += s * r.mwu[1];
-            d[7] += s * r.mfu[0];
-            d[8] += s * r.mfu[1];
             let pc = r.p_col + r.corr_col[side];
             let ps = r.p_sol + r.corr_sol[side];
             f_col[0] += s * pc * n[0];
