@@ -146,6 +146,9 @@ use crate::closures::{
 use crate::flux::{wave_speeds, Sw1d};
 use crate::mesh::Mesh;
 
+#[cfg(target_arch = "x86_64")]
+mod edge4;
+
 /// The member of the model hierarchy that is solved (`[model] kind = …`).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Deserialize, Default)]
 #[serde(rename_all = "kebab-case")]
@@ -2241,17 +2244,23 @@ impl EdgeCtx<'_> {
             // SAFETY: `avx2` is set only where the CPU was detected to support AVX2.
             return unsafe { self.run_avx2(base, out) };
         }
-        self.run_generic(base, out)
+        self.run_generic(base, out, 0)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn run_avx2(&self, base: usize, out: &mut [EdgeRec]) -> f64 {
-        self.run_generic(base, out)
+        self.run_lanes(base, out)
     }
 
+    /// [`Self::run_generic`] four edges at a time with the AVX lanes of [`edge4`] (bitwise
+    /// the scalar records); the last `out.len() % 4` edges scalar. Without the fast paths
+    /// (unit test) every edge takes the scalar general path.
+    #[cfg(target_arch = "x86_64")]
     #[inline(always)]
-    fn run_generic(&self, base: usize, out: &mut [EdgeRec]) -> f64 {
+    fn run_lanes(&self, base: usize, out: &mut [EdgeRec]) -> f64 {
+        use edge4::{edge_flux4, Side4, F4};
+
         let m = self.m;
         let ph = self.ph;
         let (prim, bed, tilt, occ) = (self.prim, self.bed, self.tilt, self.occ);
@@ -2261,7 +2270,81 @@ impl EdgeCtx<'_> {
         let min_area = &self.min_area[base..base + out.len()];
         let dist = &self.dist[base..base + out.len()];
         let mut rate: f64 = 0.0;
-        for (i, rec) in out.iter_mut().enumerate() {
+        let len = out.len();
+        let mut start = 0;
+        if ph.fast_paths {
+            while start + 4 <= len {
+                let i = start;
+                let ab: [[usize; 2]; 4] = std::array::from_fn(|j| {
+                    let [a, b] = edges[i + j];
+                    [a as usize, b as usize]
+                });
+                // SAFETY: interior edges join two cells of the mesh, and every per-cell array
+                // has one value per cell ([`TwoPhaseSolver::check_lengths`])
+                let empty: [bool; 4] =
+                    std::array::from_fn(|j| unsafe { at(occ, ab[j][0]) | at(occ, ab[j][1]) } == 0);
+                if empty == [true; 4] {
+                    for rec in &mut out[i..i + 4] {
+                        *rec = EdgeRec::default();
+                    }
+                    start += 4;
+                    continue;
+                }
+                let side = |k: usize| {
+                    // SAFETY: as above
+                    Side4::of(std::array::from_fn(|j| unsafe { at(prim, ab[j][k]) }))
+                };
+                let lanes = |x: &[f64], k: usize| {
+                    // SAFETY: as above
+                    F4::new(std::array::from_fn(|j| unsafe { *at(x, ab[j][k]) }))
+                };
+                let tan_delta = F4::new(std::array::from_fn(|j| {
+                    if ph.coulomb {
+                        // SAFETY: as above
+                        let (da, db) =
+                            unsafe { (*at(self.tan_d, ab[j][0]), *at(self.tan_d, ab[j][1])) };
+                        min_num(da, db).max(0.0)
+                    } else {
+                        0.0
+                    }
+                }));
+                let recs = edge_flux4(
+                    &ph,
+                    [
+                        F4::new(std::array::from_fn(|j| normals[i + j][0])),
+                        F4::new(std::array::from_fn(|j| normals[i + j][1])),
+                    ],
+                    &side(0),
+                    (lanes(bed, 0), lanes(tilt, 0)),
+                    &side(1),
+                    (lanes(bed, 1), lanes(tilt, 1)),
+                    (tan_delta, F4::new(std::array::from_fn(|j| dist[i + j]))),
+                    empty,
+                );
+                for (j, rec) in recs.into_iter().enumerate() {
+                    if !empty[j] {
+                        rate = rate.max(edge_rate(lengths[i + j], rec.speed, min_area[i + j]));
+                    }
+                    out[i + j] = rec;
+                }
+                start += 4;
+            }
+        }
+        rate.max(self.run_generic(base, out, start))
+    }
+
+    #[inline(always)]
+    fn run_generic(&self, base: usize, out: &mut [EdgeRec], start: usize) -> f64 {
+        let m = self.m;
+        let ph = self.ph;
+        let (prim, bed, tilt, occ) = (self.prim, self.bed, self.tilt, self.occ);
+        let edges = &m.edge_cells[base..base + out.len()];
+        let normals = &m.edge_normal[base..base + out.len()];
+        let lengths = &m.edge_length[base..base + out.len()];
+        let min_area = &self.min_area[base..base + out.len()];
+        let dist = &self.dist[base..base + out.len()];
+        let mut rate: f64 = 0.0;
+        for (i, rec) in out.iter_mut().enumerate().skip(start) {
             let [a, b] = edges[i];
             let (a, b) = (a as usize, b as usize);
             // SAFETY: interior edges join two cells of the mesh, and every per-cell array has

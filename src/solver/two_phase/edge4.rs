@@ -1,0 +1,398 @@
+//! The interior edge flux of [`super::edge_flux`] for four edges at once, as straight-line
+//! code over lanes of four values (every branch of the scalar flux is a per-lane select), so
+//! that the compiler maps each operation to one vector instruction.
+//!
+//! Each lane performs exactly the IEEE operations of the scalar general path, in the same
+//! order, and selects the value that the scalar code would have returned: the records are
+//! bitwise those of [`super::edge_flux`] (the single-layer fast path of the scalar code is
+//! bitwise its general path, see the unit test `fast_paths_are_bitwise_the_general_path`).
+//! Checked against the scalar flux on many edge states by the unit test
+//! `four_lane_edge_flux_is_bitwise_the_scalar_one`.
+
+//!
+//! The lanes are AVX registers: this code runs only inside the AVX2 copy of the edge pass
+//! ([`super::EdgeCtx`], on CPUs detected to have AVX2).
+
+use std::arch::x86_64::*;
+use std::ops::{Add, Div, Mul, Sub};
+
+use super::{EdgeRec, Physics, Prim};
+
+/// Four f64 lanes (an AVX register). Only built inside the AVX2 edge kernel.
+#[derive(Debug, Clone, Copy)]
+pub(super) struct F4(__m256d);
+
+/// Four lane conditions, as all-ones / all-zero bit masks (AVX compare results).
+#[derive(Debug, Clone, Copy)]
+pub(super) struct M4(__m256d);
+
+// SAFETY (every `unsafe` block of this module): the AVX intrinsics run only in the AVX2
+// copy of the edge pass, which is entered only where the CPU was detected to support AVX2.
+
+macro_rules! lane_op {
+    ($tr:ident, $f:ident, $intr:ident) => {
+        impl $tr for F4 {
+            type Output = F4;
+            #[inline(always)]
+            fn $f(self, o: F4) -> F4 {
+                F4(unsafe { $intr(self.0, o.0) })
+            }
+        }
+    };
+}
+lane_op!(Add, add, _mm256_add_pd);
+lane_op!(Sub, sub, _mm256_sub_pd);
+lane_op!(Mul, mul, _mm256_mul_pd);
+lane_op!(Div, div, _mm256_div_pd);
+
+impl F4 {
+    /// The lanes `x[0..4]`.
+    #[inline(always)]
+    pub(super) fn new(x: [f64; 4]) -> F4 {
+        F4(unsafe { _mm256_set_pd(x[3], x[2], x[1], x[0]) })
+    }
+    #[inline(always)]
+    fn splat(x: f64) -> F4 {
+        F4(unsafe { _mm256_set1_pd(x) })
+    }
+    #[inline(always)]
+    fn to_array(self) -> [f64; 4] {
+        let mut a = [0.0; 4];
+        unsafe { _mm256_storeu_pd(a.as_mut_ptr(), self.0) };
+        a
+    }
+    /// `x.max(0.0)` per lane: x > 0 ? x : +0 (the x86-64 lowering of the scalar call)
+    #[inline(always)]
+    fn max0(self) -> F4 {
+        F4(unsafe { _mm256_max_pd(self.0, _mm256_setzero_pd()) })
+    }
+    /// [`super::max_num`] per lane: o > self ? o : self
+    #[inline(always)]
+    fn max_num(self, o: F4) -> F4 {
+        F4(unsafe { _mm256_max_pd(o.0, self.0) })
+    }
+    /// [`super::min_num`] per lane: o < self ? o : self
+    #[inline(always)]
+    fn min_num(self, o: F4) -> F4 {
+        F4(unsafe { _mm256_min_pd(o.0, self.0) })
+    }
+    #[inline(always)]
+    fn sqrt(self) -> F4 {
+        F4(unsafe { _mm256_sqrt_pd(self.0) })
+    }
+    /// |x| (sign bit cleared, as `f64::abs`)
+    #[inline(always)]
+    fn abs(self) -> F4 {
+        F4(unsafe { _mm256_andnot_pd(_mm256_set1_pd(-0.0), self.0) })
+    }
+    /// −x (sign bit flipped, as the scalar negation)
+    #[inline(always)]
+    fn neg(self) -> F4 {
+        F4(unsafe { _mm256_xor_pd(_mm256_set1_pd(-0.0), self.0) })
+    }
+    #[inline(always)]
+    fn gt(self, o: F4) -> M4 {
+        M4(unsafe { _mm256_cmp_pd::<_CMP_GT_OQ>(self.0, o.0) })
+    }
+    #[inline(always)]
+    fn ge(self, o: F4) -> M4 {
+        M4(unsafe { _mm256_cmp_pd::<_CMP_GE_OQ>(self.0, o.0) })
+    }
+    #[inline(always)]
+    fn lt(self, o: F4) -> M4 {
+        M4(unsafe { _mm256_cmp_pd::<_CMP_LT_OQ>(self.0, o.0) })
+    }
+    #[inline(always)]
+    fn le(self, o: F4) -> M4 {
+        M4(unsafe { _mm256_cmp_pd::<_CMP_LE_OQ>(self.0, o.0) })
+    }
+    #[inline(always)]
+    fn eq(self, o: F4) -> M4 {
+        M4(unsafe { _mm256_cmp_pd::<_CMP_EQ_OQ>(self.0, o.0) })
+    }
+}
+
+impl M4 {
+    #[inline(always)]
+    fn and(self, o: M4) -> M4 {
+        M4(unsafe { _mm256_and_pd(self.0, o.0) })
+    }
+    #[inline(always)]
+    fn or(self, o: M4) -> M4 {
+        M4(unsafe { _mm256_or_pd(self.0, o.0) })
+    }
+    #[inline(always)]
+    fn not(self) -> M4 {
+        M4(unsafe { _mm256_xor_pd(self.0, _mm256_castsi256_pd(_mm256_set1_epi64x(-1))) })
+    }
+    #[inline(always)]
+    fn splat(b: bool) -> M4 {
+        M4(unsafe { _mm256_castsi256_pd(_mm256_set1_epi64x(-(b as i64))) })
+    }
+    /// per lane: `a` where the condition holds, else `b`
+    #[inline(always)]
+    fn select(self, a: F4, b: F4) -> F4 {
+        F4(unsafe { _mm256_blendv_pd(b.0, a.0, self.0) })
+    }
+    /// per lane: the value where the condition holds, else +0
+    #[inline(always)]
+    fn or_zero(self, a: F4) -> F4 {
+        F4(unsafe { _mm256_and_pd(self.0, a.0) })
+    }
+}
+
+/// One side of four edges: the primitive values of [`Prim`] as lanes.
+#[derive(Clone, Copy)]
+pub(super) struct Side4 {
+    hm: F4,
+    phi: F4,
+    hf: F4,
+    v: [F4; 2],
+    u: [F4; 2],
+    uf: [F4; 2],
+}
+
+impl Side4 {
+    /// The lanes of four cells' primitives.
+    #[inline(always)]
+    pub(super) fn of(p: [&Prim; 4]) -> Side4 {
+        let [a, b, c, d] = p;
+        Side4 {
+            hm: F4::new([a.hm, b.hm, c.hm, d.hm]),
+            phi: F4::new([a.phi, b.phi, c.phi, d.phi]),
+            hf: F4::new([a.hf, b.hf, c.hf, d.hf]),
+            v: [
+                F4::new([a.v[0], b.v[0], c.v[0], d.v[0]]),
+                F4::new([a.v[1], b.v[1], c.v[1], d.v[1]]),
+            ],
+            u: [
+                F4::new([a.u[0], b.u[0], c.u[0], d.u[0]]),
+                F4::new([a.u[1], b.u[1], c.u[1], d.u[1]]),
+            ],
+            uf: [
+                F4::new([a.uf[0], b.uf[0], c.uf[0], d.uf[0]]),
+                F4::new([a.uf[1], b.uf[1], c.uf[1], d.uf[1]]),
+            ],
+        }
+    }
+}
+
+/// [`super::hll`] per lane.
+#[inline(always)]
+fn hll4(sl: F4, sr: F4, inv: F4, ql: F4, qr: F4, fl: F4, fr: F4) -> F4 {
+    let mid = (sr * fl - sl * fr + sl * sr * (qr - ql)) * inv;
+    let zero = F4::splat(0.0);
+    sl.ge(zero).select(fl, sr.le(zero).select(fr, mid))
+}
+
+/// [`super::layer_flux`] per lane (`centred` per lane).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+fn layer_flux4(
+    sl: F4,
+    sr: F4,
+    inv: F4,
+    hl: F4,
+    hr: F4,
+    (unl, utl): (F4, F4),
+    (unr, utr): (F4, F4),
+    centred: M4,
+) -> [F4; 3] {
+    let (ql, qr) = (hl * unl, hr * unr);
+    let fl = [ql, ql * unl, ql * utl];
+    let fr = [qr, qr * unr, qr * utr];
+    let cl = [hl, ql, hl * utl];
+    let cr = [hr, qr, hr * utr];
+    let half = F4::splat(0.5);
+    [
+        centred.select(
+            half * (fl[0] + fr[0]),
+            hll4(sl, sr, inv, cl[0], cr[0], fl[0], fr[0]),
+        ),
+        centred.select(
+            half * (fl[1] + fr[1]),
+            hll4(sl, sr, inv, cl[1], cr[1], fl[1], fr[1]),
+        ),
+        centred.select(
+            half * (fl[2] + fr[2]),
+            hll4(sl, sr, inv, cl[2], cr[2], fl[2], fr[2]),
+        ),
+    ]
+}
+
+/// [`super::column_wave_speeds`] per lane.
+#[inline(always)]
+fn column_wave_speeds4(hl: F4, hr: F4, cl: F4, cr: F4, ul: F4, ur: F4) -> (F4, F4) {
+    let (half, quarter, two) = (F4::splat(0.5), F4::splat(0.25), F4::splat(2.0));
+    let zero = F4::splat(0.0);
+    let cs = half * (cl + cr) + quarter * (ul - ur);
+    let us = half * (ul + ur) + cl - cr;
+    let cs = cs.max0();
+    let wet = ((ul - cl).min_num(us - cs), (ur + cr).max_num(us + cs));
+    let left_dry = (ur - two * cr, ur + cr);
+    let right_dry = (ul - cl, ul + two * cl);
+    let (hl_dry, hr_dry) = (hl.le(zero), hr.le(zero));
+    (
+        hl_dry.select(left_dry.0, hr_dry.select(right_dry.0, wet.0)),
+        hl_dry.select(left_dry.1, hr_dry.select(right_dry.1, wet.1)),
+    )
+}
+
+/// The four records of [`super::edge_flux`] (general path) of the edges with normals `n`,
+/// sides `l`, `r`, beds `b*` and tilts `t*`, Coulomb data `tan_delta`, `dist`; `empty`
+/// lanes (no material on either side) get the empty record.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(super) fn edge_flux4(
+    ph: &Physics,
+    n: [F4; 2],
+    l: &Side4,
+    (bl, tl): (F4, F4),
+    r: &Side4,
+    (br, tr): (F4, F4),
+    (tan_delta, dist): (F4, F4),
+    empty: [bool; 4],
+) -> [EdgeRec; 4] {
+    let zero = F4::splat(0.0);
+    let half = F4::splat(0.5);
+    let one = F4::splat(1.0);
+    let friction = tan_delta.gt(zero);
+    let g = F4::splat(ph.g_n);
+    let reduced = F4::splat(ph.reduced);
+    let bstar = bl.max_num(br);
+    let (col_l, col_r) = (l.hm + l.hf, r.hm + r.hf);
+    let hcl0 = (col_l + bl - bstar).max0();
+    let hcr0 = (col_r + br - bstar).max0();
+    let (btl, btr) = (bl + tl, br + tr);
+    let btstar = btl.max_num(btr);
+    let hcl = (col_l + btl - btstar).max0();
+    let hcr = (col_r + btr - btstar).max0();
+    let hml = (l.hm + bl - bstar).max0();
+    let hmr = (r.hm + br - bstar).max0();
+    let (bfl, bfr) = (btl + l.hm, btr + r.hm);
+    let bfs = bfl.max_num(bfr);
+    let hfl = (l.hf + bfl - bfs).max0();
+    let hfr = (r.hf + bfr - bfs).max0();
+    let rot = |w: [F4; 2]| (w[0] * n[0] + w[1] * n[1], w[0].neg() * n[1] + w[1] * n[0]);
+    let (vl, vr) = (rot(l.v), rot(r.v));
+    let (ul, ur) = (rot(l.u), rot(r.u));
+    let (fl, fr) = (rot(l.uf), rot(r.uf));
+    let corr_col = [
+        half * g * (col_l * col_l - hcl * hcl),
+        half * g * (col_r * col_r - hcr * hcr),
+    ];
+    let mut corr_sol = [
+        reduced * half * g * l.phi * (l.hm * l.hm - hml * hml),
+        reduced * half * g * r.phi * (r.hm * r.hm - hmr * hmr),
+    ];
+    // lanes past the first early return of the scalar flux
+    let live = hcl0.le(zero).and(hcr0.le(zero)).not();
+    let mixture = l.hm.gt(zero).or(r.hm.gt(zero));
+    let top = l.hf.gt(zero).or(r.hf.gt(zero));
+    let (mut sl, mut sr) = (F4::splat(f64::INFINITY), F4::splat(f64::NEG_INFINITY));
+    let (cel_l, cel_r) = ((g * hcl0).sqrt(), (g * hcr0).sqrt());
+    let (x, y) = column_wave_speeds4(hcl0, hcr0, cel_l, cel_r, fl.0, fr.0);
+    sl = top.select(sl.min_num(x), sl);
+    sr = top.select(sr.max_num(y), sr);
+    let (x, y) = column_wave_speeds4(hcl0, hcr0, cel_l, cel_r, vl.0, vr.0);
+    sl = mixture.select(sl.min_num(x), sl);
+    sr = mixture.select(sr.max_num(y), sr);
+    if ph.has_fluid {
+        let (x, y) = column_wave_speeds4(hcl0, hcr0, cel_l, cel_r, ul.0, ur.0);
+        sl = mixture.select(sl.min_num(x), sl);
+        sr = mixture.select(sr.max_num(y), sr);
+    }
+    // lanes past the second early return
+    let ok = live.and(sl.lt(sr));
+    let inv = one / (sr - sl);
+    let speed = ok.or_zero(sl.abs().max_num(sr.abs()));
+    let to_world = |mn: F4, mt: F4| [mn * n[0] - mt * n[1], mn * n[1] + mt * n[0]];
+    let p_col = ok.or_zero(hll4(
+        sl,
+        sr,
+        inv,
+        zero,
+        zero,
+        half * g * hcl * hcl,
+        half * g * hcr * hcr,
+    ));
+    let mut q = [zero; 9];
+    let top_ok = ok.and(top);
+    {
+        let f = layer_flux4(sl, sr, inv, hfl, hfr, fl, fr, M4::splat(false));
+        let w = to_world(f[1], f[2]);
+        q[2] = top_ok.or_zero(f[0]);
+        q[7] = top_ok.or_zero(w[0]);
+        q[8] = top_ok.or_zero(w[1]);
+    }
+    let mx = ok.and(mixture);
+    let p_sol;
+    let mut rel = zero;
+    {
+        let at_rest = l.v[0]
+            .eq(zero)
+            .and(l.v[1].eq(zero))
+            .and(r.v[0].eq(zero))
+            .and(r.v[1].eq(zero));
+        let held = friction.and(at_rest);
+        let fv = layer_flux4(sl, sr, inv, hml, hmr, vl, vr, held);
+        let phi_v = fv[0].ge(zero).select(l.phi, r.phi);
+        let w = to_world(phi_v * fv[1], phi_v * fv[2]);
+        q[0] = mx.or_zero(phi_v * fv[0]);
+        q[1] = mx.or_zero((one - phi_v) * fv[0]);
+        q[3] = mx.or_zero(w[0]);
+        q[4] = mx.or_zero(w[1]);
+        let (psl, psr) = (
+            reduced * half * g * l.phi * hml * hml,
+            reduced * half * g * r.phi * hmr * hmr,
+        );
+        let ps = held.select(half * (psl + psr), hll4(sl, sr, inv, zero, zero, psl, psr));
+        p_sol = mx.or_zero(ps);
+        let hbar = half * (l.hm + r.hm);
+        let phibar = half * (l.phi + r.phi);
+        let capacity = tan_delta * reduced * g * phibar * hbar * dist;
+        let rest = mx.and(held).and((psr - psl).abs().le(capacity));
+        let rest_l = reduced * half * g * l.phi * l.hm * l.hm;
+        let rest_r = reduced * half * g * r.phi * r.hm * r.hm;
+        corr_sol = [
+            rest.select(rest_l - ps, corr_sol[0]),
+            rest.select(rest_r - ps, corr_sol[1]),
+        ];
+        if ph.has_fluid {
+            let fu = layer_flux4(sl, sr, inv, hml, hmr, ul, ur, held);
+            let phi_u = fu[0].ge(zero).select(l.phi, r.phi);
+            let w = one - phi_u;
+            let m = to_world(w * fu[1], w * fu[2]);
+            rel = mx.or_zero(w * fu[0] - (one - phi_v) * fv[0]);
+            q[5] = mx.or_zero(m[0]);
+            q[6] = mx.or_zero(m[1]);
+        }
+    }
+    let q: [[f64; 4]; 9] = q.map(F4::to_array);
+    let (rel, p_col, p_sol, speed) = (
+        rel.to_array(),
+        p_col.to_array(),
+        p_sol.to_array(),
+        speed.to_array(),
+    );
+    let corr_col = corr_col.map(F4::to_array);
+    let corr_sol = corr_sol.map(F4::to_array);
+    let mut out = [EdgeRec::default(); 4];
+    for (j, rec) in out.iter_mut().enumerate() {
+        if empty[j] {
+            continue;
+        }
+        *rec = EdgeRec {
+            q: [
+                q[0][j], q[1][j], q[2][j], q[3][j], q[4][j], q[5][j], q[6][j], q[7][j], q[8][j],
+            ],
+            rel: rel[j],
+            p_col: p_col[j],
+            corr_col: [corr_col[0][j], corr_col[1][j]],
+            p_sol: p_sol[j],
+            corr_sol: [corr_sol[0][j], corr_sol[1][j]],
+            speed: speed[j],
+        };
+    }
+    out
+}
