@@ -3351,9 +3351,173 @@ mod tests {
         println!("HASH total {:016x} ({} scenes)", hash_bits(&all), all.len());
     }
 
+    /// The four-lane edge kernel ([`edge4`]) against the scalar [`edge_flux`] on random edge
+    /// states (dry and wet sides, empty layers, solids at rest and held by friction, beds
+    /// steps, signed zeros): every field of every record bitwise equal.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn four_lane_edge_flux_is_bitwise_the_scalar_one() {
+        use edge4::{edge_flux4, Side4, F4};
+        if !detect_avx2() {
+            return;
+        }
+        let seed = std::cell::Cell::new(0x1234_5678_9abc_def1_u64);
+        let rnd = || {
+            let mut x = seed.get();
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            seed.set(x);
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        // a value of one of a few kinds: exact zero, −0, small, order one
+        let pick = |scale: f64, neg: bool| -> f64 {
+            let k = rnd();
+            let x = if k < 0.2 {
+                0.0
+            } else if k < 0.25 {
+                -0.0
+            } else if k < 0.4 {
+                1e-7 * rnd()
+            } else {
+                scale * rnd()
+            };
+            if neg && rnd() < 0.5 {
+                -x
+            } else {
+                x
+            }
+        };
+        let fields = |r: &EdgeRec| -> Vec<u64> {
+            let mut v: Vec<u64> = r.q.iter().map(|x| x.to_bits()).collect();
+            v.extend(
+                [
+                    r.rel,
+                    r.p_col,
+                    r.corr_col[0],
+                    r.corr_col[1],
+                    r.p_sol,
+                    r.corr_sol[0],
+                    r.corr_sol[1],
+                    r.speed,
+                ]
+                .iter()
+                .map(|x| x.to_bits()),
+            );
+            v
+        };
+        let mut compared = 0;
+        for has_fluid in [true, false] {
+            for coulomb in [true, false] {
+                let ph = Physics {
+                    g_n: 9.7,
+                    g_t: 0.3,
+                    tan_theta: 0.03,
+                    rho_s: 2500.0,
+                    rho_f: if has_fluid { 1100.0 } else { 0.0 },
+                    rho_ratio: if has_fluid { 0.44 } else { 0.0 },
+                    reduced: if has_fluid { 0.56 } else { 1.0 },
+                    has_fluid,
+                    infinite_drag: false,
+                    infinite_ki: false,
+                    drag: true,
+                    dilatancy: Dilatancy::Off,
+                    coulomb,
+                    viscous: false,
+                    fast_paths: true,
+                };
+                for _ in 0..4000 {
+                    let prim = |at_rest: bool| {
+                        let mut p = Prim {
+                            hm: pick(1.0, false),
+                            hf: if has_fluid { pick(1.0, false) } else { 0.0 },
+                            ..Default::default()
+                        };
+                        p.phi = if p.hm > 0.0 { 0.3 + 0.4 * rnd() } else { 0.0 };
+                        for k in 0..2 {
+                            p.v[k] = if at_rest { 0.0 } else { pick(2.0, true) };
+                            p.u[k] = pick(2.0, true);
+                            p.uf[k] = pick(2.0, true);
+                        }
+                        p
+                    };
+                    let rest = rnd() < 0.3;
+                    let l: [Prim; 4] = std::array::from_fn(|_| prim(rest));
+                    let r: [Prim; 4] = std::array::from_fn(|_| prim(rest));
+                    let bed = |x: f64| if x < 0.5 { 0.0 } else { 0.2 * (x - 0.75) };
+                    let bl: [f64; 4] = std::array::from_fn(|_| bed(rnd()));
+                    let br: [f64; 4] = std::array::from_fn(|_| bed(rnd()));
+                    let tl: [f64; 4] = std::array::from_fn(|_| 0.01 * rnd());
+                    let tr: [f64; 4] = std::array::from_fn(|_| 0.01 * rnd());
+                    let nrm: [[f64; 2]; 4] = std::array::from_fn(|_| {
+                        let a = 6.283 * rnd();
+                        [a.cos(), a.sin()]
+                    });
+                    let fr: [EdgeFriction; 4] = std::array::from_fn(|_| EdgeFriction {
+                        tan_delta: if coulomb && rnd() < 0.8 {
+                            0.3 * rnd()
+                        } else {
+                            0.0
+                        },
+                        dist: 0.5 + rnd(),
+                    });
+                    let empty: [bool; 4] =
+                        std::array::from_fn(|j| l[j].is_empty() && r[j].is_empty());
+                    let lanes = F4::new;
+                    let recs = edge_flux4(
+                        &ph,
+                        [
+                            lanes(std::array::from_fn(|j| nrm[j][0])),
+                            lanes(std::array::from_fn(|j| nrm[j][1])),
+                        ],
+                        &Side4::of([&l[0], &l[1], &l[2], &l[3]]),
+                        (lanes(bl), lanes(tl)),
+                        &Side4::of([&r[0], &r[1], &r[2], &r[3]]),
+                        (lanes(br), lanes(tr)),
+                        (
+                            lanes(std::array::from_fn(|j| fr[j].tan_delta)),
+                            lanes(std::array::from_fn(|j| fr[j].dist)),
+                        ),
+                        empty,
+                    );
+                    for j in 0..4 {
+                        let want = if empty[j] {
+                            EdgeRec::default()
+                        } else {
+                            edge_flux(
+                                &ph,
+                                nrm[j],
+                                &l[j],
+                                (bl[j], tl[j]),
+                                &r[j],
+                                (br[j], tr[j]),
+                                fr[j],
+                            )
+                        };
+                        assert_eq!(
+                            fields(&recs[j]),
+                            fields(&want),
+                            "lane {j}: {:?} | {:?} beds {} {} → {:?} vs {:?}",
+                            l[j],
+                            r[j],
+                            bl[j],
+                            br[j],
+                            recs[j],
+                            want
+                        );
+                        compared += 1;
+                    }
+                }
+            }
+        }
+        assert_eq!(compared, 4 * 4 * 4000);
+    }
+
     /// The half-dry and pure-water dam breaks (fronts running into dry cells, cells with and
     /// without mixture next to each other), on a tilted bumpy bed with open and wall
-    /// boundaries and Manning friction on the top fluid, with the fast paths on and off.
+    /// boundaries and Manning friction on the top fluid, with the fast paths on and off (the
+    /// fast paths include the four-lane AVX edge kernel where the CPU has AVX2; the general
+    /// path is the scalar one).
     #[test]
     fn fast_paths_are_bitwise_the_general_path() {
         let mesh = dam_break_mesh(1500);
