@@ -783,6 +783,7 @@ impl<'m> TwoPhaseSolver<'m> {
         assert!(
             mesh.edge_cells.len() == mesh.n_edges()
                 && mesh.cell_edges.len() == n
+                && mesh.cell_area.len() == n
                 && mesh.edge_cells[..mesh.n_interior]
                     .iter()
                     .all(|c| (c[0] as usize) < n && (c[1] as usize) < n)
