@@ -133,7 +133,7 @@
 //! walls and open (transmissive) edges. Parallelism: per-edge records, then per-cell gathers in
 //! a fixed order ⇒ serial and rayon runs are bitwise identical. Where the CPU has AVX2 the
 //! kernels run as AVX2 copies of the same source and the interior edge fluxes four edges at a
-//! time on AVX lanes ([`edge4`]); the results are bitwise those of the scalar code.
+//! time on AVX lanes (`two_phase/edge4.rs`); the results are bitwise those of the scalar code.
 
 use std::time::Instant;
 
