@@ -3354,6 +3354,31 @@ mod tests {
         println!("HASH total {:016x} ({} scenes)", hash_bits(&all), all.len());
     }
 
+    /// The AVX2 kernels (where the CPU has them) against the baseline copies of the same
+    /// source, as a CPU without AVX2 runs them: bitwise the same run.
+    #[test]
+    fn avx2_kernels_are_bitwise_the_baseline_ones() {
+        let mesh = dam_break_mesh(1500);
+        for layers in [TwoPhaseLayers::Mixture, TwoPhaseLayers::HalfDry] {
+            for member in [Member::ThreeVelocity, Member::TwoLayer] {
+                let run = |avx2: bool| {
+                    let mut s = two_phase_dam_break(&mesh, member, layers, false).unwrap();
+                    s.avx2 = avx2 && detect_avx2();
+                    for _ in 0..40 {
+                        s.step(1.0).unwrap();
+                    }
+                    bits(&s)
+                };
+                assert!(
+                    run(true) == run(false),
+                    "{} {}: the AVX2 kernels differ from the baseline ones",
+                    member.name(),
+                    layers.name()
+                );
+            }
+        }
+    }
+
     /// The four-lane edge kernel ([`edge4`]) against the scalar [`edge_flux`] on random edge
     /// states (dry and wet sides, empty layers, solids at rest and held by friction, beds
     /// steps, signed zeros): every field of every record bitwise equal.
