@@ -1606,35 +1606,24 @@ impl<'m> TwoPhaseSolver<'m> {
                 )
                 .reduce(|| 0, |a, b| a | b)
         } else {
-            let mut flags = 0;
-            // every array sliced to the cell count once: no bounds check in the loop
-            let n = st.sol.len();
-            let (sol, mw, hf) = (&mut st.sol[..n], &mut st.mw[..n], &mut st.hf[..n]);
-            let (sv0, sv1, wu0, wu1) = (&mut sv0[..n], &mut sv1[..n], &mut wu0[..n], &mut wu1[..n]);
-            let (fu0, fu1) = (&mut fu0[..n], &mut fu1[..n]);
-            let (nd, ns) = (&mut self.new_diag[..n], &mut self.new_shear[..n]);
-            let (nf, nu) = (&mut self.finish_flag[..n], &mut self.unclipped[..n]);
-            for c in 0..n {
-                flags |= g(
-                    c,
-                    [
-                        &mut sol[c],
-                        &mut mw[c],
-                        &mut hf[c],
-                        &mut sv0[c],
-                        &mut sv1[c],
-                        &mut wu0[c],
-                        &mut wu1[c],
-                        &mut fu0[c],
-                        &mut fu1[c],
-                    ],
-                    &mut nd[c],
-                    &mut ns[c],
-                    &mut nf[c],
-                    &mut nu[c],
-                );
-            }
-            flags
+            // the whole loop in one kernel (its AVX2 copy where the CPU has AVX2)
+            ctx.run_cells(SerialCellOut {
+                x: [
+                    &mut st.sol,
+                    &mut st.mw,
+                    &mut st.hf,
+                    sv0,
+                    sv1,
+                    wu0,
+                    wu1,
+                    fu0,
+                    fu1,
+                ],
+                diag: &mut self.new_diag,
+                shear: &mut self.new_shear,
+                flag: &mut self.finish_flag,
+                raw: &mut self.unclipped,
+            })
         }
     }
 
@@ -2383,6 +2372,17 @@ impl EdgeCtx<'_> {
     }
 }
 
+/// Where the serial cell update writes: the nine conserved arrays of the state (in the order
+/// of [`conserved`]), the diagnostics, shear numbers, [`finish_cell`] flags and unclipped
+/// values of every cell.
+struct SerialCellOut<'s> {
+    x: [&'s mut Vec<f64>; 9],
+    diag: &'s mut Vec<CellDiag>,
+    shear: &'s mut Vec<f64>,
+    flag: &'s mut Vec<u8>,
+    raw: &'s mut Vec<[f64; 3]>,
+}
+
 /// Read-only context of the per-cell update.
 struct UpdateCtx<'a> {
     m: &'a Mesh,
@@ -2506,6 +2506,62 @@ impl UpdateCtx<'_> {
             tan_eff,
             p_s_b: p_hydro - p_e_b,
         }
+    }
+
+    /// The serial cell update of every cell into `out` (as the per-cell closure of
+    /// [`TwoPhaseSolver::update_cells`]); returns the OR of the [`finish_cell`] flags.
+    fn run_cells(&self, out: SerialCellOut<'_>) -> u8 {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: `avx2` is set only where the CPU was detected to support AVX2.
+            return unsafe { self.run_cells_avx2(out) };
+        }
+        self.run_cells_generic(out)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn run_cells_avx2(&self, out: SerialCellOut<'_>) -> u8 {
+        self.run_cells_generic(out)
+    }
+
+    #[inline(always)]
+    fn run_cells_generic(&self, out: SerialCellOut<'_>) -> u8 {
+        let n = self.prim.len();
+        let SerialCellOut {
+            x,
+            diag,
+            shear,
+            flag,
+            raw,
+        } = out;
+        // every array sliced to the cell count once: no bounds check in the loop
+        let x = x.map(|a| &mut a[..n]);
+        let (diag, shear, flag, raw) = (
+            &mut diag[..n],
+            &mut shear[..n],
+            &mut flag[..n],
+            &mut raw[..n],
+        );
+        let [sol, mw, hf, sv0, sv1, wu0, wu1, fu0, fu1] = x;
+        let mut flags = 0;
+        for c in 0..n {
+            let (o, d, sh, fl) = self.finished_generic(c, &mut raw[c]);
+            sol[c] = o[0];
+            mw[c] = o[1];
+            hf[c] = o[2];
+            sv0[c] = o[3];
+            sv1[c] = o[4];
+            wu0[c] = o[5];
+            wu1[c] = o[6];
+            fu0[c] = o[7];
+            fu1[c] = o[8];
+            diag[c] = d;
+            shear[c] = sh;
+            flag[c] = fl;
+            flags |= fl;
+        }
+        flags
     }
 
     /// The new values of cell `c` after the positivity check and the dry-layer cleanup
