@@ -1558,56 +1558,51 @@ impl<'m> TwoPhaseSolver<'m> {
             avx2: self.avx2,
         };
         // new values, positivity and dry-layer cleanup (as [`Self::check_and_clean`]) and the
-        // shear number F of the cleaned values, written straight into the state
-        let g = |c: usize,
-                 x: [&mut f64; 9],
-                 d: &mut CellDiag,
-                 sh: &mut f64,
-                 fl: &mut u8,
-                 raw: &mut [f64; 3]|
-         -> u8 {
-            let (o, diag, shear, flag) = ctx.finished(c, raw);
-            *d = diag;
-            *fl = flag;
-            *sh = shear;
-            for (x, v) in x.into_iter().zip(o) {
-                *x = v;
-            }
-            flag
-        };
+        // shear number F of the cleaned values, written straight into the state: chunks of
+        // cells, each one kernel loop (its AVX2 copy where the CPU has AVX2)
         let st = &mut self.state;
         let [sv0, sv1] = &mut st.sv;
         let [wu0, wu1] = &mut st.wu;
         let [fu0, fu1] = &mut st.fu;
         if self.opts.parallel {
+            fn ch(v: &mut [f64]) -> rayon::slice::ChunksMut<'_, f64> {
+                v.par_chunks_mut(CELL_CHUNK)
+            }
             (
                 (
-                    &mut st.sol,
-                    &mut st.mw,
-                    &mut st.hf,
-                    sv0,
-                    sv1,
-                    wu0,
-                    wu1,
-                    fu0,
-                    fu1,
+                    ch(&mut st.sol),
+                    ch(&mut st.mw),
+                    ch(&mut st.hf),
+                    ch(sv0),
+                    ch(sv1),
+                    ch(wu0),
+                    ch(wu1),
+                    ch(fu0),
+                    ch(fu1),
                 ),
-                &mut self.new_diag,
-                &mut self.new_shear,
-                &mut self.finish_flag,
-                &mut self.unclipped,
+                self.new_diag.par_chunks_mut(CELL_CHUNK),
+                self.new_shear.par_chunks_mut(CELL_CHUNK),
+                self.finish_flag.par_chunks_mut(CELL_CHUNK),
+                self.unclipped.par_chunks_mut(CELL_CHUNK),
             )
                 .into_par_iter()
                 .enumerate()
                 .map(
-                    |(c, ((a0, a1, a2, a3, a4, a5, a6, a7, a8), d, sh, fl, raw))| {
-                        g(c, [a0, a1, a2, a3, a4, a5, a6, a7, a8], d, sh, fl, raw)
+                    |(k, ((a0, a1, a2, a3, a4, a5, a6, a7, a8), diag, shear, flag, raw))| {
+                        ctx.run_cells(CellsOut {
+                            base: k * CELL_CHUNK,
+                            x: [a0, a1, a2, a3, a4, a5, a6, a7, a8],
+                            diag,
+                            shear,
+                            flag,
+                            raw,
+                        })
                     },
                 )
                 .reduce(|| 0, |a, b| a | b)
         } else {
-            // the whole loop in one kernel (its AVX2 copy where the CPU has AVX2)
-            ctx.run_cells(SerialCellOut {
+            ctx.run_cells(CellsOut {
+                base: 0,
                 x: [
                     &mut st.sol,
                     &mut st.mw,
@@ -2372,15 +2367,16 @@ impl EdgeCtx<'_> {
     }
 }
 
-/// Where the serial cell update writes: the nine conserved arrays of the state (in the order
-/// of [`conserved`]), the diagnostics, shear numbers, [`finish_cell`] flags and unclipped
-/// values of every cell.
-struct SerialCellOut<'s> {
-    x: [&'s mut Vec<f64>; 9],
-    diag: &'s mut Vec<CellDiag>,
-    shear: &'s mut Vec<f64>,
-    flag: &'s mut Vec<u8>,
-    raw: &'s mut Vec<[f64; 3]>,
+/// Where the cell update of the cells `base..base + diag.len()` writes: the nine conserved
+/// arrays of the state (in the order of [`conserved`]), the diagnostics, shear numbers,
+/// [`finish_cell`] flags and unclipped values of those cells (all of the same length).
+struct CellsOut<'s> {
+    base: usize,
+    x: [&'s mut [f64]; 9],
+    diag: &'s mut [CellDiag],
+    shear: &'s mut [f64],
+    flag: &'s mut [u8],
+    raw: &'s mut [[f64; 3]],
 }
 
 /// Read-only context of the per-cell update.
@@ -2399,7 +2395,7 @@ struct UpdateCtx<'a> {
     params: &'a TwoPhaseParams,
     dry: f64,
     dt: f64,
-    /// run the AVX2 copy of [`Self::finished`]
+    /// run the AVX2 copy of [`Self::run_cells`]
     avx2: bool,
 }
 
@@ -2508,9 +2504,9 @@ impl UpdateCtx<'_> {
         }
     }
 
-    /// The serial cell update of every cell into `out` (as the per-cell closure of
-    /// [`TwoPhaseSolver::update_cells`]); returns the OR of the [`finish_cell`] flags.
-    fn run_cells(&self, out: SerialCellOut<'_>) -> u8 {
+    /// The cell update ([`Self::finished_generic`]) of the cells of `out`; returns the OR of their
+    /// [`finish_cell`] flags.
+    fn run_cells(&self, out: CellsOut<'_>) -> u8 {
         #[cfg(target_arch = "x86_64")]
         if self.avx2 {
             // SAFETY: `avx2` is set only where the CPU was detected to support AVX2.
@@ -2521,20 +2517,21 @@ impl UpdateCtx<'_> {
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn run_cells_avx2(&self, out: SerialCellOut<'_>) -> u8 {
+    unsafe fn run_cells_avx2(&self, out: CellsOut<'_>) -> u8 {
         self.run_cells_generic(out)
     }
 
     #[inline(always)]
-    fn run_cells_generic(&self, out: SerialCellOut<'_>) -> u8 {
-        let n = self.prim.len();
-        let SerialCellOut {
+    fn run_cells_generic(&self, out: CellsOut<'_>) -> u8 {
+        let CellsOut {
+            base,
             x,
             diag,
             shear,
             flag,
             raw,
         } = out;
+        let n = diag.len();
         // every array sliced to the cell count once: no bounds check in the loop
         let x = x.map(|a| &mut a[..n]);
         let (diag, shear, flag, raw) = (
@@ -2545,20 +2542,20 @@ impl UpdateCtx<'_> {
         );
         let [sol, mw, hf, sv0, sv1, wu0, wu1, fu0, fu1] = x;
         let mut flags = 0;
-        for c in 0..n {
-            let (o, d, sh, fl) = self.finished_generic(c, &mut raw[c]);
-            sol[c] = o[0];
-            mw[c] = o[1];
-            hf[c] = o[2];
-            sv0[c] = o[3];
-            sv1[c] = o[4];
-            wu0[c] = o[5];
-            wu1[c] = o[6];
-            fu0[c] = o[7];
-            fu1[c] = o[8];
-            diag[c] = d;
-            shear[c] = sh;
-            flag[c] = fl;
+        for i in 0..n {
+            let (o, d, sh, fl) = self.finished_generic(base + i, &mut raw[i]);
+            sol[i] = o[0];
+            mw[i] = o[1];
+            hf[i] = o[2];
+            sv0[i] = o[3];
+            sv1[i] = o[4];
+            wu0[i] = o[5];
+            wu1[i] = o[6];
+            fu0[i] = o[7];
+            fu1[i] = o[8];
+            diag[i] = d;
+            shear[i] = sh;
+            flag[i] = fl;
             flags |= fl;
         }
         flags
@@ -2567,21 +2564,6 @@ impl UpdateCtx<'_> {
     /// The new values of cell `c` after the positivity check and the dry-layer cleanup
     /// ([`finish_cell`], the values before clipping into `raw`), its diagnostics, the shear
     /// number F of the new values and the [`finish_cell`] flags.
-    fn finished(&self, c: usize, raw: &mut [f64; 3]) -> ([f64; 9], CellDiag, f64, u8) {
-        #[cfg(target_arch = "x86_64")]
-        if self.avx2 {
-            // SAFETY: `avx2` is set only where the CPU was detected to support AVX2.
-            return unsafe { self.finished_avx2(c, raw) };
-        }
-        self.finished_generic(c, raw)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn finished_avx2(&self, c: usize, raw: &mut [f64; 3]) -> ([f64; 9], CellDiag, f64, u8) {
-        self.finished_generic(c, raw)
-    }
-
     #[inline(always)]
     fn finished_generic(&self, c: usize, raw: &mut [f64; 3]) -> ([f64; 9], CellDiag, f64, u8) {
         let ph = &self.ph;
