@@ -14,6 +14,20 @@ pub use two_phase::{
 
 use std::time::{Duration, Instant};
 
+/// Whether the CPU runs AVX2 (x86-64; each solver checks once at construction). The solvers'
+/// AVX2 copies of their kernels are the same source compiled for wider vectors: without FMA
+/// contraction the results are bitwise identical to the baseline build.
+pub(crate) fn detect_avx2() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx2")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
 /// Wall time spent per named phase of a solver's step pipeline (indexed like the solver's
 /// `PHASES`).
 #[derive(Debug, Clone, Default)]

@@ -79,7 +79,7 @@
 use std::time::{Duration, Instant};
 
 use super::par::{unit_range, SharedSlice, Team, MAX_UNITS};
-use super::PhaseTimers;
+use super::{detect_avx2, PhaseTimers};
 
 use crate::boundary::{inflow_ghost_depth, BoundaryCondition};
 use crate::flux::{NumericalFlux, Sw1d};
@@ -1517,20 +1517,6 @@ const RECONSTRUCT_PREFETCH: usize = 8;
 const CELL_CHUNK: usize = 512;
 /// Interior edges per work unit of the edge phases (the split does not change any value).
 const EDGE_CHUNK: usize = 1024;
-
-/// Whether the CPU runs AVX2 (x86-64; checked once per solver). The AVX2 copies of the
-/// kernels are the same source compiled for wider vectors: without FMA contraction the
-/// results are bitwise identical to the baseline build.
-fn detect_avx2() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
-}
 
 /// Everything the reconstruction of a range of cells reads.
 #[derive(Clone, Copy)]

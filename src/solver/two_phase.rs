@@ -139,7 +139,7 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use super::PhaseTimers;
+use super::{detect_avx2, PhaseTimers};
 
 use crate::closures::{
     bed_excess_pressure_factor, critical_fraction_closure_b, dilatancy_rate_closure_c,
@@ -743,7 +743,7 @@ pub struct TwoPhaseSolver<'m> {
     occ: Vec<u8>,
     /// occupancy bits of each cell or any of its neighbours
     near: Vec<u8>,
-    /// run the AVX2 copies of the kernels ([`detect_avx2`])
+    /// run the AVX2 copies of the kernels ([`crate::solver::detect_avx2`])
     avx2: bool,
 }
 
@@ -2191,21 +2191,6 @@ unsafe fn primitives_avx2(st: &TwoPhaseState, base: usize, p: &mut [Prim], o: &m
 
 /// Interior edges per work unit of the edge pass (the split does not change any value).
 const EDGE_CHUNK: usize = 1024;
-
-/// Whether the CPU runs AVX2 (x86-64; checked once per solver). The AVX2 copies of the
-/// kernels are the same source compiled for the wider instruction set: without FMA
-/// contraction the results are bitwise identical to the baseline build (as in
-/// [`crate::solver::shallow_water`]).
-fn detect_avx2() -> bool {
-    #[cfg(target_arch = "x86_64")]
-    {
-        std::arch::is_x86_feature_detected!("avx2")
-    }
-    #[cfg(not(target_arch = "x86_64"))]
-    {
-        false
-    }
-}
 
 /// Everything the interior edge pass reads.
 #[derive(Clone, Copy)]
