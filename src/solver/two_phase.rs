@@ -2192,6 +2192,15 @@ unsafe fn primitives_avx2(st: &TwoPhaseState, base: usize, p: &mut [Prim], o: &m
 /// Interior edges per work unit of the edge pass (the split does not change any value).
 const EDGE_CHUNK: usize = 1024;
 
+/// The per-edge fields of a range of interior edges, as the edge kernels read them.
+struct EdgeSlices<'a> {
+    edges: &'a [[u32; 2]],
+    normals: &'a [[f64; 2]],
+    lengths: &'a [f64],
+    min_area: &'a [f64],
+    dist: &'a [f64],
+}
+
 /// Everything the interior edge pass reads.
 #[derive(Clone, Copy)]
 struct EdgeCtx<'a> {
@@ -2207,7 +2216,7 @@ struct EdgeCtx<'a> {
     avx2: bool,
 }
 
-impl EdgeCtx<'_> {
+impl<'a> EdgeCtx<'a> {
     /// The records of the interior edges `base..base + out.len()`; returns their largest
     /// time-step rate.
     fn run(&self, base: usize, out: &mut [EdgeRec]) -> f64 {
@@ -2225,6 +2234,19 @@ impl EdgeCtx<'_> {
         self.run_lanes(base, out)
     }
 
+    /// The per-edge fields of interior edges `base..base + len`.
+    #[inline(always)]
+    fn slices(&self, base: usize, len: usize) -> EdgeSlices<'a> {
+        let r = base..base + len;
+        EdgeSlices {
+            edges: &self.m.edge_cells[r.clone()],
+            normals: &self.m.edge_normal[r.clone()],
+            lengths: &self.m.edge_length[r.clone()],
+            min_area: &self.min_area[r.clone()],
+            dist: &self.dist[r],
+        }
+    }
+
     /// [`Self::run_generic`] four edges at a time with the AVX lanes of [`edge4`] (bitwise
     /// the scalar records); the last `out.len() % 4` edges scalar. Without the fast paths
     /// (unit test) every edge takes the scalar general path.
@@ -2233,14 +2255,15 @@ impl EdgeCtx<'_> {
     fn run_lanes(&self, base: usize, out: &mut [EdgeRec]) -> f64 {
         use edge4::{edge_flux4, Side4, F4};
 
-        let m = self.m;
         let ph = self.ph;
         let (prim, bed, tilt, occ) = (self.prim, self.bed, self.tilt, self.occ);
-        let edges = &m.edge_cells[base..base + out.len()];
-        let normals = &m.edge_normal[base..base + out.len()];
-        let lengths = &m.edge_length[base..base + out.len()];
-        let min_area = &self.min_area[base..base + out.len()];
-        let dist = &self.dist[base..base + out.len()];
+        let EdgeSlices {
+            edges,
+            normals,
+            lengths,
+            min_area,
+            dist,
+        } = self.slices(base, out.len());
         let mut rate: f64 = 0.0;
         let len = out.len();
         let mut start = 0;
@@ -2307,14 +2330,15 @@ impl EdgeCtx<'_> {
 
     #[inline(always)]
     fn run_generic(&self, base: usize, out: &mut [EdgeRec], start: usize) -> f64 {
-        let m = self.m;
         let ph = self.ph;
         let (prim, bed, tilt, occ) = (self.prim, self.bed, self.tilt, self.occ);
-        let edges = &m.edge_cells[base..base + out.len()];
-        let normals = &m.edge_normal[base..base + out.len()];
-        let lengths = &m.edge_length[base..base + out.len()];
-        let min_area = &self.min_area[base..base + out.len()];
-        let dist = &self.dist[base..base + out.len()];
+        let EdgeSlices {
+            edges,
+            normals,
+            lengths,
+            min_area,
+            dist,
+        } = self.slices(base, out.len());
         let mut rate: f64 = 0.0;
         for (i, rec) in out.iter_mut().enumerate().skip(start) {
             let [a, b] = edges[i];
