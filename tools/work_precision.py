@@ -15,8 +15,11 @@ Cases:
   (lahar and ANUGA; GeoClaw is not run on this case); exact: Thacker (1981).
 
 CPU time: lahar's `bench` CPU seconds of the run (solver construction + time loop), ANUGA's
-process CPU time of `evolve`, GeoClaw's integration CPU time (timing.txt). The error is
-(1/|Omega|) sum |T| |h - h_exact(centroid)| for every code.
+process CPU time of `evolve`, GeoClaw's integration CPU time (timing.txt). lahar and ANUGA
+runs are repeated in fresh processes, --repeats times or until --repeat-budget seconds of
+measured CPU time are spent on that run (at least once), and the median is charted: the
+same rule for both codes (runs of 10–50 ms vary by tens of per cent between processes on a
+virtual machine). The error is (1/|Omega|) sum |T| |h - h_exact(centroid)| for every code.
 
 Writes docs/img/work_precision_{stoker,thacker}.{png,svg} and the numbers to
 docs/data/work_precision.json (re-plot without re-running: --plot-only).
@@ -96,7 +99,29 @@ def label(r):
     return f"{r['code']} {r['scheme']}"
 
 
+REPEATS = dict(count=5, budget_s=20.0)
+
+
+def repeated(run_once):
+    """Run `run_once()` (a dict with cpu_s) in fresh processes REPEATS['count'] times or until
+    REPEATS['budget_s'] CPU seconds are spent (at least once); the run with the median CPU time
+    (the lower median for an even count), with the count and the spread."""
+    runs, spent = [], 0.0
+    while len(runs) < REPEATS["count"] and (not runs or spent < REPEATS["budget_s"]):
+        r = run_once()
+        runs.append(r)
+        spent += r["cpu_s"]
+    runs.sort(key=lambda r: r["cpu_s"])
+    med = dict(runs[(len(runs) - 1) // 2])
+    med.update(runs=len(runs), cpu_min_s=runs[0]["cpu_s"], cpu_max_s=runs[-1]["cpu_s"])
+    return med
+
+
 def run_lahar(case, mesh, order, flux, limiter, stepping="runge-kutta", cfl=0.9):
+    return repeated(lambda: run_lahar_once(case, mesh, order, flux, limiter, stepping, cfl))
+
+
+def run_lahar_once(case, mesh, order, flux, limiter, stepping, cfl):
     exe = cc.lahar_binary()
     with tempfile.TemporaryDirectory() as tmp:
         csv = os.path.join(tmp, "row.csv")
@@ -158,6 +183,10 @@ def anuga_worker(case, mesh, algorithm):
 
 
 def run_anuga(py, case, mesh, algorithm):
+    return repeated(lambda: run_anuga_once(py, case, mesh, algorithm))
+
+
+def run_anuga_once(py, case, mesh, algorithm):
     env = dict(os.environ, OMP_NUM_THREADS="1")
     out = subprocess.run([py, __file__, "--anuga-worker", case, mesh, algorithm],
                          env=env, capture_output=True, text=True)
@@ -240,12 +269,17 @@ def main():
     ap.add_argument("--json", default=os.path.join(ROOT, "docs", "data", "work_precision.json"))
     ap.add_argument("--out", default=os.path.join(ROOT, "docs", "img"))
     ap.add_argument("--plot-only", action="store_true")
+    ap.add_argument("--repeats", type=int, default=REPEATS["count"],
+                    help="fresh-process runs per lahar / ANUGA point (median charted)")
+    ap.add_argument("--repeat-budget", type=float, default=REPEATS["budget_s"],
+                    help="stop repeating a point once this many CPU seconds are spent on it")
     ap.add_argument("--keep", action="store_true", help="keep rows of codes not rerun from the JSON")
     ap.add_argument("--lahar-options", default="",
                     help="run only these lahar curves: 'ORDER FLUX LIMITER STEPPING [CFL]' separated by "
                          "commas (default: all of LAHAR_OPTIONS); the other lahar rows of the "
                          "JSON are kept")
     a = ap.parse_args()
+    REPEATS.update(count=max(1, a.repeats), budget_s=a.repeat_budget)
     codes = a.codes.split(",")
     cases = a.cases.split(",")
     data = []
@@ -299,6 +333,7 @@ def main():
         load1 = os.getloadavg()
         os.makedirs(os.path.dirname(a.json), exist_ok=True)
         meta = dict(machine=f"{os.cpu_count()} cores", load_average=[load0[0], load1[0]],
+                    repeats=REPEATS["count"], repeat_budget_s=REPEATS["budget_s"],
                     date=time.strftime("%Y-%m-%d %H:%M"))
         with open(a.json + ".tmp", "w") as f:
             json.dump(dict(meta=meta, rows=data), f, indent=1)
@@ -314,9 +349,11 @@ def main():
     # table: every run
     for case in cases:
         rows = sorted([r for r in data if r["case"] == case], key=lambda r: (label(r), r["cells"]))
-        print(f"\n{case}: | curve | cells | steps | CPU s | L1(h) |")
+        print(f"\n{case}: | curve | cells | steps | CPU s (median) | runs | min – max | L1(h) |")
         for r in rows:
-            print(f"| {label(r)} | {r['cells']} | {r['steps']} | {r['cpu_s']:.3f} | {r['l1']:.3e} |")
+            spread = (f"{r['cpu_min_s']:.4f} – {r['cpu_max_s']:.4f}" if "cpu_min_s" in r else "–")
+            print(f"| {label(r)} | {r['cells']} | {r['steps']} | {r['cpu_s']:.4f} | "
+                  f"{r.get('runs', 1)} | {spread} | {r['l1']:.3e} |")
 
 
 if __name__ == "__main__":
