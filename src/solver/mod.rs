@@ -1,6 +1,8 @@
 //! Solvers: each composes a model's physics, the mesh, a numerical flux and a time
 //! integrator into a fixed, timed step pipeline.
 
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod lanes;
 pub(crate) mod par;
 pub mod shallow_water;
 pub mod two_phase;

@@ -78,6 +78,8 @@
 
 use std::time::{Duration, Instant};
 
+#[cfg(target_arch = "x86_64")]
+use super::lanes::{transpose4, F4};
 use super::par::{unit_range, SharedSlice, Team, MAX_UNITS};
 use super::{detect_avx2, PhaseTimers};
 
@@ -85,6 +87,8 @@ use crate::boundary::{inflow_ghost_depth, BoundaryCondition};
 use crate::flux::{NumericalFlux, Sw1d};
 use crate::mesh::Mesh;
 
+#[cfg(target_arch = "x86_64")]
+mod edge4;
 pub mod lts;
 pub use lts::{LtsCounters, TIME_LEVELS_MAX};
 
@@ -1639,7 +1643,31 @@ impl RateConsts<'_> {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn run_avx2(&self, begin: usize, end: usize) -> f64 {
+        if matches!(self.flux, NumericalFlux::Hll | NumericalFlux::Hllc) {
+            // the signal speed of HLL and HLLC is the same; four edges at a time, the rest
+            // one by one (the largest rate does not depend on the order: no NaN, no −0)
+            let four = begin + (end - begin) / 4 * 4;
+            let rate = self.run_lanes(begin, four);
+            return fmax(rate, self.run_generic(four, end));
+        }
         self.run_generic(begin, end)
+    }
+
+    /// [`Self::run_generic`] with the HLL signal speed on lanes of four edges
+    /// (`end − begin` a multiple of 4); bitwise the same largest rate.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    fn run_lanes(&self, begin: usize, end: usize) -> f64 {
+        let geom = &self.geom[begin..end];
+        let areas = &self.min_area[begin..end];
+        let mut rate = F4::splat(0.0);
+        for (e, a) in geom.chunks_exact(4).zip(areas.chunks_exact(4)) {
+            let (n0, n1, len) = edge_lanes(e);
+            let a = F4::new([a[0], a[1], a[2], a[3]]);
+            let (l, r) = side_lanes(self.side, e);
+            rate = rate.gt_or(edge4::rate4(self.g, n0, n1, len, a, l, r));
+        }
+        rate.max_lane()
     }
 
     #[inline(always)]
@@ -1702,6 +1730,41 @@ fn signal_speed(flux: NumericalFlux, hl: f64, unl: f64, hr: f64, unr: f64, g: f6
     }
 }
 
+/// The unit normals and lengths of four edges as lanes.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn edge_lanes(e: &[EdgeGeom]) -> (F4, F4, F4) {
+    let (a, b, c, d) = (&e[0], &e[1], &e[2], &e[3]);
+    (
+        F4::new([a.n[0], b.n[0], c.n[0], d.n[0]]),
+        F4::new([a.n[1], b.n[1], c.n[1], d.n[1]]),
+        F4::new([a.l, b.l, c.l, d.l]),
+    )
+}
+
+/// The side values `[h, b, u, v]` of the first and of the second cell of four edges, as
+/// lanes.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn side_lanes(side: &[SideValue], e: &[EdgeGeom]) -> ([F4; 4], [F4; 4]) {
+    let at = |k: usize, s: usize| &side[e[k].slots[s] as usize];
+    (
+        transpose4([at(0, 0), at(1, 0), at(2, 0), at(3, 0)]),
+        transpose4([at(0, 1), at(1, 1), at(2, 1), at(3, 1)]),
+    )
+}
+
+/// First order: the cell values `[h, b, u, v]` of cell `s` (0 first, 1 second) of four
+/// edges from the primitives `[η, h, u, v]` and the bed, as lanes.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn cell_lanes(prim: &[Prim], bed: &[f64], e: &[EdgeGeom], s: usize) -> [F4; 4] {
+    let c = [e[0].cells[s], e[1].cells[s], e[2].cells[s], e[3].cells[s]].map(|c| c as usize);
+    let p = transpose4([&prim[c[0]], &prim[c[1]], &prim[c[2]], &prim[c[3]]]);
+    let b = F4::new([bed[c[0]], bed[c[1]], bed[c[2]], bed[c[3]]]);
+    [p[H], b, p[U], p[V]]
+}
+
 /// Everything the interior edge-flux loop over a range of edges reads.
 #[derive(Clone, Copy)]
 struct EdgeConsts<'a> {
@@ -1730,7 +1793,49 @@ impl EdgeConsts<'_> {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn run_avx2(&self, base: usize, out: &mut [EdgeFlux]) {
+        if self.flux == NumericalFlux::Hll {
+            // four edges at a time, the rest one by one
+            let four = out.len() / 4 * 4;
+            let (head, tail) = out.split_at_mut(four);
+            if self.second {
+                self.run_lanes::<true>(base, head);
+            } else {
+                self.run_lanes::<false>(base, head);
+            }
+            self.run_generic(base + four, tail);
+            return;
+        }
         self.run_generic(base, out);
+    }
+
+    /// [`Self::run_generic`] with the HLL flux on lanes of four edges (`out.len()` a
+    /// multiple of 4); bitwise the same records.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    fn run_lanes<const SECOND: bool>(&self, base: usize, out: &mut [EdgeFlux]) {
+        let geom = &self.geom[base..base + out.len()];
+        for (o, e) in out.chunks_exact_mut(4).zip(geom.chunks_exact(4)) {
+            let (n0, n1, len) = edge_lanes(e);
+            let (l, r) = if SECOND {
+                side_lanes(self.side, e)
+            } else {
+                (
+                    cell_lanes(self.prim, self.bed, e, 0),
+                    cell_lanes(self.prim, self.bed, e, 1),
+                )
+            };
+            let [f0, f1, f2, f3, f4, f5] = edge4::hydrostatic_hll4(self.g, n0, n1, len, l, r);
+            let (f0, f1, f2) = (f0.to_array(), f1.to_array(), f2.to_array());
+            let (f3, f4, f5) = (f3.to_array(), f4.to_array(), f5.to_array());
+            for (k, o) in o.iter_mut().enumerate() {
+                *o = EdgeFlux {
+                    mass: f0[k],
+                    mom_first: [f1[k], f2[k]],
+                    mom_second: [f3[k], f4[k]],
+                    rate: f5[k],
+                };
+            }
+        }
     }
 
     #[inline(always)]
@@ -2043,6 +2148,141 @@ fn reconstruct_cell(
 mod tests {
     use super::*;
     use crate::mesh::MeshSource;
+
+    /// The four-lane HLL edge flux and rate of src/solver/shallow_water/edge4.rs give the
+    /// scalar `hydrostatic_flux` records and rates bit for bit, on 64 000 random edges
+    /// covering every wet/dry case (dry sides, beds that dry a side out, ±0 velocities,
+    /// equal states, waves all one way).
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn four_lane_edge_passes_are_bitwise_the_scalar_ones() {
+        if !detect_avx2() {
+            eprintln!(
+                "no AVX2 on this CPU: the four-lane kernels are never used, nothing to check"
+            );
+            return;
+        }
+        // SAFETY: AVX2 was detected above.
+        let cases = unsafe { compare_lanes() };
+        assert!(
+            cases.iter().all(|&c| c > 1000),
+            "every case exercised: {cases:?}"
+        );
+    }
+
+    /// Counts of lanes compared per case: [both dry, one dry, wet–wet, s_L ≥ 0, s_R ≤ 0].
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn compare_lanes() -> [usize; 5] {
+        let mut seed = 0x9e37_79b9_7f4a_7c15_u64;
+        let mut rnd = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let g = 9.81;
+        let mut cases = [0usize; 5];
+        for _ in 0..16_000 {
+            let mut edges = [([0.0; 4], [0.0; 4], [0.0; 2], 0.0, 0.0); 4];
+            for e in edges.iter_mut() {
+                let side = |rnd: &mut dyn FnMut() -> f64| -> SideValue {
+                    let k = rnd();
+                    let h = if k < 0.25 {
+                        0.0
+                    } else if k < 0.35 {
+                        1e-9 * rnd()
+                    } else {
+                        2.0 * rnd()
+                    };
+                    let b = if rnd() < 0.3 { 0.5 } else { rnd() };
+                    let mut vel = || {
+                        let k = rnd();
+                        if k < 0.15 {
+                            0.0
+                        } else if k < 0.2 {
+                            -0.0
+                        } else {
+                            8.0 * (rnd() - 0.5)
+                        }
+                    };
+                    [h, b, vel(), vel()]
+                };
+                let l = side(&mut rnd);
+                let r = if rnd() < 0.1 { l } else { side(&mut rnd) };
+                let t = std::f64::consts::TAU * rnd();
+                *e = (l, r, [t.cos(), t.sin()], 0.1 + rnd(), 0.01 + rnd());
+            }
+            let n0 = F4::new(std::array::from_fn(|k| edges[k].2[0]));
+            let n1 = F4::new(std::array::from_fn(|k| edges[k].2[1]));
+            let len = F4::new(std::array::from_fn(|k| edges[k].3));
+            let area = F4::new(std::array::from_fn(|k| edges[k].4));
+            let l = transpose4(std::array::from_fn(|k| &edges[k].0));
+            let r = transpose4(std::array::from_fn(|k| &edges[k].1));
+            let f = edge4::hydrostatic_hll4(g, n0, n1, len, l, r).map(F4::to_array);
+            let rate = edge4::rate4(g, n0, n1, len, area, l, r).to_array();
+            for (k, &(sl, sr, n, len, a)) in edges.iter().enumerate() {
+                let want = hydrostatic_flux(NumericalFlux::Hll, g, n, len, sl, sr);
+                let got = [f[0][k], f[1][k], f[2][k], f[3][k], f[4][k], f[5][k]];
+                let want_v = [
+                    want.mass,
+                    want.mom_first[0],
+                    want.mom_first[1],
+                    want.mom_second[0],
+                    want.mom_second[1],
+                    want.rate,
+                ];
+                for (i, (x, y)) in got.iter().zip(&want_v).enumerate() {
+                    assert_eq!(
+                        x.to_bits(),
+                        y.to_bits(),
+                        "field {i} of edge {sl:?} | {sr:?} n {n:?}: {x:e} != {y:e}"
+                    );
+                }
+                // the rate pass: the same bstar, h*, u_n, then 3 l s / a
+                let bstar = fmax(sl[1], sr[1]);
+                let hl = fmax(sl[0] + sl[1] - bstar, 0.0);
+                let hr = fmax(sr[0] + sr[1] - bstar, 0.0);
+                let unl = sl[2] * n[0] + sl[3] * n[1];
+                let unr = sr[2] * n[0] + sr[3] * n[1];
+                let want_rate =
+                    3.0 * (len * signal_speed(NumericalFlux::Hll, hl, unl, hr, unr, g)) / a;
+                assert_eq!(
+                    rate[k].to_bits(),
+                    want_rate.to_bits(),
+                    "rate of {sl:?} | {sr:?}"
+                );
+                let c = if hl <= 0.0 && hr <= 0.0 {
+                    0
+                } else if hl <= 0.0 || hr <= 0.0 {
+                    1
+                } else {
+                    2
+                };
+                cases[c] += 1;
+                let s = crate::flux::wave_speeds(
+                    &Sw1d {
+                        h: hl,
+                        un: unl,
+                        ut: 0.0,
+                    },
+                    &Sw1d {
+                        h: hr,
+                        un: unr,
+                        ut: 0.0,
+                    },
+                    g,
+                );
+                if c > 0 && s.0 >= 0.0 {
+                    cases[3] += 1;
+                }
+                if c > 0 && s.1 <= 0.0 {
+                    cases[4] += 1;
+                }
+            }
+        }
+        cases
+    }
 
     /// Exactly flat lake at rest (dyadic bed, level 0.5; wet and dry cells): the Hancock
     /// predictor changes no midpoint value and no source, bit for bit; the time derivatives

@@ -2253,7 +2253,8 @@ impl<'a> EdgeCtx<'a> {
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
     fn run_lanes(&self, base: usize, out: &mut [EdgeRec]) -> f64 {
-        use edge4::{edge_flux4, Side4, F4};
+        use crate::solver::lanes::F4;
+        use edge4::{edge_flux4, Side4};
 
         let ph = self.ph;
         let (prim, bed, tilt, occ) = (self.prim, self.bed, self.tilt, self.occ);
@@ -3432,7 +3433,8 @@ mod tests {
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn four_lane_edge_flux_is_bitwise_the_scalar_one() {
-        use edge4::{edge_flux4, Side4, F4};
+        use crate::solver::lanes::F4;
+        use edge4::{edge_flux4, Side4};
         if !detect_avx2() {
             return;
         }
