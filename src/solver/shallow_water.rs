@@ -1553,6 +1553,8 @@ impl ReconstructConsts<'_> {
         self.run_generic::<PREDICT>(base, side, src, pred);
     }
 
+    /// [`Self::run_generic`] with each cell's four variables on AVX lanes
+    /// ([`edge4::reconstruct_cell_lanes`], bitwise the scalar values).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn run_avx2<const PREDICT: bool>(
@@ -1562,7 +1564,39 @@ impl ReconstructConsts<'_> {
         src: &mut [[f64; 2]],
         pred: &mut [Pred],
     ) {
-        self.run_generic::<PREDICT>(base, side, src, pred);
+        let venkat_k = F4::new(self.venkat_k);
+        for (i, (sd, sr)) in side.iter_mut().zip(src.iter_mut()).enumerate() {
+            let c = base + i;
+            self.prefetch_ahead(c);
+            let (gx, gy) = edge4::reconstruct_cell_lanes(
+                &self.geom[c],
+                self.prim,
+                c,
+                self.area[c],
+                self.dry,
+                self.g,
+                venkat_k,
+                sd,
+                sr,
+            );
+            if PREDICT {
+                pred[i] = predictor_data(&self.prim[c], &gx, &gy, self.g, self.area[c]);
+            }
+        }
+    }
+
+    /// The neighbours' primitive values are the loads that miss (neighbours across a fold of
+    /// the cell curve are far in memory): fetch those of the cell `RECONSTRUCT_PREFETCH`
+    /// ahead of `c`.
+    #[inline(always)]
+    fn prefetch_ahead(&self, c: usize) {
+        if let Some(ahead) = self.geom.get(c + RECONSTRUCT_PREFETCH) {
+            for &j in &ahead.nb {
+                if let Some(p) = self.prim.get(j as usize) {
+                    prefetch(p);
+                }
+            }
+        }
     }
 
     #[inline(always)]
@@ -1575,15 +1609,7 @@ impl ReconstructConsts<'_> {
     ) {
         for (i, (sd, sr)) in side.iter_mut().zip(src.iter_mut()).enumerate() {
             let c = base + i;
-            // the neighbours' primitive values are the loads that miss (neighbours across
-            // a fold of the cell curve are far in memory): fetch those of a cell ahead
-            if let Some(ahead) = self.geom.get(c + RECONSTRUCT_PREFETCH) {
-                for &j in &ahead.nb {
-                    if let Some(p) = self.prim.get(j as usize) {
-                        prefetch(p);
-                    }
-                }
-            }
+            self.prefetch_ahead(c);
             let (gx, gy) = reconstruct_cell(
                 &self.geom[c],
                 self.prim,
@@ -2168,6 +2194,119 @@ mod tests {
             cases.iter().all(|&c| c > 1000),
             "every case exercised: {cases:?}"
         );
+    }
+
+    /// The reconstruction with the four variables on AVX lanes gives the scalar
+    /// `reconstruct_cell` midpoint values, source and gradients bit for bit: a jittered mesh,
+    /// 200 random fillings (dry cells, flat and equal values, smooth and rough data) and both
+    /// limiters — 72 000 cells.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn four_lane_reconstruction_is_bitwise_the_scalar_one() {
+        if !detect_avx2() {
+            eprintln!(
+                "no AVX2 on this CPU: the four-lane kernels are never used, nothing to check"
+            );
+            return;
+        }
+        let (m, _) = Mesh::build(&MeshSource::rectangle(0.0, 0.0, 10.0, 2.0, 30, 6, 0.3)).unwrap();
+        let (geom, _, _) = precompute_geometry(&m);
+        // SAFETY: AVX2 was detected above.
+        let (limited, total) = unsafe { compare_reconstruction(&m, &geom) };
+        assert_eq!(total, 72_000);
+        assert!(
+            limited > 5_000 && limited < total,
+            "limiter active in {limited} of {total}"
+        );
+    }
+
+    /// Compare the two reconstructions; (cells where a limiter factor < 1 acted, cells).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn compare_reconstruction(m: &Mesh, geom: &[CellGeom]) -> (usize, usize) {
+        let mut seed = 0x2545_f491_4f6c_dd1d_u64;
+        let mut rnd = move || {
+            seed ^= seed << 13;
+            seed ^= seed >> 7;
+            seed ^= seed << 17;
+            (seed >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let (dry, g) = (1e-6, 9.81);
+        let n = m.n_cells();
+        let (mut limited, mut total) = (0, 0);
+        for fill in 0..200 {
+            let rough = fill % 2 == 0;
+            let prim: Vec<Prim> = (0..n)
+                .map(|c| {
+                    let x = m.cell_centroid[c];
+                    let k = rnd();
+                    let h = if k < 0.1 {
+                        0.0
+                    } else if k < 0.15 {
+                        1e-7
+                    } else if rough {
+                        rnd()
+                    } else {
+                        0.5 + 0.1 * (0.7 * x[0]).sin()
+                    };
+                    let b = if rough { 0.1 * rnd() } else { 0.0 };
+                    let (u, v) = if rnd() < 0.2 {
+                        (0.0, 0.0)
+                    } else if rough {
+                        (rnd() - 0.5, rnd() - 0.5)
+                    } else {
+                        ((0.3 * x[1]).cos(), 0.1)
+                    };
+                    [h + b, h, u, v]
+                })
+                .collect();
+            let limiter = if fill % 4 < 2 {
+                Limiter::Venkatakrishnan
+            } else {
+                Limiter::BarthJespersen
+            };
+            let k = limiter_lanes(limiter);
+            for c in 0..n {
+                let area = m.cell_area[c];
+                let (mut s1, mut r1) = ([[0.0; 4]; 3], [0.0; 2]);
+                let (mut s2, mut r2) = ([[0.0; 4]; 3], [0.0; 2]);
+                let (gx1, gy1) =
+                    reconstruct_cell(&geom[c], &prim, c, area, dry, g, k, &mut s1, &mut r1);
+                let (gx2, gy2) = edge4::reconstruct_cell_lanes(
+                    &geom[c],
+                    &prim,
+                    c,
+                    area,
+                    dry,
+                    g,
+                    F4::new(k),
+                    &mut s2,
+                    &mut r2,
+                );
+                let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
+                assert_eq!(
+                    bits(s1.as_flattened()),
+                    bits(s2.as_flattened()),
+                    "side values, cell {c}"
+                );
+                assert_eq!(bits(&r1), bits(&r2), "source, cell {c}");
+                assert_eq!(bits(&gx1), bits(&gx2), "x-gradient, cell {c}");
+                assert_eq!(bits(&gy1), bits(&gy2), "y-gradient, cell {c}");
+                // did a limiter factor below 1 act? (the limited gradient differs from the
+                // unlimited least-squares one on some variable)
+                let gq = &geom[c];
+                if prim[c][H] > dry && gq.lsq && gq.nb.iter().all(|&j| prim[j as usize][H] > dry) {
+                    let ux: f64 = (0..3)
+                        .map(|j| gq.w[j][0] * (prim[gq.nb[j] as usize][H] - prim[c][H]))
+                        .sum();
+                    if (ux - gx1[H]).abs() > 1e-12 * ux.abs() {
+                        limited += 1;
+                    }
+                }
+                total += 1;
+            }
+        }
+        (limited, total)
     }
 
     /// Counts of lanes compared per case: [both dry, one dry, wet–wet, s_L ≥ 0, s_R ≤ 0].

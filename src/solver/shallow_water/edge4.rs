@@ -170,3 +170,107 @@ pub(super) fn rate4(g: f64, n0: F4, n1: F4, len: F4, a: F4, l: [F4; 4], r: [F4; 
         .or_zero(sl.abs().gt_or(sr.abs()));
     F4::splat(3.0) * (len * speed) / a
 }
+
+/// [`super::reconstruct_cell`] with the four variables `[η, h, u, v]` of one cell as the
+/// four lanes: the least-squares gradients, the limiter (Venkatakrishnan where the lane's K
+/// is positive, else Barth–Jespersen), the three edge-midpoint values and the bed-slope
+/// source. Each lane performs the scalar operations in the scalar order; the branches of the
+/// limiter are per-lane selects (bitwise the scalar results: unit test
+/// `four_lane_reconstruction_is_bitwise_the_scalar_one`).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(super) fn reconstruct_cell_lanes(
+    geom: &super::CellGeom,
+    prim: &[super::Prim],
+    c: usize,
+    area: f64,
+    dry: f64,
+    g: f64,
+    venkat_k: F4,
+    side: &mut [super::SideValue; 3],
+    src: &mut [f64; 2],
+) -> ([f64; 4], [f64; 4]) {
+    use super::{ETA, H, U, V};
+    let pc = &prim[c];
+    let (p0, p1, p2) = (
+        &prim[geom.nb[0] as usize],
+        &prim[geom.nb[1] as usize],
+        &prim[geom.nb[2] as usize],
+    );
+    let wet = pc[H] > dry;
+    let p = F4::new(*pc);
+    let zero = F4::splat(0.0);
+    let (gx, gy) = if wet && geom.lsq && p0[H] > dry && p1[H] > dry && p2[H] > dry {
+        let (n0, n1, n2) = (F4::new(*p0), F4::new(*p1), F4::new(*p2));
+        let (w, d) = (&geom.w, &geom.d);
+        let dq = [n0 - p, n1 - p, n2 - p];
+        let ux =
+            F4::splat(w[0][0]) * dq[0] + F4::splat(w[1][0]) * dq[1] + F4::splat(w[2][0]) * dq[2];
+        let uy =
+            F4::splat(w[0][1]) * dq[0] + F4::splat(w[1][1]) * dq[1] + F4::splat(w[2][1]) * dq[2];
+        let qmax = p.gt_or(n0).gt_or(n1.gt_or(n2));
+        let qmin = p.lt_or(n0).lt_or(n1.lt_or(n2));
+        let d20 = ux * F4::splat(d[0][0]) + uy * F4::splat(d[0][1]);
+        let d21 = ux * F4::splat(d[1][0]) + uy * F4::splat(d[1][1]);
+        let d22 = ux * F4::splat(d[2][0]) + uy * F4::splat(d[2][1]);
+        let dpos = d20.gt_or(d21).gt_or(d22.gt_or(zero));
+        let dneg = d20.lt_or(d21).lt_or(d22.lt_or(zero));
+        let (d1p, d1n) = (qmax - p, qmin - p);
+        let r = venkat_k * (qmax - qmin);
+        let eps2 = r * r;
+        let venkat = venkat_k.gt(zero);
+        let two = F4::splat(2.0);
+        let one = F4::splat(1.0);
+        let lim_p = dpos.gt(F4::splat(1e-300)).and(d1p.lt(two * dpos));
+        let lim_n = dneg
+            .lt(F4::splat(-1e-300))
+            .and(d1n.neg().lt(F4::splat(-2.0) * dneg));
+        let fp = limiter_num(venkat, eps2, d1p, dpos)
+            / lim_p.select(limiter_den(venkat, eps2, d1p, dpos), one);
+        let fn_ = limiter_num(venkat, eps2, d1n, dneg)
+            / lim_n.select(limiter_den(venkat, eps2, d1n, dneg), one);
+        let phi = lim_p.select(one.lt_or(fp), one);
+        let phi = lim_n.select(phi.lt_or(fn_), phi);
+        let phi = phi.gt_or(zero);
+        (phi * ux, phi * uy)
+    } else {
+        (zero, zero)
+    };
+    let mut s = [0.0; 2];
+    let dd = &geom.d;
+    for k in 0..3 {
+        let d = dd[k];
+        let e = (p + (gx * F4::splat(d[0]) + gy * F4::splat(d[1]))).to_array();
+        let he = e[H];
+        let h = if he > 0.0 { he } else { 0.0 };
+        side[k] = [h, e[ETA] - h, e[U], e[V]];
+        let pe = 0.5 * g * he * he;
+        let (d1, d2) = (dd[(k + 1) % 3], dd[(k + 2) % 3]);
+        let ex = 2.0 * (d1[0] - d2[0]);
+        let ey = 2.0 * (d1[1] - d2[1]);
+        s[0] += pe * ey;
+        s[1] -= pe * ex;
+    }
+    let (gx, gy) = (gx.to_array(), gy.to_array());
+    *src = if wet {
+        let a = area * g * pc[H];
+        [s[0] - a * gx[ETA], s[1] - a * gy[ETA]]
+    } else {
+        [0.0; 2]
+    };
+    (gx, gy)
+}
+
+/// Numerator of the limiter function per lane: Venkatakrishnan d1² + ε² + 2 d1 d2, or
+/// Barth–Jespersen d1.
+#[inline(always)]
+fn limiter_num(venkat: M4, eps2: F4, d1: F4, d2: F4) -> F4 {
+    venkat.select(d1 * d1 + eps2 + F4::splat(2.0) * d1 * d2, d1)
+}
+
+/// Denominator of the limiter function per lane: Venkatakrishnan d1² + 2 d2² + d1 d2 + ε²,
+/// or Barth–Jespersen d2.
+#[inline(always)]
+fn limiter_den(venkat: M4, eps2: F4, d1: F4, d2: F4) -> F4 {
+    venkat.select(d1 * d1 + F4::splat(2.0) * d2 * d2 + d1 * d2 + eps2, d2)
+}
