@@ -1147,24 +1147,14 @@ impl<'m> ShallowWaterSolver<'m> {
             (Friction::Manning(n), true) => Some(n.as_slice()),
             _ => None,
         };
-        let k = UpdateConsts {
-            gather: GatherConsts {
-                links: &self.cell_links,
-                edge: &self.edge,
-                src: &self.src,
-                area,
-                second: self.opts.order == Order::Second,
-            },
-            q0: &self.q0,
-            res1: &self.res1,
+        let gather = GatherConsts {
+            links: &self.cell_links,
+            edge: &self.edge,
+            src: &self.src,
             area,
-            bed,
-            manning,
-            dt,
-            g,
-            dry,
-            avx2: self.avx2,
+            second: self.opts.order == Order::Second,
         };
+        let (q0, res1) = (&self.q0, &self.res1);
         let sh = SharedSlice::new(&mut self.state.h);
         let su = SharedSlice::new(&mut self.state.hu);
         let sv = SharedSlice::new(&mut self.state.hv);
@@ -1173,20 +1163,63 @@ impl<'m> ShallowWaterSolver<'m> {
         let checks = SharedSlice::new(&mut self.unit_check[..units]);
         team.phase(units, &|u| {
             let r = unit_range(u, CELL_CHUNK, n);
-            let out = unsafe {
-                UpdateOut {
-                    h: sh.range_mut(r.clone()),
-                    hu: su.range_mut(r.clone()),
-                    hv: sv.range_mut(r.clone()),
-                    clip: clip.range_mut(r.clone()),
-                    prim: if prim {
-                        prim_out.range_mut(r.clone())
-                    } else {
-                        &mut []
-                    },
-                }
+            let base = r.start;
+            let (h, hu, hv, cl) = unsafe {
+                (
+                    sh.range_mut(r.clone()),
+                    su.range_mut(r.clone()),
+                    sv.range_mut(r.clone()),
+                    clip.range_mut(r.clone()),
+                )
             };
-            let check = k.run::<KIND>(r.start, out);
+            let p = if prim {
+                unsafe { prim_out.range_mut(r.clone()) }
+            } else {
+                &mut []
+            };
+            let mut check = UnitCheck {
+                bad: NO_CELL,
+                clips: 0,
+            };
+            for i in 0..h.len() {
+                let c = base + i;
+                match KIND {
+                    UPDATE_EULER => {
+                        h[i] = q0.h[c] + dt * res1.h[c];
+                        hu[i] = q0.hu[c] + dt * res1.hu[c];
+                        hv[i] = q0.hv[c] + dt * res1.hv[c];
+                    }
+                    UPDATE_HEUN => {
+                        let (q, _) = gather.cell(c);
+                        h[i] = 0.5 * (q0.h[c] + h[i] + dt * q[0]);
+                        hu[i] = 0.5 * (q0.hu[c] + hu[i] + dt * q[1]);
+                        hv[i] = 0.5 * (q0.hv[c] + hv[i] + dt * q[2]);
+                    }
+                    _ => {
+                        let (q, _) = gather.cell(c);
+                        h[i] = q0.h[c] + dt * q[0];
+                        hu[i] = q0.hu[c] + dt * q[1];
+                        hv[i] = q0.hv[c] + dt * q[2];
+                    }
+                }
+                if let Some(nm) = manning {
+                    friction_cell(h[i], &mut hu[i], &mut hv[i], nm[c], dt, g, dry);
+                }
+                match clean_cell(&mut h[i], &mut hu[i], &mut hv[i], q0.h[c], area[c], dry) {
+                    Clean::Bad => {
+                        check.bad = c;
+                        break;
+                    }
+                    Clean::Clipped(x) => {
+                        cl[i] = x;
+                        check.clips += 1;
+                    }
+                    Clean::Kept => {}
+                }
+                if prim {
+                    p[i] = prim_of(h[i], hu[i], hv[i], bed[c], dry);
+                }
+            }
             unsafe { checks.range_mut(u..u + 1)[0] = check };
         });
         self.finish_check(units)
@@ -1326,127 +1359,6 @@ fn predict_cells(
         }
     }
     fallbacks
-}
-
-/// The state of a range of cells an update writes (`prim` empty: primitives not wanted).
-struct UpdateOut<'a> {
-    h: &'a mut [f64],
-    hu: &'a mut [f64],
-    hv: &'a mut [f64],
-    clip: &'a mut [f64],
-    prim: &'a mut [Prim],
-}
-
-/// Everything the update of a range of cells reads (see [`ShallowWaterSolver::phase_update`]).
-#[derive(Clone, Copy)]
-struct UpdateConsts<'a> {
-    gather: GatherConsts<'a>,
-    q0: &'a SwState,
-    res1: &'a SwState,
-    area: &'a [f64],
-    bed: &'a [f64],
-    manning: Option<&'a [f64]>,
-    dt: f64,
-    g: f64,
-    dry: f64,
-    avx2: bool,
-}
-
-impl UpdateConsts<'_> {
-    /// Update the cells `base..base + out.h.len()`: the step of kind `KIND` from `q0`,
-    /// friction, positivity, and the primitive values if `out.prim` is not empty.
-    fn run<const KIND: u8>(&self, base: usize, out: UpdateOut<'_>) -> UnitCheck {
-        #[cfg(target_arch = "x86_64")]
-        if self.avx2 {
-            // SAFETY: `avx2` is set only where the CPU was detected to support AVX2.
-            return unsafe { self.run_avx2::<KIND>(base, out) };
-        }
-        self.run_generic::<KIND>(base, out)
-    }
-
-    #[cfg(target_arch = "x86_64")]
-    #[target_feature(enable = "avx2")]
-    unsafe fn run_avx2<const KIND: u8>(&self, base: usize, out: UpdateOut<'_>) -> UnitCheck {
-        self.run_generic::<KIND>(base, out)
-    }
-
-    #[inline(always)]
-    fn run_generic<const KIND: u8>(&self, base: usize, out: UpdateOut<'_>) -> UnitCheck {
-        let UpdateOut {
-            h,
-            hu,
-            hv,
-            clip,
-            prim,
-        } = out;
-        let n = h.len();
-        let r = base..base + n;
-        // every per-cell input sliced to the range once: no bounds check in the loop
-        let (q0h, q0u, q0v) = (
-            &self.q0.h[r.clone()],
-            &self.q0.hu[r.clone()],
-            &self.q0.hv[r.clone()],
-        );
-        let (r1h, r1u, r1v) = if KIND == UPDATE_EULER {
-            (
-                &self.res1.h[r.clone()],
-                &self.res1.hu[r.clone()],
-                &self.res1.hv[r.clone()],
-            )
-        } else {
-            (&[][..], &[][..], &[][..])
-        };
-        let (area, bed) = (&self.area[r.clone()], &self.bed[r.clone()]);
-        let manning = self.manning.map(|m| &m[r.clone()]);
-        let want_prim = !prim.is_empty();
-        assert!(hu.len() == n && hv.len() == n && clip.len() == n);
-        assert!(!want_prim || prim.len() == n);
-        let (dt, g, dry) = (self.dt, self.g, self.dry);
-        let mut check = UnitCheck {
-            bad: NO_CELL,
-            clips: 0,
-        };
-        for i in 0..n {
-            let c = base + i;
-            match KIND {
-                UPDATE_EULER => {
-                    h[i] = q0h[i] + dt * r1h[i];
-                    hu[i] = q0u[i] + dt * r1u[i];
-                    hv[i] = q0v[i] + dt * r1v[i];
-                }
-                UPDATE_HEUN => {
-                    let (q, _) = self.gather.cell(c);
-                    h[i] = 0.5 * (q0h[i] + h[i] + dt * q[0]);
-                    hu[i] = 0.5 * (q0u[i] + hu[i] + dt * q[1]);
-                    hv[i] = 0.5 * (q0v[i] + hv[i] + dt * q[2]);
-                }
-                _ => {
-                    let (q, _) = self.gather.cell(c);
-                    h[i] = q0h[i] + dt * q[0];
-                    hu[i] = q0u[i] + dt * q[1];
-                    hv[i] = q0v[i] + dt * q[2];
-                }
-            }
-            if let Some(nm) = manning {
-                friction_cell(h[i], &mut hu[i], &mut hv[i], nm[i], dt, g, dry);
-            }
-            match clean_cell(&mut h[i], &mut hu[i], &mut hv[i], q0h[i], area[i], dry) {
-                Clean::Bad => {
-                    check.bad = c;
-                    break;
-                }
-                Clean::Clipped(x) => {
-                    clip[i] = x;
-                    check.clips += 1;
-                }
-                Clean::Kept => {}
-            }
-            if want_prim {
-                prim[i] = prim_of(h[i], hu[i], hv[i], bed[i], dry);
-            }
-        }
-        check
-    }
 }
 
 /// Everything the gather of one cell reads.
