@@ -1564,11 +1564,29 @@ impl ReconstructConsts<'_> {
         src: &mut [[f64; 2]],
         pred: &mut [Pred],
     ) {
+        // Barth–Jespersen on every variable: no Venkatakrishnan lane to select from
+        if self.venkat_k == [0.0; 4] {
+            self.run_lanes::<PREDICT, false>(base, side, src, pred);
+        } else {
+            self.run_lanes::<PREDICT, true>(base, side, src, pred);
+        }
+    }
+
+    /// The loop of [`Self::run_avx2`]; `VENKAT` false: every lane Barth–Jespersen.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    fn run_lanes<const PREDICT: bool, const VENKAT: bool>(
+        &self,
+        base: usize,
+        side: &mut [[SideValue; 3]],
+        src: &mut [[f64; 2]],
+        pred: &mut [Pred],
+    ) {
         let venkat_k = F4::new(self.venkat_k);
         for (i, (sd, sr)) in side.iter_mut().zip(src.iter_mut()).enumerate() {
             let c = base + i;
             self.prefetch_ahead(c);
-            let (gx, gy) = edge4::reconstruct_cell_lanes(
+            let (gx, gy) = edge4::reconstruct_cell_lanes::<VENKAT>(
                 &self.geom[c],
                 self.prim,
                 c,
@@ -2272,7 +2290,12 @@ mod tests {
                 let (mut s2, mut r2) = ([[0.0; 4]; 3], [0.0; 2]);
                 let (gx1, gy1) =
                     reconstruct_cell(&geom[c], &prim, c, area, dry, g, k, &mut s1, &mut r1);
-                let (gx2, gy2) = edge4::reconstruct_cell_lanes(
+                let lanes = if limiter == Limiter::BarthJespersen {
+                    edge4::reconstruct_cell_lanes::<false>
+                } else {
+                    edge4::reconstruct_cell_lanes::<true>
+                };
+                let (gx2, gy2) = lanes(
                     &geom[c],
                     &prim,
                     c,

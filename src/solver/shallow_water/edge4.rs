@@ -176,10 +176,11 @@ pub(super) fn rate4(g: f64, n0: F4, n1: F4, len: F4, a: F4, l: [F4; 4], r: [F4; 
 /// is positive, else Barth–Jespersen), the three edge-midpoint values and the bed-slope
 /// source. Each lane performs the scalar operations in the scalar order; the branches of the
 /// limiter are per-lane selects (bitwise the scalar results: unit test
-/// `four_lane_reconstruction_is_bitwise_the_scalar_one`).
+/// `four_lane_reconstruction_is_bitwise_the_scalar_one`). `VENKAT` false: every K is 0
+/// (Barth–Jespersen on all four variables), the Venkatakrishnan branch is not computed.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-pub(super) fn reconstruct_cell_lanes(
+pub(super) fn reconstruct_cell_lanes<const VENKAT: bool>(
     geom: &super::CellGeom,
     prim: &[super::Prim],
     c: usize,
@@ -225,10 +226,16 @@ pub(super) fn reconstruct_cell_lanes(
         let lim_n = dneg
             .lt(F4::splat(-1e-300))
             .and(d1n.neg().lt(F4::splat(-2.0) * dneg));
-        let fp = limiter_num(venkat, eps2, d1p, dpos)
-            / lim_p.select(limiter_den(venkat, eps2, d1p, dpos), one);
-        let fn_ = limiter_num(venkat, eps2, d1n, dneg)
-            / lim_n.select(limiter_den(venkat, eps2, d1n, dneg), one);
+        let (fp, fn_) = if VENKAT {
+            (
+                limiter_num(venkat, eps2, d1p, dpos)
+                    / lim_p.select(limiter_den(venkat, eps2, d1p, dpos), one),
+                limiter_num(venkat, eps2, d1n, dneg)
+                    / lim_n.select(limiter_den(venkat, eps2, d1n, dneg), one),
+            )
+        } else {
+            (d1p / lim_p.select(dpos, one), d1n / lim_n.select(dneg, one))
+        };
         let phi = lim_p.select(one.lt_or(fp), one);
         let phi = lim_n.select(phi.lt_or(fn_), phi);
         let phi = phi.gt_or(zero);
