@@ -1940,6 +1940,32 @@ fn fmin(a: f64, b: f64) -> f64 {
     }
 }
 
+/// The interior edges sorted by (larger cell index, smaller cell index, edge index): the
+/// order of a stable sort by the cell pair, made in one pass over the cells (each cell
+/// lists the ≤ 3 edges it is the larger cell of).
+fn interior_edges_by_larger_cell(m: &Mesh) -> Vec<usize> {
+    let ni = m.n_interior;
+    let mut order = Vec::with_capacity(ni);
+    for (c, edges) in m.cell_edges.iter().enumerate() {
+        let mut mine = [(0u32, 0usize); 3];
+        let mut k = 0;
+        for &e in edges {
+            let e = e as usize;
+            if e < ni {
+                let [a, b] = m.edge_cells[e];
+                if a.max(b) as usize == c {
+                    mine[k] = (a.min(b), e);
+                    k += 1;
+                }
+            }
+        }
+        let mine = &mut mine[..k];
+        mine.sort_unstable();
+        order.extend(mine.iter().map(|&(_, e)| e));
+    }
+    order
+}
+
 /// Per-cell reconstruction geometry, per-cell gather links and per-edge flux geometry.
 fn precompute_geometry(m: &Mesh) -> (Vec<CellGeom>, Vec<CellLinks>, Vec<EdgeGeom>) {
     let n = m.n_cells();
@@ -1947,12 +1973,7 @@ fn precompute_geometry(m: &Mesh) -> (Vec<CellGeom>, Vec<CellLinks>, Vec<EdgeGeom
     // The edge loop then streams the second cell's values and finds the first cell's
     // among those it has just read (cache hits) instead of reading ahead of the stream.
     let ni = m.n_interior;
-    let mut order: Vec<usize> = (0..ni).collect();
-    let key = |e: usize| {
-        let [a, b] = m.edge_cells[e];
-        (a.max(b), a.min(b))
-    };
-    order.sort_by_key(|&e| key(e));
+    let mut order = interior_edges_by_larger_cell(m);
     let mut solver_id: Vec<u32> = (0..m.n_edges() as u32).collect();
     for (new, &old) in order.iter().enumerate() {
         solver_id[old] = new as u32;
@@ -2192,6 +2213,19 @@ fn reconstruct_cell(
 mod tests {
     use super::*;
     use crate::mesh::MeshSource;
+
+    /// The one-pass edge order is the stable sort of the interior edges by (larger cell,
+    /// smaller cell) it replaces.
+    #[test]
+    fn edge_order_is_the_stable_sort_by_cell_pair() {
+        let (m, _) = Mesh::build(&MeshSource::rectangle(0.0, 0.0, 10.0, 2.0, 30, 6, 0.3)).unwrap();
+        let mut want: Vec<usize> = (0..m.n_interior).collect();
+        want.sort_by_key(|&e| {
+            let [a, b] = m.edge_cells[e];
+            (a.max(b), a.min(b))
+        });
+        assert_eq!(interior_edges_by_larger_cell(&m), want);
+    }
 
     /// The four-lane HLL edge flux and rate of src/solver/shallow_water/edge4.rs give the
     /// scalar `hydrostatic_flux` records and rates bit for bit, on 64 000 random edges
