@@ -149,6 +149,8 @@ use crate::flux::{wave_speeds, Sw1d};
 use crate::mesh::Mesh;
 
 #[cfg(target_arch = "x86_64")]
+mod cell4;
+#[cfg(target_arch = "x86_64")]
 mod edge4;
 
 /// The member of the model hierarchy that is solved (`[model] kind = …`).
@@ -2527,11 +2529,19 @@ impl UpdateCtx<'_> {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn run_cells_avx2(&self, out: CellsOut<'_>) -> u8 {
-        self.run_cells_generic(out)
+        self.run_cells_body::<true>(out)
     }
 
     #[inline(always)]
     fn run_cells_generic(&self, out: CellsOut<'_>) -> u8 {
+        self.run_cells_body::<false>(out)
+    }
+
+    /// The cell loop; with `LANES` (only in the AVX2 copy) chunks of four mixture cells take
+    /// the four-lane update of [`cell4`] (bitwise the scalar one; lanes that leave its case are
+    /// redone by the scalar update).
+    #[inline(always)]
+    fn run_cells_body<const LANES: bool>(&self, out: CellsOut<'_>) -> u8 {
         let CellsOut {
             base,
             x,
@@ -2551,7 +2561,60 @@ impl UpdateCtx<'_> {
         );
         let [sol, mw, hf, sv0, sv1, wu0, wu1, fu0, fu1] = x;
         let mut flags = 0;
-        for i in 0..n {
+        let mut start = 0;
+        #[cfg(target_arch = "x86_64")]
+        if LANES && cell4::lanes_apply(self) {
+            let near = &self.near[base..base + n];
+            while start + 4 <= n {
+                let i = start;
+                start += 4;
+                if near[i..i + 4].iter().any(|&x| x & OCC_MIXTURE == 0) {
+                    for j in i..i + 4 {
+                        let (o, d, sh, fl) = self.finished_generic(base + j, &mut raw[j]);
+                        sol[j] = o[0];
+                        mw[j] = o[1];
+                        hf[j] = o[2];
+                        sv0[j] = o[3];
+                        sv1[j] = o[4];
+                        wu0[j] = o[5];
+                        wu1[j] = o[6];
+                        fu0[j] = o[7];
+                        fu1[j] = o[8];
+                        diag[j] = d;
+                        shear[j] = sh;
+                        flag[j] = fl;
+                        flags |= fl;
+                    }
+                    continue;
+                }
+                // SAFETY: cells base + i .. base + i + 4 exist (i + 4 <= n), the arrays have
+                // one value per cell or edge ([`TwoPhaseSolver::check_lengths`]), and `LANES`
+                // is set only in the AVX2 copy of the loop
+                let r = unsafe { cell4::cells4(self, base + i) };
+                for j in 0..4 {
+                    let (o, d, sh, fl) = if r.fallback & (1 << j) != 0 {
+                        self.finished_generic(base + i + j, &mut raw[i + j])
+                    } else {
+                        (r.o[j], r.diag[j], r.shear[j], 0)
+                    };
+                    let k = i + j;
+                    sol[k] = o[0];
+                    mw[k] = o[1];
+                    hf[k] = o[2];
+                    sv0[k] = o[3];
+                    sv1[k] = o[4];
+                    wu0[k] = o[5];
+                    wu1[k] = o[6];
+                    fu0[k] = o[7];
+                    fu1[k] = o[8];
+                    diag[k] = d;
+                    shear[k] = sh;
+                    flag[k] = fl;
+                    flags |= fl;
+                }
+            }
+        }
+        for i in start..n {
             let (o, d, sh, fl) = self.finished_generic(base + i, &mut raw[i]);
             sol[i] = o[0];
             mw[i] = o[1];

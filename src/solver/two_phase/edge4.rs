@@ -18,7 +18,7 @@ use std::ops::{Add, Div, Mul, Sub};
 
 use super::{EdgeRec, Physics, Prim};
 
-/// Four f64 lanes (an AVX register). Only built inside the AVX2 edge kernel.
+/// Four f64 lanes (an AVX register). Only built inside the AVX2 edge and cell kernels.
 #[derive(Debug, Clone, Copy)]
 pub(super) struct F4(__m256d);
 
@@ -52,91 +52,112 @@ impl F4 {
         F4(unsafe { _mm256_set_pd(x[3], x[2], x[1], x[0]) })
     }
     #[inline(always)]
-    fn splat(x: f64) -> F4 {
+    pub(super) fn splat(x: f64) -> F4 {
         F4(unsafe { _mm256_set1_pd(x) })
     }
     #[inline(always)]
-    fn to_array(self) -> [f64; 4] {
+    pub(super) fn to_array(self) -> [f64; 4] {
         let mut a = [0.0; 4];
         unsafe { _mm256_storeu_pd(a.as_mut_ptr(), self.0) };
         a
     }
     /// `x.max(0.0)` per lane: x > 0 ? x : +0 (the x86-64 lowering of the scalar call)
     #[inline(always)]
-    fn max0(self) -> F4 {
+    pub(super) fn max0(self) -> F4 {
         F4(unsafe { _mm256_max_pd(self.0, _mm256_setzero_pd()) })
     }
     /// [`super::max_num`] per lane: o > self ? o : self
     #[inline(always)]
-    fn max_num(self, o: F4) -> F4 {
+    pub(super) fn max_num(self, o: F4) -> F4 {
         F4(unsafe { _mm256_max_pd(o.0, self.0) })
     }
     /// [`super::min_num`] per lane: o < self ? o : self
     #[inline(always)]
-    fn min_num(self, o: F4) -> F4 {
+    pub(super) fn min_num(self, o: F4) -> F4 {
         F4(unsafe { _mm256_min_pd(o.0, self.0) })
     }
     #[inline(always)]
-    fn sqrt(self) -> F4 {
+    pub(super) fn sqrt(self) -> F4 {
         F4(unsafe { _mm256_sqrt_pd(self.0) })
     }
     /// |x| (sign bit cleared, as `f64::abs`)
     #[inline(always)]
-    fn abs(self) -> F4 {
+    pub(super) fn abs(self) -> F4 {
         F4(unsafe { _mm256_andnot_pd(_mm256_set1_pd(-0.0), self.0) })
     }
     /// −x (sign bit flipped, as the scalar negation)
     #[inline(always)]
-    fn neg(self) -> F4 {
+    pub(super) fn neg(self) -> F4 {
         F4(unsafe { _mm256_xor_pd(_mm256_set1_pd(-0.0), self.0) })
     }
     #[inline(always)]
-    fn gt(self, o: F4) -> M4 {
+    pub(super) fn gt(self, o: F4) -> M4 {
         M4(unsafe { _mm256_cmp_pd::<_CMP_GT_OQ>(self.0, o.0) })
     }
     #[inline(always)]
-    fn ge(self, o: F4) -> M4 {
+    pub(super) fn ge(self, o: F4) -> M4 {
         M4(unsafe { _mm256_cmp_pd::<_CMP_GE_OQ>(self.0, o.0) })
     }
     #[inline(always)]
-    fn lt(self, o: F4) -> M4 {
+    pub(super) fn lt(self, o: F4) -> M4 {
         M4(unsafe { _mm256_cmp_pd::<_CMP_LT_OQ>(self.0, o.0) })
     }
     #[inline(always)]
-    fn le(self, o: F4) -> M4 {
+    pub(super) fn le(self, o: F4) -> M4 {
         M4(unsafe { _mm256_cmp_pd::<_CMP_LE_OQ>(self.0, o.0) })
     }
     #[inline(always)]
-    fn eq(self, o: F4) -> M4 {
+    pub(super) fn eq(self, o: F4) -> M4 {
         M4(unsafe { _mm256_cmp_pd::<_CMP_EQ_OQ>(self.0, o.0) })
+    }
+    /// `self != o` per lane (true where either is NaN, as the scalar `!=`)
+    #[inline(always)]
+    pub(super) fn ne(self, o: F4) -> M4 {
+        M4(unsafe { _mm256_cmp_pd::<_CMP_NEQ_UQ>(self.0, o.0) })
+    }
+    /// the lane is finite (x − x is 0 exactly for finite x, NaN for ±∞ and NaN)
+    #[inline(always)]
+    pub(super) fn is_finite(self) -> M4 {
+        (self - self).eq(F4::splat(0.0))
     }
 }
 
 impl M4 {
+    /// The lane conditions `b[0..4]`.
     #[inline(always)]
-    fn and(self, o: M4) -> M4 {
+    pub(super) fn from_bools(b: [bool; 4]) -> M4 {
+        let m = |x: bool| -(x as i64);
+        M4(unsafe { _mm256_castsi256_pd(_mm256_set_epi64x(m(b[3]), m(b[2]), m(b[1]), m(b[0]))) })
+    }
+    /// bit j: the condition holds in lane j
+    #[inline(always)]
+    pub(super) fn bits(self) -> u8 {
+        unsafe { _mm256_movemask_pd(self.0) as u8 }
+    }
+    #[inline(always)]
+    pub(super) fn and(self, o: M4) -> M4 {
         M4(unsafe { _mm256_and_pd(self.0, o.0) })
     }
     #[inline(always)]
-    fn or(self, o: M4) -> M4 {
+    pub(super) fn or(self, o: M4) -> M4 {
         M4(unsafe { _mm256_or_pd(self.0, o.0) })
     }
     #[inline(always)]
-    fn not(self) -> M4 {
+    pub(super) fn not(self) -> M4 {
         M4(unsafe { _mm256_xor_pd(self.0, _mm256_castsi256_pd(_mm256_set1_epi64x(-1))) })
     }
     #[inline(always)]
-    fn splat(b: bool) -> M4 {
+    pub(super) fn splat(b: bool) -> M4 {
         M4(unsafe { _mm256_castsi256_pd(_mm256_set1_epi64x(-(b as i64))) })
     }
     /// per lane: `a` where the condition holds, else `b`
     #[inline(always)]
-    fn select(self, a: F4, b: F4) -> F4 {
+    pub(super) fn select(self, a: F4, b: F4) -> F4 {
         F4(unsafe { _mm256_blendv_pd(b.0, a.0, self.0) })
     }
     /// per lane: the value where the condition holds, else +0
     #[inline(always)]
-    fn or_zero(self, a: F4) -> F4 {
+    pub(super) fn or_zero(self, a: F4) -> F4 {
         F4(unsafe { _mm256_and_pd(self.0, a.0) })
     }
 }

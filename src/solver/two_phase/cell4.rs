@@ -1,0 +1,486 @@
+//! The cell update of [`super::UpdateCtx::finished_generic`] for four cells at once, as
+//! straight-line code over lanes of four values (every branch of the scalar update is a
+//! per-lane select), so that the four cells' chains of divisions and square roots (φ, κ(φ),
+//! β, the (4.15) factor, p_s|b of closure (A), the Coulomb step, u, u_f, the shear number)
+//! run side by side in the vector units instead of one after the other.
+//!
+//! Each lane performs exactly the IEEE operations of the scalar general path of
+//! [`super::UpdateCtx::cell`], [`super::finish_cell`] and [`super::shear_of`], in the same
+//! order, and selects the value that the scalar code would have kept: the new values, the
+//! diagnostics and the shear number are bitwise those of the scalar code.
+//!
+//! Only the common case runs on lanes: a fluid, finite drag, dilatancy off or closure (A),
+//! and, per cell, mixture before or after the step, solid present, the solid held by Coulomb
+//! friction with a margin or moving with a friction independent of its speed, no clipping,
+//! finite values. [`cells4`] returns a mask of the lanes that left that case (the shallow-water
+//! branch of a cell whose mixture vanished, no solid, an infinite drag, a moving solid whose
+//! friction depends on its speed (the regula falsi of the scalar code), a Coulomb near-tie, a
+//! clipped or non-finite state, a shear rate at rest that is not zero): the caller replaces
+//! those lanes by the scalar update of their cells. Checked against the scalar update on many
+//! random cell states by the unit test `four_lane_cell_update_is_bitwise_the_scalar_one`.
+//!
+//! The lanes are AVX registers: this code runs only inside the AVX2 copy of the cell pass
+//! ([`super::UpdateCtx::run_cells`], on CPUs detected to have AVX2).
+
+use super::edge4::{F4, M4};
+use super::{at, CellDiag, Dilatancy, FluidFriction, UpdateCtx, FLUX_HF};
+use crate::closures::PermeabilityLaw;
+
+/// The results of [`cells4`] for four consecutive cells.
+pub(super) struct Cells4 {
+    /// the new conserved values (sol, mw, h_f, sv, wu, fu) after the dry-layer cleanup
+    pub(super) o: [[f64; 9]; 4],
+    /// the diagnostics
+    pub(super) diag: [CellDiag; 4],
+    /// the shear number F of the new values
+    pub(super) shear: [f64; 4],
+    /// bit j: lane j left the lane case; its results are not valid (take the scalar update)
+    pub(super) fallback: u8,
+}
+
+/// Whether the physics of `ctx` is the lane case of [`cells4`] (the per-cell conditions are
+/// checked inside).
+#[inline(always)]
+pub(super) fn lanes_apply(ctx: &UpdateCtx<'_>) -> bool {
+    let ph = &ctx.ph;
+    ph.fast_paths
+        && ph.has_fluid
+        && !ph.infinite_drag
+        && matches!(ph.dilatancy, Dilatancy::Off | Dilatancy::A)
+}
+
+/// [`super::FluidFriction::coefficient`] per lane.
+#[inline(always)]
+fn coefficient4(f: FluidFriction, rho_f: f64, slip: F4) -> F4 {
+    match f {
+        FluidFriction::Constant(k) => F4::splat(k),
+        FluidFriction::Quadratic(c) => F4::splat(c * rho_f) * slip,
+    }
+}
+
+/// The scalar update of cells `c..c + 4` ([`super::UpdateCtx::finished_generic`]) for the
+/// lanes that stay in the lane case; the others are flagged in [`Cells4::fallback`].
+///
+/// # Safety
+/// `c + 4` cells exist and every per-cell and per-edge array of `ctx` has one value per cell
+/// or edge ([`super::TwoPhaseSolver::check_lengths`]); the CPU has AVX2.
+#[inline(always)]
+pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
+    let ph = &ctx.ph;
+    let cl = &ctx.params.closures;
+    let m = ctx.m;
+    let dry = F4::splat(ctx.dry);
+    let dt = F4::splat(ctx.dt);
+    let zero = F4::splat(0.0);
+    let one = F4::splat(1.0);
+    let half = F4::splat(0.5);
+    let cells: [usize; 4] = [c, c + 1, c + 2, c + 3];
+    // SAFETY (every `at` below): the caller's contract; the links index the solver's own
+    // per-edge and per-cell arrays
+    let lanes = |x: &[f64]| F4::new(cells.map(|c| unsafe { *at(x, c) }));
+    let p0 = cells.map(|c| unsafe { at(ctx.prim, c) });
+    let od = cells.map(|c| unsafe { at(ctx.old_diag, c) });
+    let lk = cells.map(|c| unsafe { at(ctx.links, c) });
+    let q0 = ctx.q0;
+    let q: [F4; 9] = [
+        lanes(&q0.sol),
+        lanes(&q0.mw),
+        lanes(&q0.hf),
+        lanes(&q0.sv[0]),
+        lanes(&q0.sv[1]),
+        lanes(&q0.wu[0]),
+        lanes(&q0.wu[1]),
+        lanes(&q0.fu[0]),
+        lanes(&q0.fu[1]),
+    ];
+    let area = lanes(&m.cell_area);
+    let alpha_c = lanes(ctx.alpha);
+    let tan_delta = lanes(&ctx.statics.tan_delta);
+    let perm = lanes(&ctx.statics.permeability_factor);
+    let gb = cells.map(|c| unsafe { *at(ctx.grad_b, c) });
+    let gb = [F4::new(gb.map(|g| g[0])), F4::new(gb.map(|g| g[1]))];
+    let p0_hm = F4::new(p0.map(|p| p.hm));
+    let p0_phi = F4::new(p0.map(|p| p.phi));
+    let p0_v = [F4::new(p0.map(|p| p.v[0])), F4::new(p0.map(|p| p.v[1]))];
+    let p0_u = [F4::new(p0.map(|p| p.u[0])), F4::new(p0.map(|p| p.u[1]))];
+    let p0_uf = [F4::new(p0.map(|p| p.uf[0])), F4::new(p0.map(|p| p.uf[1]))];
+    let od_p_e_mean = F4::new(od.map(|d| d.p_e_mean));
+    let od_p_e_b = F4::new(od.map(|d| d.p_e_b));
+
+    // --- gather of the edge fluxes (as in the scalar code, edge by edge)
+    let mut d = [zero; 9];
+    let mut f_col = [zero; 2];
+    let mut f_sol = [zero; 2];
+    let mut div_rel = zero;
+    let mut grad_pe = [zero; 2];
+    let mut limited = alpha_c.lt(one);
+    let pe_c = od_p_e_mean * p0_hm;
+    for k in 0..3 {
+        let r = lk.map(|l| unsafe { at(ctx.edge, l.edges[k] as usize) });
+        let nb = lk.map(|l| l.nb[k] as usize);
+        let first = lk.map(|l| l.is_first(k));
+        let side = first.map(|f| if f { 0 } else { 1 });
+        let alpha_nb = F4::new(nb.map(|c| unsafe { *at(ctx.alpha, c) }));
+        let pe_nb = F4::new(nb.map(|c| unsafe { at(ctx.old_diag, c).p_e_mean }));
+        let hm_nb = F4::new(nb.map(|c| unsafe { at(ctx.prim, c).hm }));
+        let n = [
+            F4::new(lk.map(|l| l.n[k][0])),
+            F4::new(lk.map(|l| l.n[k][1])),
+        ];
+        let s = F4::new(lk.map(|l| l.s[k]));
+        let boundary = M4::from_bools(lk.map(|l| l.boundary & (1 << k) != 0));
+        let r_rel = F4::new(r.map(|r| r.rel));
+        // relative flux, limited by its donor (the first cell of the edge if R > 0)
+        let donor_c = M4::from_bools(std::array::from_fn(|j| (r[j].rel > 0.0) == first[j]));
+        let a = donor_c.select(alpha_c, boundary.select(one, alpha_nb));
+        let rel = r_rel.ne(zero).select(a * r_rel, zero);
+        for (j, dj) in d.iter_mut().enumerate() {
+            let mut fj = F4::new(r.map(|r| r.q[j]));
+            if j == FLUX_HF {
+                fj = fj + rel;
+            }
+            *dj = *dj + s * fj;
+        }
+        div_rel = div_rel - s * rel;
+        let pc = F4::new(std::array::from_fn(|j| r[j].p_col + r[j].corr_col[side[j]]));
+        let ps = F4::new(std::array::from_fn(|j| r[j].p_sol + r[j].corr_sol[side[j]]));
+        f_col[0] = f_col[0] + s * pc * n[0];
+        f_col[1] = f_col[1] + s * pc * n[1];
+        f_sol[0] = f_sol[0] + s * ps * n[0];
+        f_sol[1] = f_sol[1] + s * ps * n[1];
+        let pe_e = half * (pe_c + pe_nb * hm_nb);
+        grad_pe[0] = grad_pe[0] - s * pe_e * n[0];
+        grad_pe[1] = grad_pe[1] - s * pe_e * n[1];
+    }
+    let inv = one / area;
+    let sol = q[0] + dt * (d[0] * inv);
+    let mut mw = q[1] + dt * (d[1] * inv);
+    let mut hf = q[2] + dt * (d[2] * inv);
+    let div_rel = div_rel * inv;
+    let (s0, w0, h0) = (q[0], q[1], q[2]);
+    let col0 = s0 + w0 + h0;
+    let col0_pos = col0.gt(zero);
+    let a_s = col0_pos.or_zero(F4::splat(ph.rho_ratio) * s0 / col0);
+    let a_w = col0_pos.or_zero(w0 / col0);
+    let a_f = col0_pos.or_zero(h0 / col0);
+    let mut sv = [zero; 2];
+    let mut wu = [zero; 2];
+    let mut fu = [zero; 2];
+    for k in 0..2 {
+        let fc = f_col[k] * inv;
+        sv[k] = q[3 + k] + dt * (d[3 + k] * inv + a_s * fc + f_sol[k] * inv);
+        wu[k] = q[5 + k] + dt * (d[5 + k] * inv + a_w * fc);
+        fu[k] = q[7 + k] + dt * (d[7 + k] * inv + a_f * fc);
+    }
+    let hm0 = p0_hm;
+    let hm_new = sol + mw;
+    // the scalar shallow-water branch (no mixture before or after): not a lane case
+    let mut fallback = hm_new.gt(dry).or(hm0.gt(dry)).not();
+
+    // --- explicit sources
+    sv[0] = sv[0] - dt * F4::splat(ph.reduced) * F4::splat(ph.g_t) * sol;
+    {
+        let fluid = one - p0_phi;
+        let (rho_s, rho_f) = (F4::splat(ph.rho_s), F4::splat(ph.rho_f));
+        for k in 0..2 {
+            let force = fluid * (grad_pe[k] * inv + od_p_e_b * gb[k]);
+            sv[k] = sv[k] + dt * force / rho_s;
+            wu[k] = wu[k] - dt * force / rho_f;
+        }
+    }
+
+    // --- dilatancy (implicit in φ) and the exchange with the top layer
+    let speed0 = (p0_v[0] * p0_v[0] + p0_v[1] * p0_v[1]).sqrt();
+    let factor = F4::splat(cl.shear_rate_factor);
+    let drho_g = F4::splat(ph.rho_s - ph.rho_f);
+    let g_n = F4::splat(ph.g_n);
+    let tiny = F4::splat(1e-12);
+    let eta_f = F4::splat(cl.eta_f);
+    // β and the (4.15) factor of a mixture of volumes (sol, mw): [`super::UpdateCtx::bed_material`]
+    let material = |mw: F4| -> (F4, F4, F4, F4) {
+        let hm = sol + mw;
+        let phi = hm.gt(zero).or_zero(sol / hm);
+        let fluid = one - phi;
+        let pore = mw.gt(tiny * hm).and(sol.gt(tiny * hm));
+        let beta = if ph.drag {
+            let kappa = perm
+                * match cl.permeability {
+                    PermeabilityLaw::KozenyCarman { grain_diameter } => {
+                        let dd = F4::splat(grain_diameter);
+                        fluid * fluid * fluid * dd * dd
+                            / (F4::splat(crate::closures::KOZENY_CARMAN_CONSTANT) * phi * phi)
+                    }
+                    law => {
+                        let p = phi.to_array();
+                        F4::new(std::array::from_fn(|j| law.permeability(p[j])))
+                    }
+                };
+            // (…).min(f64::MAX): MAX where NaN, as `f64::min`
+            pore.or_zero(F4::splat(f64::MAX).min_num(fluid * fluid * eta_f / kappa))
+        } else {
+            zero
+        };
+        let p_hydro = phi * drho_g * g_n * hm;
+        let two = F4::splat(2.0);
+        let excess = beta
+            .gt(zero)
+            .or_zero(beta * hm * hm / (two * (one - phi) * (one - phi)));
+        (phi, p_hydro, beta, excess)
+    };
+    let hm = sol + mw;
+    let gd = hm.gt(dry).or_zero(factor * speed0.abs() / hm);
+    let (phi, p_hydro, beta, excess) = material(mw);
+    let mut phi_new = phi;
+    let mut rate = zero;
+    let mut p_e_b = zero;
+    let mut tan_eff = tan_delta;
+    let kd = F4::splat(cl.dilatancy_k);
+    let phi_c_stat = F4::splat(cl.phi_c_stat);
+    let k2_eta = F4::splat(cl.k2) * eta_f;
+    if ph.dilatancy == Dilatancy::A {
+        let moving = gd.gt(zero).and(sol.gt(zero));
+        // closure (A) at γ̇ ≠ 0 ([`crate::closures::closure_a_bed_state`])
+        let ck = excess * kd * gd;
+        let a = p_hydro + ck * (phi - phi_c_stat);
+        let b = ck * F4::splat(cl.k2) * eta_f * gd;
+        let root = (a * a + F4::splat(4.0) * b).sqrt();
+        let p_s_b = a
+            .ge(zero)
+            .select(half * (a + root), F4::splat(2.0) * b / (root - a));
+        let phi_ceq = phi_c_stat - k2_eta * gd / p_s_b;
+        let tan_psi = kd * (phi - phi_ceq);
+        // φ_c^eq.max(min): min where NaN, as `f64::max`
+        let phi_c = F4::splat(ctx.params.min_critical_fraction).max_num(phi_ceq);
+        // [`super::implicit_fraction`]
+        let w = dt * (kd * gd) * phi;
+        let phi_c = phi_c.lt(zero).select(zero, phi_c);
+        let phi_c = phi_c.gt(one).select(one, phi_c);
+        let implicit = (phi + w * phi_c) / (one + w);
+        phi_new = moving.select(implicit, phi_new);
+        p_e_b = moving.select(p_hydro - p_s_b, p_e_b);
+        tan_eff = moving.select(tan_delta + tan_psi, tan_eff);
+        rate = moving.select(gd * tan_psi, rate);
+    }
+    let change = phi_new.ne(phi).and(phi_new.gt(zero));
+    let mut dmw = zero;
+    {
+        let target = sol / phi_new - sol;
+        let dm = target - mw;
+        let cap = dm.gt(hf);
+        let dm = cap.select(hf, dm);
+        limited = limited.or(change.and(cap));
+        dmw = change.select(dm, dmw);
+        mw = change.select(mw + dm, mw);
+        hf = change.select(hf - dm, hf);
+    }
+    let hm = sol + mw;
+    let phi = hm.gt(zero).or_zero(sol / hm);
+    let dil_rate = hm0.gt(zero).or_zero(dmw / (dt * hm0));
+    // --- interface momentum transfer −ρ_f V_f (u+u_f)/2, V_f = −h_mΦ − ∇·R
+    let v_f = dmw.neg() / dt - div_rel;
+    {
+        let top0 = h0.gt(dry);
+        for k in 0..2 {
+            let uf_ref = top0.select(p0_uf[k], p0_u[k]);
+            let t = dt * v_f * half * (p0_u[k] + uf_ref);
+            wu[k] = wu[k] - t;
+            fu[k] = fu[k] + t;
+        }
+    }
+    // --- implicit drag, fluid frictions, viscous and Coulomb friction
+    let has_solid = sol.gt(zero);
+    // no solid: the scalar "pore fluid alone" branch, not a lane case
+    fallback = fallback.or(has_solid.not());
+    fallback = fallback.or((F4::splat(ph.rho_s) * sol).gt(zero).not());
+    let (bed_p_e_b, bed_tan, bed_p_s_b, tau);
+    if ph.coulomb {
+        // the friction's material is that of the volumes after the dilatancy step (the
+        // scalar code reuses the material before it where mw is bitwise unchanged: the same
+        // values); at rest only its φ and hydrostatic pressure enter
+        let m_phi = phi;
+        let m_hydro = phi * drho_g * g_n * hm;
+        // the bed at rest ([`super::UpdateCtx::bed_closure`] at γ̇ = shear_rate(0, h_m))
+        let gd0 = hm.gt(dry).and(has_solid).or_zero(factor * zero / hm);
+        // a non-zero γ̇ at rest (h_m not finite) is not a lane case
+        fallback = fallback.or(gd0.ne(zero));
+        let (pe, te) = match ph.dilatancy {
+            Dilatancy::A => (zero, tan_delta + kd * (m_phi - phi_c_stat)),
+            _ => (zero, tan_delta),
+        };
+        bed_p_e_b = pe;
+        bed_tan = te;
+        bed_p_s_b = m_hydro - pe;
+        tau = bed_tan.max0() * bed_p_s_b.max0();
+    } else {
+        bed_p_e_b = p_e_b;
+        bed_tan = tan_eff;
+        bed_p_s_b = phi * drho_g * g_n * hm - p_e_b;
+        tau = zero;
+    }
+    let velocity_dependent = ph.coulomb && ph.dilatancy != Dilatancy::Off;
+    let (rho_s, rho_f) = (F4::splat(ph.rho_s), F4::splat(ph.rho_f));
+    let (ms, mwm, mf) = (rho_s * sol, rho_f * mw, rho_f * hf);
+    let a = dt * beta * hm;
+    let slip_i = {
+        let du = [p0_uf[0] - p0_u[0], p0_uf[1] - p0_u[1]];
+        (du[0] * du[0] + du[1] * du[1]).sqrt()
+    };
+    let speed_u = (p0_u[0] * p0_u[0] + p0_u[1] * p0_u[1]).sqrt();
+    let ki = hf
+        .gt(dry)
+        .or_zero(dt * coefficient4(ctx.params.k_i, ph.rho_f, slip_i));
+    let kb = dt * coefficient4(ctx.params.k_b, ph.rho_f, speed_u);
+    let cv = if ph.viscous {
+        hm.gt(dry).or_zero(
+            dt * F4::splat(cl.k1) * F4::splat(cl.eta_f) * F4::splat(cl.shear_rate_factor) / hm,
+        )
+    } else {
+        zero
+    };
+    let ps_star = [rho_s * sv[0], rho_s * sv[1]];
+    let pw_star = [rho_f * wu[0], rho_f * wu[1]];
+    let pf_star = [rho_f * fu[0], rho_f * fu[1]];
+    let kappa = if ph.infinite_ki {
+        mf
+    } else {
+        (mf + ki).gt(zero).or_zero(ki * mf / (mf + ki))
+    };
+    let mf_pos = mf.gt(zero);
+    let uf_star = [
+        mf_pos.or_zero(pf_star[0] / mf),
+        mf_pos.or_zero(pf_star[1] / mf),
+    ];
+    // u = v by an infinite a (the scalar mixture branch): not a lane case
+    fallback = fallback.or(ms
+        .gt(zero)
+        .and(mwm.gt(zero))
+        .and(a.abs().eq(F4::splat(f64::INFINITY))));
+    let dd = mwm + a + kappa + kb;
+    let dd_pos = dd.gt(zero);
+    let gain = dd_pos.or_zero(a * (mwm + kappa + kb) / dd);
+    let pw = [
+        dd_pos.or_zero(a * (pw_star[0] + kappa * uf_star[0]) / dd),
+        dd_pos.or_zero(a * (pw_star[1] + kappa * uf_star[1]) / dd),
+    ];
+    let mm = ms + gain + cv;
+    let p = [ps_star[0] + pw[0], ps_star[1] + pw[1]];
+    let impulse = dt * tau;
+    let mm_pos = mm.gt(zero);
+    let v: [F4; 2];
+    if velocity_dependent {
+        // [`super::below_threshold`]: held with a margin, else not a lane case
+        let both0 = p[0].eq(zero).and(p[1].eq(zero));
+        let n2 = p[0] * p[0] + p[1] * p[1];
+        let margin = n2
+            .gt(F4::splat(1e-290))
+            .and(n2.lt(F4::splat(1e290)))
+            .and((n2.sqrt() * F4::splat(1.0 + 1e-12)).lt(impulse));
+        let below = both0.and(zero.le(impulse)).or(both0.not().and(margin));
+        let held = mm_pos.not().or(below);
+        fallback = fallback.or(held.not());
+        v = [zero, zero];
+    } else {
+        // [`super::coulomb`]
+        let norm = (p[0] * p[0] + p[1] * p[1]).sqrt();
+        let stop = mm_pos.not().or(norm.le(impulse));
+        let f = (one - impulse / norm) / mm;
+        v = [stop.select(zero, p[0] * f), stop.select(zero, p[1] * f)];
+    }
+    let mut u = [zero; 2];
+    for k in 0..2 {
+        u[k] = dd_pos.select((pw_star[k] + kappa * uf_star[k] + a * v[k]) / dd, v[k]);
+    }
+    let mut uf = [zero; 2];
+    for k in 0..2 {
+        uf[k] = mf_pos.or_zero(if ph.infinite_ki {
+            u[k]
+        } else {
+            (pf_star[k] + ki * u[k]) / (mf + ki)
+        });
+    }
+    let keep_fu = if ph.infinite_ki {
+        M4::splat(false)
+    } else {
+        ki.eq(zero)
+    };
+    for k in 0..2 {
+        wu[k] = mw * u[k];
+        fu[k] = keep_fu.select(fu[k], hf * uf[k]);
+    }
+    sv = [sol * v[0], sol * v[1]];
+    let dt_inv_dmw = dmw / dt;
+    let dil = rate.ne(zero).select(rate, dil_rate);
+
+    // --- [`super::finish_cell`]: non-finite or negative thicknesses are not a lane case
+    let mut o = [sol, mw, hf, sv[0], sv[1], wu[0], wu[1], fu[0], fu[1]];
+    for x in &o {
+        fallback = fallback.or(x.is_finite().not());
+    }
+    for x in &o[..3] {
+        fallback = fallback.or(x.lt(zero));
+    }
+    let dry_m = (o[0] + o[1]).le(dry);
+    for x in &mut o[3..7] {
+        *x = dry_m.select(zero, *x);
+    }
+    let dry_f = o[2].le(dry);
+    for x in &mut o[7..9] {
+        *x = dry_f.select(zero, *x);
+    }
+    // --- [`super::shear_of`] of the new values
+    let shear = {
+        let (sol, mw, hf) = (o[0], o[1], o[2]);
+        let hm = sol + mw;
+        let absent = hm.le(dry).or(hf.le(dry));
+        let tiny = tiny * hm;
+        let (has_s, has_w) = (sol.gt(tiny), mw.gt(tiny));
+        let mut vv = [zero; 2];
+        let mut uu = [zero; 2];
+        for k in 0..2 {
+            let v0 = has_s.or_zero(o[3 + k] / sol);
+            let u0 = has_w.or_zero(o[5 + k] / mw);
+            vv[k] = has_s.select(v0, u0);
+            uu[k] = has_w.select(u0, vv[k]);
+        }
+        let uf = [o[7] / hf, o[8] / hf];
+        let (ms, mf) = (rho_s * sol, rho_f * mw);
+        let m1 = ms + mf;
+        let um = [
+            (ms * vv[0] + mf * uu[0]) / m1,
+            (ms * vv[1] + mf * uu[1]) / m1,
+        ];
+        let dv = [um[0] - uf[0], um[1] - uf[1]];
+        let d2 = dv[0] * dv[0] + dv[1] * dv[1];
+        let r = rho_f * hm / m1;
+        let denom = g_n * (one - r) * (hm + hf);
+        let f = denom.gt(zero).select(d2 / denom, F4::splat(f64::INFINITY));
+        absent.or(d2.eq(zero)).select(zero, f)
+    };
+
+    let o: [[f64; 4]; 9] = o.map(F4::to_array);
+    let (p_e_b, p_s_b, tan_eff, v_f, dil, hm_phi, shear) = (
+        bed_p_e_b.to_array(),
+        bed_p_s_b.to_array(),
+        bed_tan.to_array(),
+        v_f.to_array(),
+        dil.to_array(),
+        dt_inv_dmw.to_array(),
+        shear.to_array(),
+    );
+    let limited = limited.bits();
+    Cells4 {
+        o: std::array::from_fn(|j| std::array::from_fn(|i| o[i][j])),
+        diag: std::array::from_fn(|j| CellDiag {
+            p_e_b: p_e_b[j],
+            p_e_mean: 2.0 / 3.0 * p_e_b[j],
+            p_s_b: p_s_b[j],
+            tan_delta_eff: tan_eff[j],
+            v_f: v_f[j],
+            dilatancy: dil[j],
+            hm_phi: hm_phi[j],
+            limited: limited & (1 << j) != 0,
+        }),
+        shear,
+        fallback: fallback.bits(),
+    }
+}
