@@ -3651,6 +3651,200 @@ mod tests {
         assert_eq!(compared, 4 * 4 * 4000);
     }
 
+    /// The four-lane cell update ([`cell4`]) against the scalar [`UpdateCtx::finished_generic`]
+    /// on random cell states (random start-of-step volumes, momenta, edge records, limiter
+    /// factors and previous diagnostics on a real mesh), under six sets of physics (closure (A)
+    /// with Coulomb friction, no dilatancy, no Coulomb friction, the two-velocity member's
+    /// infinite k_i, constant k_i with a quadratic k_b, no viscous friction and the
+    /// Iverson–George permeability, the two-layer member without drag): every lane that
+    /// [`cell4::cells4`] does not hand back to the scalar code has bitwise the scalar new
+    /// values, diagnostics, shear number and no positivity flag. The lanes cover a solid held
+    /// by Coulomb friction, a moving solid, the dry-layer cleanup of either layer, the
+    /// exchange limit of the dilatancy step; the handed-back lanes include clipped states,
+    /// moving solids with a speed-dependent friction and cells whose mixture vanished.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn four_lane_cell_update_is_bitwise_the_scalar_one() {
+        if !detect_avx2() {
+            return;
+        }
+        let seed = std::cell::Cell::new(0x0bad_5eed_1234_5679_u64);
+        let rnd = || {
+            let mut x = seed.get();
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            seed.set(x);
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        // a value of one of a few kinds: exact zero, −0, below the dry depth, order `scale`
+        let pick = |scale: f64, neg: bool| -> f64 {
+            let k = rnd();
+            let x = if k < 0.1 {
+                0.0
+            } else if k < 0.12 {
+                -0.0
+            } else if k < 0.2 {
+                1e-7 * rnd()
+            } else {
+                scale * rnd()
+            };
+            if neg && rnd() < 0.5 {
+                -x
+            } else {
+                x
+            }
+        };
+        let mesh = dam_break_mesh(1500);
+        let n = mesh.n_cells();
+        let diag_bits = |d: &CellDiag| -> Vec<u64> {
+            let mut v: Vec<u64> = [
+                d.p_e_b,
+                d.p_e_mean,
+                d.p_s_b,
+                d.tan_delta_eff,
+                d.v_f,
+                d.dilatancy,
+                d.hm_phi,
+            ]
+            .iter()
+            .map(|x| x.to_bits())
+            .collect();
+            v.push(d.limited as u64);
+            v
+        };
+        // [lanes compared, handed back, held, moving, dry mixture, dry top, limited]
+        let mut count = [0usize; 7];
+        for variant in 0..6 {
+            let member = match variant {
+                3 => Member::TwoVelocity,
+                5 => Member::TwoLayer,
+                _ => Member::ThreeVelocity,
+            };
+            let base = two_phase_dam_break(&mesh, member, TwoPhaseLayers::Mixture, false).unwrap();
+            let mut params = base.params;
+            match variant {
+                1 => params.dilatancy = Dilatancy::Off,
+                2 => params.coulomb = false,
+                4 => {
+                    params.k_i = FluidFriction::Constant(3.0);
+                    params.k_b = FluidFriction::Quadratic(0.01);
+                    params.viscous_friction = false;
+                    params.closures.permeability =
+                        crate::closures::PermeabilityLaw::iverson_george(1e-9);
+                }
+                _ => {}
+            }
+            let mut s = TwoPhaseSolver::new(
+                &mesh,
+                base.statics.clone(),
+                params,
+                base.opts,
+                base.state.clone(),
+            )
+            .unwrap();
+            assert!(cell4::lanes_apply(&s.update_ctx(0.01)));
+            let dry = s.opts.dry_depth;
+            for round in 0..24 {
+                let dt = [0.002, 0.02, 0.1][round % 3];
+                for c in 0..n {
+                    let q = &mut s.q0;
+                    let two_layer = member == Member::TwoLayer;
+                    q.sol[c] = pick(0.6, false);
+                    q.mw[c] = if two_layer { 0.0 } else { pick(0.4, false) };
+                    q.hf[c] = pick(0.5, false);
+                    for k in 0..2 {
+                        let speed = if rnd() < 0.4 { 0.0 } else { 2.0 };
+                        q.sv[k][c] = q.sol[c] * pick(speed, true);
+                        q.wu[k][c] = q.mw[c] * pick(2.0, true);
+                        q.fu[k][c] = q.hf[c] * pick(2.0, true);
+                    }
+                    s.prim[c] = primitive(&s.q0, c, dry);
+                    if rnd() < 0.05 {
+                        // mixture at the start of the step that all but leaves the cell
+                        s.q0.sol[c] = 2e-7 * rnd();
+                        s.q0.mw[c] = 2e-7 * rnd();
+                        s.prim[c].hm = 0.01;
+                    }
+                    s.alpha[c] = if rnd() < 0.7 { 1.0 } else { rnd() };
+                    s.diag[c] = CellDiag {
+                        p_e_b: pick(500.0, true),
+                        p_e_mean: pick(300.0, true),
+                        ..Default::default()
+                    };
+                    s.statics.tan_delta[c] = if rnd() < 0.9 { 0.3 } else { pick(0.3, true) };
+                    s.statics.permeability_factor[c] = if rnd() < 0.8 { 1.0 } else { rnd() };
+                    s.near[c] = OCC_MATERIAL | OCC_MIXTURE;
+                }
+                let scale = [0.002, 0.02, 0.2][(round / 3) % 3];
+                for r in s.edge.iter_mut() {
+                    if rnd() < 0.3 {
+                        *r = EdgeRec::default();
+                        continue;
+                    }
+                    *r = EdgeRec {
+                        q: std::array::from_fn(|_| pick(scale, true)),
+                        rel: pick(scale, true),
+                        p_col: pick(10.0 * scale, true),
+                        corr_col: [pick(scale, true), pick(scale, true)],
+                        p_sol: pick(5.0 * scale, true),
+                        corr_sol: [pick(scale, true), pick(scale, true)],
+                        speed: 1.0,
+                    };
+                }
+                let ctx = s.update_ctx(dt);
+                for c in (0..n - 3).step_by(4) {
+                    // SAFETY: cells c..c + 4 exist; the CPU has AVX2 (checked above)
+                    let r = unsafe { cell4::cells4(&ctx, c) };
+                    for j in 0..4 {
+                        let mut raw = [0.0; 3];
+                        let (o, d, sh, fl) = ctx.finished_generic(c + j, &mut raw);
+                        if r.fallback & (1 << j) != 0 {
+                            count[1] += 1;
+                            continue;
+                        }
+                        let ob: Vec<u64> = o.iter().map(|x| x.to_bits()).collect();
+                        let lb: Vec<u64> = r.o[j].iter().map(|x| x.to_bits()).collect();
+                        assert!(
+                            ob == lb
+                                && diag_bits(&d) == diag_bits(&r.diag[j])
+                                && sh.to_bits() == r.shear[j].to_bits()
+                                && fl == 0,
+                            "variant {variant}, cell {}: lanes {:?} {:?} {} vs scalar {:?} {:?} {} flag {fl}",
+                            c + j,
+                            r.o[j],
+                            r.diag[j],
+                            r.shear[j],
+                            o,
+                            d,
+                            sh
+                        );
+                        count[0] += 1;
+                        if o[3] == 0.0 && o[4] == 0.0 && o[0] > dry {
+                            count[2] += 1;
+                        } else if o[3] != 0.0 {
+                            count[3] += 1;
+                        }
+                        if o[0] + o[1] <= dry {
+                            count[4] += 1;
+                        }
+                        if o[2] <= dry {
+                            count[5] += 1;
+                        }
+                        if d.limited && ctx.alpha[c + j] == 1.0 {
+                            count[6] += 1;
+                        }
+                    }
+                }
+            }
+        }
+        println!("four-lane cell update: [compared, handed back, held, moving, dry mixture, dry top, limited] = {count:?}");
+        assert!(count[0] >= 64_000, "{count:?}");
+        for (k, &x) in count.iter().enumerate().skip(1) {
+            assert!(x >= 100, "case {k} not covered: {count:?}");
+        }
+    }
+
     /// The half-dry and pure-water dam breaks (fronts running into dry cells, cells with and
     /// without mixture next to each other), on a tilted bumpy bed with open and wall
     /// boundaries and Manning friction on the top fluid, with the fast paths on and off (the
