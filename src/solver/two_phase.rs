@@ -2591,13 +2591,27 @@ impl UpdateCtx<'_> {
                 // one value per cell or edge ([`TwoPhaseSolver::check_lengths`]), and `LANES`
                 // is set only in the AVX2 copy of the loop
                 let r = unsafe { cell4::cells4(self, base + i) };
+                for (x, v) in [
+                    &mut *sol, &mut *mw, &mut *hf, &mut *sv0, &mut *sv1, &mut *wu0, &mut *wu1,
+                    &mut *fu0, &mut *fu1,
+                ]
+                .into_iter()
+                .zip(&r.o)
+                {
+                    x[i..i + 4].copy_from_slice(v);
+                }
+                shear[i..i + 4].copy_from_slice(&r.shear);
                 for j in 0..4 {
-                    let (o, d, sh, fl) = if r.fallback & (1 << j) != 0 {
-                        self.finished_generic(base + i + j, &mut raw[i + j])
-                    } else {
-                        (r.o[j], r.diag[j], r.shear[j], 0)
-                    };
+                    diag[i + j] = r.diag(j);
+                    flag[i + j] = 0;
+                }
+                // the lanes that left the lane case: the scalar update
+                let mut back = r.fallback;
+                while back != 0 {
+                    let j = back.trailing_zeros() as usize;
+                    back &= back - 1;
                     let k = i + j;
+                    let (o, d, sh, fl) = self.finished_generic(base + k, &mut raw[k]);
                     sol[k] = o[0];
                     mw[k] = o[1];
                     hf[k] = o[2];
@@ -3804,16 +3818,17 @@ mod tests {
                             continue;
                         }
                         let ob: Vec<u64> = o.iter().map(|x| x.to_bits()).collect();
-                        let lb: Vec<u64> = r.o[j].iter().map(|x| x.to_bits()).collect();
+                        let lo: [f64; 9] = std::array::from_fn(|i| r.o[i][j]);
+                        let lb: Vec<u64> = lo.iter().map(|x| x.to_bits()).collect();
                         assert!(
                             ob == lb
-                                && diag_bits(&d) == diag_bits(&r.diag[j])
+                                && diag_bits(&d) == diag_bits(&r.diag(j))
                                 && sh.to_bits() == r.shear[j].to_bits()
                                 && fl == 0,
                             "variant {variant}, cell {}: lanes {:?} {:?} {} vs scalar {:?} {:?} {} flag {fl}",
                             c + j,
-                            r.o[j],
-                            r.diag[j],
+                            lo,
+                            r.diag(j),
                             r.shear[j],
                             o,
                             d,

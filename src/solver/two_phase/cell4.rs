@@ -26,16 +26,38 @@ use super::edge4::{F4, M4};
 use super::{at, CellDiag, Dilatancy, FluidFriction, UpdateCtx, FLUX_HF};
 use crate::closures::PermeabilityLaw;
 
-/// The results of [`cells4`] for four consecutive cells.
+/// The results of [`cells4`] for four consecutive cells, lane j for cell c + j.
 pub(super) struct Cells4 {
-    /// the new conserved values (sol, mw, h_f, sv, wu, fu) after the dry-layer cleanup
-    pub(super) o: [[f64; 9]; 4],
-    /// the diagnostics
-    pub(super) diag: [CellDiag; 4],
+    /// the new conserved values (sol, mw, h_f, sv, wu, fu) after the dry-layer cleanup:
+    /// `o[i][j]` is value i of lane j
+    pub(super) o: [[f64; 4]; 9],
+    /// the diagnostics [`CellDiag::p_e_b`], [`CellDiag::p_s_b`], [`CellDiag::tan_delta_eff`],
+    /// [`CellDiag::v_f`], [`CellDiag::dilatancy`], [`CellDiag::hm_phi`] per lane
+    pub(super) diag: [[f64; 4]; 6],
+    /// bit j: [`CellDiag::limited`] of lane j
+    pub(super) limited: u8,
     /// the shear number F of the new values
     pub(super) shear: [f64; 4],
     /// bit j: lane j left the lane case; its results are not valid (take the scalar update)
     pub(super) fallback: u8,
+}
+
+impl Cells4 {
+    /// The diagnostics of lane `j`.
+    #[inline(always)]
+    pub(super) fn diag(&self, j: usize) -> CellDiag {
+        let d = &self.diag;
+        CellDiag {
+            p_e_b: d[0][j],
+            p_e_mean: 2.0 / 3.0 * d[0][j],
+            p_s_b: d[1][j],
+            tan_delta_eff: d[2][j],
+            v_f: d[3][j],
+            dilatancy: d[4][j],
+            hm_phi: d[5][j],
+            limited: self.limited & (1 << j) != 0,
+        }
+    }
 }
 
 /// Whether the physics of `ctx` is the lane case of [`cells4`] (the per-cell conditions are
@@ -457,30 +479,11 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
         absent.or(d2.eq(zero)).select(zero, f)
     };
 
-    let o: [[f64; 4]; 9] = o.map(F4::to_array);
-    let (p_e_b, p_s_b, tan_eff, v_f, dil, hm_phi, shear) = (
-        bed_p_e_b.to_array(),
-        bed_p_s_b.to_array(),
-        bed_tan.to_array(),
-        v_f.to_array(),
-        dil.to_array(),
-        dt_inv_dmw.to_array(),
-        shear.to_array(),
-    );
-    let limited = limited.bits();
     Cells4 {
-        o: std::array::from_fn(|j| std::array::from_fn(|i| o[i][j])),
-        diag: std::array::from_fn(|j| CellDiag {
-            p_e_b: p_e_b[j],
-            p_e_mean: 2.0 / 3.0 * p_e_b[j],
-            p_s_b: p_s_b[j],
-            tan_delta_eff: tan_eff[j],
-            v_f: v_f[j],
-            dilatancy: dil[j],
-            hm_phi: hm_phi[j],
-            limited: limited & (1 << j) != 0,
-        }),
-        shear,
+        o: F4::arrays(o),
+        diag: F4::arrays([bed_p_e_b, bed_p_s_b, bed_tan, v_f, dil, dt_inv_dmw]),
+        limited: limited.bits(),
+        shear: shear.to_array(),
         fallback: fallback.bits(),
     }
 }

@@ -55,6 +55,16 @@ impl F4 {
     pub(super) fn splat(x: f64) -> F4 {
         F4(unsafe { _mm256_set1_pd(x) })
     }
+    /// The lanes of each of `x` (a plain loop: `x.map(F4::to_array)` would call the
+    /// intrinsic out of line from the generic `map`, outside the AVX2 copy of the kernel).
+    #[inline(always)]
+    pub(super) fn arrays<const N: usize>(x: [F4; N]) -> [[f64; 4]; N] {
+        let mut a = [[0.0; 4]; N];
+        for (a, x) in a.iter_mut().zip(x) {
+            *a = x.to_array();
+        }
+        a
+    }
     #[inline(always)]
     pub(super) fn to_array(self) -> [f64; 4] {
         let mut a = [0.0; 4];
@@ -389,15 +399,15 @@ pub(super) fn edge_flux4(
             q[6] = mx.or_zero(m[1]);
         }
     }
-    let q: [[f64; 4]; 9] = q.map(F4::to_array);
+    let q: [[f64; 4]; 9] = F4::arrays(q);
     let (rel, p_col, p_sol, speed) = (
         rel.to_array(),
         p_col.to_array(),
         p_sol.to_array(),
         speed.to_array(),
     );
-    let corr_col = corr_col.map(F4::to_array);
-    let corr_sol = corr_sol.map(F4::to_array);
+    let corr_col = F4::arrays(corr_col);
+    let corr_sol = F4::arrays(corr_sol);
     let mut out = [EdgeRec::default(); 4];
     for (j, rec) in out.iter_mut().enumerate() {
         if empty[j] {
