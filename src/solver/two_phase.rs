@@ -3673,9 +3673,10 @@ mod tests {
     /// Iverson–George permeability, the two-layer member without drag): every lane that
     /// [`cell4::cells4`] does not hand back to the scalar code has bitwise the scalar new
     /// values, diagnostics, shear number and no positivity flag. The lanes cover a solid held
-    /// by Coulomb friction, a moving solid, the dry-layer cleanup of either layer, the
-    /// exchange limit of the dilatancy step; the handed-back lanes include clipped states,
-    /// moving solids with a speed-dependent friction and cells whose mixture vanished.
+    /// by Coulomb friction, a moving solid (with the speed-dependent friction of closure (A):
+    /// the lane regula falsi), the dry-layer cleanup of either layer, the exchange limit of
+    /// the dilatancy step; the handed-back lanes include clipped states and cells whose
+    /// mixture vanished or that hold no solid.
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn four_lane_cell_update_is_bitwise_the_scalar_one() {
@@ -3727,8 +3728,9 @@ mod tests {
             v.push(d.limited as u64);
             v
         };
-        // [lanes compared, handed back, held, moving, dry mixture, dry top, limited]
-        let mut count = [0usize; 7];
+        // [lanes compared, handed back, held, moving, dry mixture, dry top, limited, moving
+        // with the speed-dependent friction of closure (A)]
+        let mut count = [0usize; 8];
         for variant in 0..6 {
             let member = match variant {
                 3 => Member::TwoVelocity,
@@ -3839,6 +3841,9 @@ mod tests {
                             count[2] += 1;
                         } else if o[3] != 0.0 {
                             count[3] += 1;
+                            if s.phys.coulomb && s.phys.dilatancy == Dilatancy::A {
+                                count[7] += 1;
+                            }
                         }
                         if o[0] + o[1] <= dry {
                             count[4] += 1;
@@ -3853,7 +3858,10 @@ mod tests {
                 }
             }
         }
-        println!("four-lane cell update: [compared, handed back, held, moving, dry mixture, dry top, limited] = {count:?}");
+        println!(
+            "four-lane cell update: [compared, handed back, held, moving, dry mixture, \
+             dry top, limited, moving with closure (A)] = {count:?}"
+        );
         assert!(count[0] >= 64_000, "{count:?}");
         for (k, &x) in count.iter().enumerate().skip(1) {
             assert!(x >= 100, "case {k} not covered: {count:?}");

@@ -10,11 +10,12 @@
 //! diagnostics and the shear number are bitwise those of the scalar code.
 //!
 //! Only the common case runs on lanes: a fluid, finite drag, dilatancy off or closure (A),
-//! and, per cell, mixture before or after the step, solid present, the solid held by Coulomb
-//! friction with a margin or moving with a friction independent of its speed, no clipping,
-//! finite values. [`cells4`] returns a mask of the lanes that left that case (the shallow-water
-//! branch of a cell whose mixture vanished, no solid, an infinite drag, a moving solid whose
-//! friction depends on its speed (the regula falsi of the scalar code), a Coulomb near-tie, a
+//! and, per cell, mixture before or after the step, solid present, no clipping, finite
+//! values. The Coulomb step is the scalar one lane by lane: held with a margin, `hypot` for
+//! the others (near-ties included), and for a moving solid whose friction depends on its
+//! speed the scalar Illinois regula falsi, each lane frozen where its scalar loop stops
+//! ([`regula_falsi`]). [`cells4`] returns a mask of the lanes that left the lane case (the
+//! shallow-water branch of a cell whose mixture vanished, no solid, an infinite drag, a
 //! clipped or non-finite state, a shear rate at rest that is not zero): the caller replaces
 //! those lanes by the scalar update of their cells. Checked against the scalar update on many
 //! random cell states by the unit test `four_lane_cell_update_is_bitwise_the_scalar_one`.
@@ -99,7 +100,7 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
     let cells: [usize; 4] = [c, c + 1, c + 2, c + 3];
     // SAFETY (every `at` below): the caller's contract; the links index the solver's own
     // per-edge and per-cell arrays
-    let lanes = |x: &[f64]| F4::new(cells.map(|c| unsafe { *at(x, c) }));
+    let lanes = |x: &[f64]| unsafe { load4(x, cells) };
     let p0 = cells.map(|c| unsafe { at(ctx.prim, c) });
     let od = cells.map(|c| unsafe { at(ctx.old_diag, c) });
     let lk = cells.map(|c| unsafe { at(ctx.links, c) });
@@ -218,40 +219,10 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
     let g_n = F4::splat(ph.g_n);
     let tiny = F4::splat(1e-12);
     let eta_f = F4::splat(cl.eta_f);
-    // β and the (4.15) factor of a mixture of volumes (sol, mw): [`super::UpdateCtx::bed_material`]
-    let material = |mw: F4| -> (F4, F4, F4, F4) {
-        let hm = sol + mw;
-        let phi = hm.gt(zero).or_zero(sol / hm);
-        let fluid = one - phi;
-        let pore = mw.gt(tiny * hm).and(sol.gt(tiny * hm));
-        let beta = if ph.drag {
-            let kappa = perm
-                * match cl.permeability {
-                    PermeabilityLaw::KozenyCarman { grain_diameter } => {
-                        let dd = F4::splat(grain_diameter);
-                        fluid * fluid * fluid * dd * dd
-                            / (F4::splat(crate::closures::KOZENY_CARMAN_CONSTANT) * phi * phi)
-                    }
-                    law => {
-                        let p = phi.to_array();
-                        F4::new(std::array::from_fn(|j| law.permeability(p[j])))
-                    }
-                };
-            // (…).min(f64::MAX): MAX where NaN, as `f64::min`
-            pore.or_zero(F4::splat(f64::MAX).min_num(fluid * fluid * eta_f / kappa))
-        } else {
-            zero
-        };
-        let p_hydro = phi * drho_g * g_n * hm;
-        let two = F4::splat(2.0);
-        let excess = beta
-            .gt(zero)
-            .or_zero(beta * hm * hm / (two * (one - phi) * (one - phi)));
-        (phi, p_hydro, beta, excess)
-    };
+    // β and the (4.15) factor of the mixture ([`material4`])
     let hm = sol + mw;
     let gd = hm.gt(dry).or_zero(factor * speed0.abs() / hm);
-    let (phi, p_hydro, beta, excess) = material(mw);
+    let (phi, p_hydro, beta, excess) = material4(ctx, sol, mw, perm);
     let mut phi_new = phi;
     let mut rate = zero;
     let mut p_e_b = zero;
@@ -314,7 +285,7 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
     // no solid: the scalar "pore fluid alone" branch, not a lane case
     fallback = fallback.or(has_solid.not());
     fallback = fallback.or((F4::splat(ph.rho_s) * sol).gt(zero).not());
-    let (bed_p_e_b, bed_tan, bed_p_s_b, tau);
+    let (mut bed_p_e_b, mut bed_tan, mut bed_p_s_b, tau);
     if ph.coulomb {
         // the friction's material is that of the volumes after the dilatancy step (the
         // scalar code reuses the material before it where mw is bitwise unchanged: the same
@@ -390,7 +361,7 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
     let mm_pos = mm.gt(zero);
     let v: [F4; 2];
     if velocity_dependent {
-        // [`super::below_threshold`]: held with a margin, else not a lane case
+        // [`super::below_threshold`]: held with a margin
         let both0 = p[0].eq(zero).and(p[1].eq(zero));
         let n2 = p[0] * p[0] + p[1] * p[1];
         let margin = n2
@@ -399,8 +370,43 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
             .and((n2.sqrt() * F4::splat(1.0 + 1e-12)).lt(impulse));
         let below = both0.and(zero.le(impulse)).or(both0.not().and(margin));
         let held = mm_pos.not().or(below);
-        fallback = fallback.or(held.not());
-        v = [zero, zero];
+        let mut vv = [zero, zero];
+        if held.bits() != 0xf {
+            // |p| by `hypot` in the other lanes (as the scalar code), then the near-ties
+            let (pa, hb) = (F4::arrays(p), held.bits());
+            let pn = F4::new(std::array::from_fn(|j| {
+                if hb & (1 << j) != 0 {
+                    1.0
+                } else {
+                    pa[0][j].hypot(pa[1][j])
+                }
+            }));
+            let moving = held.not().and(pn.le(impulse).not());
+            if moving.bits() != 0 {
+                let (m_phi, m_hydro, _, m_excess) = material4(ctx, sol, mw, perm);
+                let (bf, s_new) = regula_falsi(&Friction {
+                    ctx,
+                    sheared: hm.gt(dry).and(has_solid),
+                    hm,
+                    phi: m_phi,
+                    p_hydro: m_hydro,
+                    excess: m_excess,
+                    tan_delta,
+                    mm,
+                    pn,
+                    impulse,
+                    moving,
+                });
+                bed_p_e_b = moving.select(bf[0], bed_p_e_b);
+                bed_tan = moving.select(bf[1], bed_tan);
+                bed_p_s_b = moving.select(bf[2], bed_p_s_b);
+                vv = [
+                    moving.or_zero(p[0] / pn * s_new),
+                    moving.or_zero(p[1] / pn * s_new),
+                ];
+            }
+        }
+        v = vv;
     } else {
         // [`super::coulomb`]
         let norm = (p[0] * p[0] + p[1] * p[1]).sqrt();
@@ -485,5 +491,158 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
         limited: limited.bits(),
         shear: shear.to_array(),
         fallback: fallback.bits(),
+    }
+}
+
+/// The moving lanes of the Coulomb step with a speed-dependent friction (closure (A)):
+/// the data of [`regula_falsi`].
+struct Friction<'c, 'a> {
+    ctx: &'c UpdateCtx<'a>,
+    /// γ̇ = shear_rate(s, h_m) applies (h_m > dry and solid present), h_m after the dilatancy step
+    sheared: M4,
+    hm: F4,
+    /// the friction's material ([`super::UpdateCtx::bed_material`]): φ, p_hydro, the (4.15)
+    /// factor, tan δ
+    phi: F4,
+    p_hydro: F4,
+    excess: F4,
+    tan_delta: F4,
+    /// the mass and the momentum norm |P| (`hypot`) of the solid's implicit step
+    mm: F4,
+    pn: F4,
+    /// dt τ(0), the friction impulse at rest
+    impulse: F4,
+    /// the lanes that move (the others' results are not used)
+    moving: M4,
+}
+
+impl Friction<'_, '_> {
+    /// [`super::UpdateCtx::bed_closure`] (closure (A)) at speed s: (p_e|b, tan δ_eff, p_s|b).
+    #[inline(always)]
+    fn bed_at(&self, s: F4) -> [F4; 3] {
+        let cl = &self.ctx.params.closures;
+        let (zero, half) = (F4::splat(0.0), F4::splat(0.5));
+        let gd = self
+            .sheared
+            .or_zero(F4::splat(cl.shear_rate_factor) * s.abs() / self.hm);
+        let kd = F4::splat(cl.dilatancy_k);
+        let phi_c_stat = F4::splat(cl.phi_c_stat);
+        let eta_f = F4::splat(cl.eta_f);
+        let (phi, p_hydro) = (self.phi, self.p_hydro);
+        // [`crate::closures::closure_a_bed_state`]
+        let ck = self.excess * kd * gd;
+        let a = p_hydro + ck * (phi - phi_c_stat);
+        let b = ck * F4::splat(cl.k2) * eta_f * gd;
+        let root = (a * a + F4::splat(4.0) * b).sqrt();
+        let p_s_b = a
+            .ge(zero)
+            .select(half * (a + root), F4::splat(2.0) * b / (root - a));
+        let phi_ceq = phi_c_stat - F4::splat(cl.k2) * eta_f * gd / p_s_b;
+        let at_rest = gd.eq(zero);
+        let tan_psi = kd * (phi - at_rest.select(phi_c_stat, phi_ceq));
+        let p_e_b = at_rest.select(zero, p_hydro - p_s_b);
+        [p_e_b, self.tan_delta + tan_psi, p_hydro - p_e_b]
+    }
+
+    /// The function of the root search: M s + dt τ(s) − |P|, and the closure at s.
+    #[inline(always)]
+    fn f(&self, s: F4) -> (F4, [F4; 3]) {
+        let b = self.bed_at(s);
+        let dt = F4::splat(self.ctx.dt);
+        (self.mm * s + dt * (b[1].max0() * b[2].max0()) - self.pn, b)
+    }
+}
+
+/// The end-of-step speed s of the moving lanes, root of M s + dt τ(s) − |P| by the Illinois
+/// regula falsi of the scalar `solve_v` in [`super::UpdateCtx::cell`] (each lane the scalar
+/// iterations, frozen where the scalar loop breaks), and the bed closure (p_e|b, tan δ_eff,
+/// p_s|b) at that speed.
+#[inline(always)]
+fn regula_falsi(fr: &Friction<'_, '_>) -> ([F4; 3], F4) {
+    let (zero, half) = (F4::splat(0.0), F4::splat(0.5));
+    let pn = fr.pn;
+    let (mut lo, mut hi) = (zero, pn / fr.mm);
+    let (mut f_lo, mut f_hi) = (fr.impulse - pn, fr.f(hi).0);
+    let mut s_new = hi;
+    let mut active = fr.moving.and(f_hi.gt(zero));
+    // the scalar `side`: −1 and +1
+    let (mut side_lo, mut side_hi) = (M4::splat(false), M4::splat(false));
+    let tol_f = F4::splat(1e-13) * pn;
+    let mut iterations = 0;
+    while active.bits() != 0 && iterations < 100 {
+        iterations += 1;
+        let s_try = (lo * f_hi - hi * f_lo) / (f_hi - f_lo);
+        s_new = active.select(s_try, s_new);
+        let fs = fr.f(s_try).0;
+        let done = fs.abs().le(tol_f).or((hi - lo).le(F4::splat(1e-14) * hi));
+        let go = active.and(done.not());
+        let neg = fs.lt(zero);
+        let (go_lo, go_hi) = (go.and(neg), go.and(neg.not()));
+        lo = go_lo.select(s_try, lo);
+        f_lo = go_lo.select(fs, f_lo);
+        f_hi = go_lo.and(side_lo).select(f_hi * half, f_hi);
+        hi = go_hi.select(s_try, hi);
+        f_hi = go_hi.select(fs, f_hi);
+        f_lo = go_hi.and(side_hi).select(f_lo * half, f_lo);
+        side_lo = go_lo.or(side_lo.and(go_hi.not()));
+        side_hi = go_hi.or(side_hi.and(go_lo.not()));
+        active = go;
+    }
+    (fr.f(s_new).1, s_new)
+}
+
+/// [`super::UpdateCtx::bed_material`] per lane for the volumes (sol, mw) and the permeability
+/// factors `perm`: (φ, p_hydro, β, the (4.15) factor). A function, not a closure, so that it
+/// is inlined into the AVX2 kernel wherever it is used.
+#[inline(always)]
+fn material4(ctx: &UpdateCtx<'_>, sol: F4, mw: F4, perm: F4) -> (F4, F4, F4, F4) {
+    let ph = &ctx.ph;
+    let cl = &ctx.params.closures;
+    let (zero, one) = (F4::splat(0.0), F4::splat(1.0));
+    let tiny = F4::splat(1e-12);
+    let hm = sol + mw;
+    let phi = hm.gt(zero).or_zero(sol / hm);
+    let fluid = one - phi;
+    let pore = mw.gt(tiny * hm).and(sol.gt(tiny * hm));
+    let beta = if ph.drag {
+        let kappa = perm
+            * match cl.permeability {
+                PermeabilityLaw::KozenyCarman { grain_diameter } => {
+                    let dd = F4::splat(grain_diameter);
+                    fluid * fluid * fluid * dd * dd
+                        / (F4::splat(crate::closures::KOZENY_CARMAN_CONSTANT) * phi * phi)
+                }
+                law => {
+                    let p = phi.to_array();
+                    F4::new(std::array::from_fn(|j| law.permeability(p[j])))
+                }
+            };
+        // (…).min(f64::MAX): MAX where NaN, as `f64::min`
+        pore.or_zero(F4::splat(f64::MAX).min_num(fluid * fluid * F4::splat(cl.eta_f) / kappa))
+    } else {
+        zero
+    };
+    let p_hydro = phi * F4::splat(ph.rho_s - ph.rho_f) * F4::splat(ph.g_n) * hm;
+    let two = F4::splat(2.0);
+    let excess = beta
+        .gt(zero)
+        .or_zero(beta * hm * hm / (two * (one - phi) * (one - phi)));
+    (phi, p_hydro, beta, excess)
+}
+
+/// `x` at four cells as lanes (a function, not a closure: inlined into the AVX2 kernel).
+///
+/// # Safety
+/// Every index of `cells` is below `x.len()`.
+#[inline(always)]
+unsafe fn load4(x: &[f64], cells: [usize; 4]) -> F4 {
+    // SAFETY: the caller's contract
+    unsafe {
+        F4::new([
+            *at(x, cells[0]),
+            *at(x, cells[1]),
+            *at(x, cells[2]),
+            *at(x, cells[3]),
+        ])
     }
 }
