@@ -626,14 +626,16 @@ impl CellLink {
 /// Per-edge record (each flux computed once). Scalars along the edge normal; momentum
 /// fluxes in world axes.
 #[derive(Debug, Clone, Copy, Default)]
+#[repr(C)]
 struct EdgeRec {
+    /// relative pore-fluid flux R (to the top layer), before limiting (first, next to the
+    /// top-fluid volume flux: the exchange limiter reads only these two)
+    rel: f64,
     /// the fluxes of the nine conserved values, in the order of the state (and of the
     /// gather, which adds them as one vector): solid volume, pore-fluid volume carried with
     /// the solid velocity, top-fluid volume, then the advective momentum fluxes of the solid,
     /// the pore fluid and the top fluid (x, y each)
     q: [f64; 9],
-    /// relative pore-fluid flux R (to the top layer), before limiting
-    rel: f64,
     /// column pressure g'H*²/2 and side corrections
     p_col: f64,
     corr_col: [f64; 2],
@@ -727,7 +729,8 @@ pub struct TwoPhaseSolver<'m> {
     new_diag: Vec<CellDiag>,
     /// F of the attempt in progress (becomes `shear_number` when the step is accepted)
     new_shear: Vec<f64>,
-    /// per cell: [`FINISH_CLIPPED`] / [`FINISH_BAD`] of the attempt in progress
+    /// per cell: [`FINISH_CLIPPED`] / [`FINISH_BAD`] / [`FINISH_LIMITED`] of the attempt in
+    /// progress
     finish_flag: Vec<u8>,
     /// per cell: the values (sol, mw, h_f) before clipping, written where the flag is set
     unclipped: Vec<[f64; 3]>,
@@ -739,6 +742,9 @@ pub struct TwoPhaseSolver<'m> {
     edge_min_area: Vec<f64>,
     /// static per-cell connectivity of the gathers
     links: Vec<CellLink>,
+    /// static per-cell cells across the three edges (`links[c].nb`, compact for the
+    /// neighbourhood-occupancy pass)
+    neighbours: Vec<[u32; 3]>,
     /// static per-edge distance of the granular-rest test ([`EdgeFriction::dist`])
     edge_dist: Vec<f64>,
     /// occupancy bits ([`OCC_MATERIAL`], [`OCC_MIXTURE`]) of each cell at the start of the step
@@ -932,6 +938,7 @@ impl<'m> TwoPhaseSolver<'m> {
                 })
                 .collect(),
             links: (0..n).map(|c| CellLink::of(mesh, c)).collect(),
+            neighbours: (0..n).map(|c| CellLink::of(mesh, c).nb).collect(),
             edge_dist: (0..mesh.n_edges())
                 .map(|e| {
                     let a = mesh.edge_cells[e][0] as usize;
@@ -1287,8 +1294,9 @@ impl<'m> TwoPhaseSolver<'m> {
             }
         }
         std::mem::swap(&mut self.diag, &mut self.new_diag);
-        for (c, d) in self.exchange_limit_count.iter_mut().zip(&self.diag) {
-            *c += d.limited as u32;
+        // the accepted attempt's cell update flagged the limited cells ([`CellDiag::limited`])
+        for (c, f) in self.exchange_limit_count.iter_mut().zip(&self.finish_flag) {
+            *c += (f & FINISH_LIMITED != 0) as u32;
         }
         self.shear_pass();
         self.time += dt;
@@ -1314,7 +1322,15 @@ impl<'m> TwoPhaseSolver<'m> {
     fn finish_positivity(&mut self, flags: u8, dt: f64) -> Result<(), (usize, String)> {
         if flags & FINISH_BAD != 0 {
             self.update_cells_raw(dt);
-            return self.check_and_clean();
+            let r = self.check_and_clean();
+            if r.is_ok() {
+                // (the serial check accepts what [`finish_cell`] rejected only if the two
+                // checks differed) the limited flags of the diagnostics, as counted
+                for (f, d) in self.finish_flag.iter_mut().zip(&self.new_diag) {
+                    *f = *f & !FINISH_LIMITED | d.limited as u8 * FINISH_LIMITED;
+                }
+            }
+            return r;
         }
         if flags & FINISH_CLIPPED != 0 {
             let a = &self.mesh.cell_area;
@@ -1395,9 +1411,9 @@ impl<'m> TwoPhaseSolver<'m> {
         } else {
             f(0, &mut self.prim, &mut self.occ);
         }
-        let (occ, links) = (&self.occ, &self.links);
+        let (occ, neighbours) = (&self.occ, &self.neighbours);
         let g = |(c, x): (usize, &mut u8)| {
-            let nb = links[c].nb;
+            let nb = neighbours[c];
             // SAFETY: the links index cells of the mesh; `occ` has one value per cell
             *x = occ[c]
                 | unsafe {
@@ -1746,6 +1762,9 @@ fn edge_rate(l: f64, speed: f64, min_area: f64) -> f64 {
 const FINISH_CLIPPED: u8 = 1;
 /// [`finish_cell`]: a non-finite value or a thickness negative beyond round-off.
 const FINISH_BAD: u8 = 2;
+/// Per-cell flag of the cell update (not of [`finish_cell`]): the exchange was limited
+/// ([`CellDiag::limited`]), for the step's count.
+const FINISH_LIMITED: u8 = 4;
 
 /// The per-cell part of [`TwoPhaseSolver::check_and_clean`] on the new values `o` of a cell
 /// whose start-of-step column was `col0`: round-off negative thicknesses set to zero (their
@@ -2255,7 +2274,7 @@ impl<'a> EdgeCtx<'a> {
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
     fn run_lanes(&self, base: usize, out: &mut [EdgeRec]) -> f64 {
-        use edge4::{edge_flux4, Side4, F4};
+        use edge4::{edge_flux4, Side4, F4, M4};
 
         let ph = self.ph;
         let (prim, bed, tilt, occ) = (self.prim, self.bed, self.tilt, self.occ);
@@ -2267,6 +2286,7 @@ impl<'a> EdgeCtx<'a> {
             dist,
         } = self.slices(base, out.len());
         let mut rate: f64 = 0.0;
+        let mut rate4 = F4::splat(0.0);
         let len = out.len();
         let mut start = 0;
         if ph.fast_paths {
@@ -2305,7 +2325,7 @@ impl<'a> EdgeCtx<'a> {
                         0.0
                     }
                 }));
-                let recs = edge_flux4(
+                let (recs, speed) = edge_flux4(
                     &ph,
                     [
                         F4::new(std::array::from_fn(|j| normals[i + j][0])),
@@ -2318,14 +2338,19 @@ impl<'a> EdgeCtx<'a> {
                     (tan_delta, F4::new(std::array::from_fn(|j| dist[i + j]))),
                     empty,
                 );
-                for (j, rec) in recs.into_iter().enumerate() {
-                    if !empty[j] {
-                        rate = rate.max(edge_rate(lengths[i + j], rec.speed, min_area[i + j]));
-                    }
-                    out[i + j] = rec;
-                }
+                // [`edge_rate`] per lane; the running maximum per lane (max is exact and the
+                // rates are ≥ +0 or NaN, so the maximum over the lanes at the end is that of
+                // the scalar loop)
+                let x = F4::splat(3.0) * (F4::new(std::array::from_fn(|j| lengths[i + j])) * speed)
+                    / F4::new(std::array::from_fn(|j| min_area[i + j]));
+                let counted = M4::from_bools(empty).not().and(x.eq(x));
+                rate4 = counted.select(rate4.max_num(x), rate4);
+                out[i..i + 4].copy_from_slice(&recs);
                 start += 4;
             }
+        }
+        for x in rate4.to_array() {
+            rate = rate.max(x);
         }
         rate.max(self.run_generic(base, out, start))
     }
@@ -2603,7 +2628,7 @@ impl UpdateCtx<'_> {
                 shear[i..i + 4].copy_from_slice(&r.shear);
                 for j in 0..4 {
                     diag[i + j] = r.diag(j);
-                    flag[i + j] = 0;
+                    flag[i + j] = (r.limited >> j & 1) * FINISH_LIMITED;
                 }
                 // the lanes that left the lane case: the scalar update
                 let mut back = r.fallback;
@@ -2660,7 +2685,8 @@ impl UpdateCtx<'_> {
         }
         let (mut o, diag) = self.cell(c);
         let q0 = self.q0;
-        let flag = finish_cell(&mut o, q0.sol[c] + q0.mw[c] + q0.hf[c], dry, raw);
+        let flag = finish_cell(&mut o, q0.sol[c] + q0.mw[c] + q0.hf[c], dry, raw)
+            | diag.limited as u8 * FINISH_LIMITED;
         let shear = if ph.has_fluid {
             shear_of(&o, ph, dry)
         } else {
@@ -3616,7 +3642,7 @@ mod tests {
                     let empty: [bool; 4] =
                         std::array::from_fn(|j| l[j].is_empty() && r[j].is_empty());
                     let lanes = F4::new;
-                    let recs = edge_flux4(
+                    let (recs, _) = edge_flux4(
                         &ph,
                         [
                             lanes(std::array::from_fn(|j| nrm[j][0])),
@@ -3826,7 +3852,7 @@ mod tests {
                             ob == lb
                                 && diag_bits(&d) == diag_bits(&r.diag(j))
                                 && sh.to_bits() == r.shear[j].to_bits()
-                                && fl == 0,
+                                && fl == d.limited as u8 * FINISH_LIMITED,
                             "variant {variant}, cell {}: lanes {:?} {:?} {} vs scalar {:?} {:?} {} flag {fl}",
                             c + j,
                             lo,

@@ -271,7 +271,8 @@ fn column_wave_speeds4(hl: F4, hr: F4, cl: F4, cr: F4, ul: F4, ur: F4) -> (F4, F
 
 /// The four records of [`super::edge_flux`] (general path) of the edges with normals `n`,
 /// sides `l`, `r`, beds `b*` and tilts `t*`, Coulomb data `tan_delta`, `dist`; `empty`
-/// lanes (no material on either side) get the empty record.
+/// lanes (no material on either side) get the empty record; with them, the wave speeds of
+/// the records as lanes.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub(super) fn edge_flux4(
@@ -283,7 +284,7 @@ pub(super) fn edge_flux4(
     (br, tr): (F4, F4),
     (tan_delta, dist): (F4, F4),
     empty: [bool; 4],
-) -> [EdgeRec; 4] {
+) -> ([EdgeRec; 4], F4) {
     let zero = F4::splat(0.0);
     let half = F4::splat(0.5);
     let one = F4::splat(1.0);
@@ -400,6 +401,7 @@ pub(super) fn edge_flux4(
         }
     }
     let q: [[f64; 4]; 9] = F4::arrays(q);
+    let speed4 = speed;
     let (rel, p_col, p_sol, speed) = (
         rel.to_array(),
         p_col.to_array(),
@@ -425,5 +427,5 @@ pub(super) fn edge_flux4(
             speed: speed[j],
         };
     }
-    out
+    (out, speed4)
 }
