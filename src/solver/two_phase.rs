@@ -742,6 +742,8 @@ pub struct TwoPhaseSolver<'m> {
     edge_min_area: Vec<f64>,
     /// static per-cell connectivity of the gathers
     links: Vec<CellLink>,
+    /// static per-cell 1/|T|
+    inv_area: Vec<f64>,
     /// static per-cell cells across the three edges (`links[c].nb`, compact for the
     /// neighbourhood-occupancy pass)
     neighbours: Vec<[u32; 3]>,
@@ -939,6 +941,7 @@ impl<'m> TwoPhaseSolver<'m> {
                 .collect(),
             links: (0..n).map(|c| CellLink::of(mesh, c)).collect(),
             neighbours: (0..n).map(|c| CellLink::of(mesh, c).nb).collect(),
+            inv_area: mesh.cell_area.iter().map(|&a| 1.0 / a).collect(),
             edge_dist: (0..mesh.n_edges())
                 .map(|e| {
                     let a = mesh.edge_cells[e][0] as usize;
@@ -1352,6 +1355,7 @@ impl<'m> TwoPhaseSolver<'m> {
     fn update_ctx(&self, dt: f64) -> UpdateCtx<'_> {
         UpdateCtx {
             m: self.mesh,
+            inv_area: &self.inv_area,
             links: &self.links,
             near: &self.near,
             edge: &self.edge,
@@ -1560,6 +1564,7 @@ impl<'m> TwoPhaseSolver<'m> {
     fn update_cells(&mut self, dt: f64) -> u8 {
         let ctx = UpdateCtx {
             m: self.mesh,
+            inv_area: &self.inv_area,
             links: &self.links,
             near: &self.near,
             edge: &self.edge,
@@ -2418,6 +2423,8 @@ struct CellsOut<'s> {
 /// Read-only context of the per-cell update.
 struct UpdateCtx<'a> {
     m: &'a Mesh,
+    /// 1/|T| per cell
+    inv_area: &'a [f64],
     links: &'a [CellLink],
     near: &'a [u8],
     edge: &'a [EdgeRec],
@@ -3796,7 +3803,13 @@ mod tests {
                     q.mw[c] = if two_layer { 0.0 } else { pick(0.4, false) };
                     q.hf[c] = pick(0.5, false);
                     for k in 0..2 {
-                        let speed = if rnd() < 0.4 { 0.0 } else { 2.0 };
+                        // every fourth round: solids at rest in every cell (whole chunks
+                        // without closure (A) and exchange, which the lanes skip)
+                        let speed = if round % 4 == 3 || rnd() < 0.4 {
+                            0.0
+                        } else {
+                            2.0
+                        };
                         q.sv[k][c] = q.sol[c] * pick(speed, true);
                         q.wu[k][c] = q.mw[c] * pick(2.0, true);
                         q.fu[k][c] = q.hf[c] * pick(2.0, true);

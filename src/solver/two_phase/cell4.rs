@@ -91,7 +91,6 @@ fn coefficient4(f: FluidFriction, rho_f: f64, slip: F4) -> F4 {
 pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
     let ph = &ctx.ph;
     let cl = &ctx.params.closures;
-    let m = ctx.m;
     let dry = F4::splat(ctx.dry);
     let dt = F4::splat(ctx.dt);
     let zero = F4::splat(0.0);
@@ -116,7 +115,6 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
         lanes(&q0.fu[0]),
         lanes(&q0.fu[1]),
     ];
-    let area = lanes(&m.cell_area);
     let alpha_c = lanes(ctx.alpha);
     let tan_delta = lanes(&ctx.statics.tan_delta);
     let perm = lanes(&ctx.statics.permeability_factor);
@@ -175,7 +173,8 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
         grad_pe[0] = grad_pe[0] - s * pe_e * n[0];
         grad_pe[1] = grad_pe[1] - s * pe_e * n[1];
     }
-    let inv = one / area;
+    // 1/|T| (precomputed: the same value as the scalar 1.0 / area)
+    let inv = lanes(ctx.inv_area);
     let sol = q[0] + dt * (d[0] * inv);
     let mut mw = q[1] + dt * (d[1] * inv);
     let mut hf = q[2] + dt * (d[2] * inv);
@@ -230,8 +229,10 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
     let kd = F4::splat(cl.dilatancy_k);
     let phi_c_stat = F4::splat(cl.phi_c_stat);
     let k2_eta = F4::splat(cl.k2) * eta_f;
-    if ph.dilatancy == Dilatancy::A {
-        let moving = gd.gt(zero).and(sol.gt(zero));
+    let moving = gd.gt(zero).and(sol.gt(zero));
+    // (the divisions of this block, of the exchange below and of the Coulomb step are the
+    // bottleneck of the lanes: skipped where no lane needs them)
+    if ph.dilatancy == Dilatancy::A && moving.bits() != 0 {
         // closure (A) at γ̇ ≠ 0 ([`crate::closures::closure_a_bed_state`])
         let ck = excess * kd * gd;
         let a = p_hydro + ck * (phi - phi_c_stat);
@@ -255,22 +256,33 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
         rate = moving.select(gd * tan_psi, rate);
     }
     let change = phi_new.ne(phi).and(phi_new.gt(zero));
-    let mut dmw = zero;
-    {
+    let (phi_after, dil_rate, hm_phi, v_f);
+    if change.bits() != 0 || !(ctx.dt > 0.0 && ctx.dt.is_finite()) {
         let target = sol / phi_new - sol;
         let dm = target - mw;
         let cap = dm.gt(hf);
         let dm = cap.select(hf, dm);
         limited = limited.or(change.and(cap));
-        dmw = change.select(dm, dmw);
+        let dmw = change.or_zero(dm);
         mw = change.select(mw + dm, mw);
         hf = change.select(hf - dm, hf);
+        let hm = sol + mw;
+        phi_after = hm.gt(zero).or_zero(sol / hm);
+        dil_rate = hm0.gt(zero).or_zero(dmw / (dt * hm0));
+        hm_phi = dmw / dt;
+        // −dmw/dt of the scalar code: the same bits as −(dmw/dt)
+        v_f = hm_phi.neg() - div_rel;
+    } else {
+        // no exchange in any lane: dmw = +0, mw and φ unchanged, +0/(dt h_m0) = +0 where
+        // dt h_m0 > 0 (other lanes to the scalar code), +0/dt = +0
+        phi_after = phi;
+        fallback = fallback.or(hm0.gt(zero).and((dt * hm0).gt(zero).not()));
+        dil_rate = zero;
+        hm_phi = zero;
+        v_f = F4::splat(-0.0) - div_rel;
     }
-    let hm = sol + mw;
-    let phi = hm.gt(zero).or_zero(sol / hm);
-    let dil_rate = hm0.gt(zero).or_zero(dmw / (dt * hm0));
+    let (hm, phi) = (sol + mw, phi_after);
     // --- interface momentum transfer −ρ_f V_f (u+u_f)/2, V_f = −h_mΦ − ∇·R
-    let v_f = dmw.neg() / dt - div_rel;
     {
         let top0 = h0.gt(dry);
         for k in 0..2 {
@@ -293,7 +305,12 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
         let m_phi = phi;
         let m_hydro = phi * drho_g * g_n * hm;
         // the bed at rest ([`super::UpdateCtx::bed_closure`] at γ̇ = shear_rate(0, h_m))
-        let gd0 = hm.gt(dry).and(has_solid).or_zero(factor * zero / hm);
+        let gd0 = if ctx.dry >= 0.0 {
+            // (+0)/h_m with h_m > dry ≥ 0 is +0
+            zero
+        } else {
+            hm.gt(dry).and(has_solid).or_zero(factor * zero / hm)
+        };
         // a non-zero γ̇ at rest (h_m not finite) is not a lane case
         fallback = fallback.or(gd0.ne(zero));
         let (pe, te) = match ph.dilatancy {
@@ -436,7 +453,6 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
         fu[k] = keep_fu.select(fu[k], hf * uf[k]);
     }
     sv = [sol * v[0], sol * v[1]];
-    let dt_inv_dmw = dmw / dt;
     let dil = rate.ne(zero).select(rate, dil_rate);
 
     // --- [`super::finish_cell`]: non-finite or negative thicknesses are not a lane case
@@ -487,7 +503,7 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
 
     Cells4 {
         o: F4::arrays(o),
-        diag: F4::arrays([bed_p_e_b, bed_p_s_b, bed_tan, v_f, dil, dt_inv_dmw]),
+        diag: F4::arrays([bed_p_e_b, bed_p_s_b, bed_tan, v_f, dil, hm_phi]),
         limited: limited.bits(),
         shear: shear.to_array(),
         fallback: fallback.bits(),
