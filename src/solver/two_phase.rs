@@ -3762,8 +3762,8 @@ mod tests {
             v
         };
         // [lanes compared, handed back, held, moving, dry mixture, dry top, limited, moving
-        // with the speed-dependent friction of closure (A)]
-        let mut count = [0usize; 8];
+        // with the speed-dependent friction of closure (A), chunks of four held lanes]
+        let mut count = [0usize; 9];
         for variant in 0..6 {
             let member = match variant {
                 3 => Member::TwoVelocity,
@@ -3800,19 +3800,24 @@ mod tests {
                     let q = &mut s.q0;
                     let two_layer = member == Member::TwoLayer;
                     q.sol[c] = pick(0.6, false);
-                    q.mw[c] = if two_layer { 0.0 } else { pick(0.4, false) };
+                    // at-rest rounds: a dense packing (φ ≈ 0.6) without excess pressure, held
+                    let at_rest = round % 4 == 3;
+                    q.mw[c] = if two_layer {
+                        0.0
+                    } else if at_rest {
+                        0.66 * q.sol[c]
+                    } else {
+                        pick(0.4, false)
+                    };
                     q.hf[c] = pick(0.5, false);
                     for k in 0..2 {
                         // every fourth round: solids at rest in every cell (whole chunks
                         // without closure (A) and exchange, which the lanes skip)
-                        let speed = if round % 4 == 3 || rnd() < 0.4 {
-                            0.0
-                        } else {
-                            2.0
-                        };
+                        let speed = if at_rest || rnd() < 0.4 { 0.0 } else { 2.0 };
+                        let fluid = if at_rest { 0.0 } else { 2.0 };
                         q.sv[k][c] = q.sol[c] * pick(speed, true);
-                        q.wu[k][c] = q.mw[c] * pick(2.0, true);
-                        q.fu[k][c] = q.hf[c] * pick(2.0, true);
+                        q.wu[k][c] = q.mw[c] * pick(fluid, true);
+                        q.fu[k][c] = q.hf[c] * pick(fluid, true);
                     }
                     s.prim[c] = primitive(&s.q0, c, dry);
                     if rnd() < 0.05 {
@@ -3822,28 +3827,41 @@ mod tests {
                         s.prim[c].hm = 0.01;
                     }
                     s.alpha[c] = if rnd() < 0.7 { 1.0 } else { rnd() };
-                    s.diag[c] = CellDiag {
-                        p_e_b: pick(500.0, true),
-                        p_e_mean: pick(300.0, true),
-                        ..Default::default()
+                    s.diag[c] = if at_rest {
+                        CellDiag::default()
+                    } else {
+                        CellDiag {
+                            p_e_b: pick(500.0, true),
+                            p_e_mean: pick(300.0, true),
+                            ..Default::default()
+                        }
                     };
                     s.statics.tan_delta[c] = if rnd() < 0.9 { 0.3 } else { pick(0.3, true) };
                     s.statics.permeability_factor[c] = if rnd() < 0.8 { 1.0 } else { rnd() };
                     s.near[c] = OCC_MATERIAL | OCC_MIXTURE;
                 }
                 let scale = [0.002, 0.02, 0.2][(round / 3) % 3];
+                let rest_factor = if round % 4 == 3 { 0.0 } else { 1.0 };
                 for r in s.edge.iter_mut() {
                     if rnd() < 0.3 {
                         *r = EdgeRec::default();
                         continue;
                     }
+                    let q: [f64; 9] = std::array::from_fn(|i| {
+                        // at-rest rounds: no momentum flux (the solid stays held)
+                        if round % 4 == 3 && i >= 3 {
+                            0.0
+                        } else {
+                            pick(scale, true)
+                        }
+                    });
                     *r = EdgeRec {
-                        q: std::array::from_fn(|_| pick(scale, true)),
+                        q,
                         rel: pick(scale, true),
-                        p_col: pick(10.0 * scale, true),
-                        corr_col: [pick(scale, true), pick(scale, true)],
-                        p_sol: pick(5.0 * scale, true),
-                        corr_sol: [pick(scale, true), pick(scale, true)],
+                        p_col: pick(10.0 * scale, true) * rest_factor,
+                        corr_col: [pick(scale, true), pick(scale, true)].map(|x| x * rest_factor),
+                        p_sol: pick(5.0 * scale, true) * rest_factor,
+                        corr_sol: [pick(scale, true), pick(scale, true)].map(|x| x * rest_factor),
                         speed: 1.0,
                     };
                 }
@@ -3851,6 +3869,11 @@ mod tests {
                 for c in (0..n - 3).step_by(4) {
                     // SAFETY: cells c..c + 4 exist; the CPU has AVX2 (checked above)
                     let r = unsafe { cell4::cells4(&ctx, c) };
+                    if r.fallback == 0
+                        && (0..4).all(|j| r.o[3][j] == 0.0 && r.o[4][j] == 0.0 && r.o[0][j] > dry)
+                    {
+                        count[8] += 1;
+                    }
                     for j in 0..4 {
                         let mut raw = [0.0; 3];
                         let (o, d, sh, fl) = ctx.finished_generic(c + j, &mut raw);
@@ -3899,7 +3922,7 @@ mod tests {
         }
         println!(
             "four-lane cell update: [compared, handed back, held, moving, dry mixture, \
-             dry top, limited, moving with closure (A)] = {count:?}"
+             dry top, limited, moving with closure (A), held chunks] = {count:?}"
         );
         assert!(count[0] >= 64_000, "{count:?}");
         for (k, &x) in count.iter().enumerate().skip(1) {

@@ -220,7 +220,12 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
     let eta_f = F4::splat(cl.eta_f);
     // β and the (4.15) factor of the mixture ([`material4`])
     let hm = sol + mw;
-    let gd = hm.gt(dry).or_zero(factor * speed0.abs() / hm);
+    let gd = if ctx.dry >= 0.0 && speed0.eq(zero).bits() == 0xf {
+        // no lane moved at the start of the step: (+0)/h_m with h_m > dry ≥ 0 is +0
+        zero
+    } else {
+        hm.gt(dry).or_zero(factor * speed0.abs() / hm)
+    };
     let (phi, p_hydro, beta, excess) = material4(ctx, sol, mw, perm);
     let mut phi_new = phi;
     let mut rate = zero;
@@ -377,6 +382,8 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
     let impulse = dt * tau;
     let mm_pos = mm.gt(zero);
     let v: [F4; 2];
+    // the solid stopped in every lane (v = +0 exactly)
+    let stopped_all;
     if velocity_dependent {
         // [`super::below_threshold`]: held with a margin
         let both0 = p[0].eq(zero).and(p[1].eq(zero));
@@ -423,6 +430,7 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
                 ];
             }
         }
+        stopped_all = held.bits() == 0xf;
         v = vv;
     } else {
         // [`super::coulomb`]
@@ -430,6 +438,7 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
         let stop = mm_pos.not().or(norm.le(impulse));
         let f = (one - impulse / norm) / mm;
         v = [stop.select(zero, p[0] * f), stop.select(zero, p[1] * f)];
+        stopped_all = stop.bits() == 0xf;
     }
     let mut u = [zero; 2];
     for k in 0..2 {
@@ -481,7 +490,13 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
         let mut vv = [zero; 2];
         let mut uu = [zero; 2];
         for k in 0..2 {
-            let v0 = has_s.or_zero(o[3 + k] / sol);
+            // the solid momentum is sol·(+0) = +0 (or cleaned to +0) where the solid
+            // stopped, and +0/sol = +0 for sol > 0
+            let v0 = if stopped_all {
+                zero
+            } else {
+                has_s.or_zero(o[3 + k] / sol)
+            };
             let u0 = has_w.or_zero(o[5 + k] / mw);
             vv[k] = has_s.select(v0, u0);
             uu[k] = has_w.select(u0, vv[k]);
