@@ -206,8 +206,15 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
         let (rho_s, rho_f) = (F4::splat(ph.rho_s), F4::splat(ph.rho_f));
         for k in 0..2 {
             let force = fluid * (grad_pe[k] * inv + od_p_e_b * gb[k]);
-            sv[k] = sv[k] + dt * force / rho_s;
-            wu[k] = wu[k] - dt * force / rho_f;
+            let impulse = dt * force;
+            if impulse.eq(zero).bits() == 0xf {
+                // no excess pore pressure around (a cell at rest): ±0/ρ is the same ±0
+                sv[k] = sv[k] + impulse;
+                wu[k] = wu[k] - impulse;
+            } else {
+                sv[k] = sv[k] + impulse / rho_s;
+                wu[k] = wu[k] - impulse / rho_f;
+            }
         }
     }
 
