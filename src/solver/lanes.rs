@@ -52,6 +52,16 @@ impl F4 {
     pub(crate) fn splat(x: f64) -> F4 {
         F4(unsafe { _mm256_set1_pd(x) })
     }
+    /// The lanes of each of `x` (a plain loop: `x.map(F4::to_array)` would call the
+    /// intrinsic out of line from the generic `map`, outside the AVX2 copy of the kernel).
+    #[inline(always)]
+    pub(crate) fn arrays<const N: usize>(x: [F4; N]) -> [[f64; 4]; N] {
+        let mut a = [[0.0; 4]; N];
+        for (a, x) in a.iter_mut().zip(x) {
+            *a = x.to_array();
+        }
+        a
+    }
     /// The lanes as an array.
     #[inline(always)]
     pub(crate) fn to_array(self) -> [f64; 4] {
@@ -124,6 +134,16 @@ impl F4 {
     pub(crate) fn eq(self, o: F4) -> M4 {
         M4(unsafe { _mm256_cmp_pd::<_CMP_EQ_OQ>(self.0, o.0) })
     }
+    /// `self != o` per lane (true where either is NaN, as the scalar `!=`)
+    #[inline(always)]
+    pub(crate) fn ne(self, o: F4) -> M4 {
+        M4(unsafe { _mm256_cmp_pd::<_CMP_NEQ_UQ>(self.0, o.0) })
+    }
+    /// the lane is finite (x − x is 0 exactly for finite x, NaN for ±∞ and NaN)
+    #[inline(always)]
+    pub(crate) fn is_finite(self) -> M4 {
+        (self - self).eq(F4::splat(0.0))
+    }
     /// The largest lane by repeated `fmax(a, b) = if a > b { a } else { b }`, for lanes that
     /// are not NaN and have no −0 (then the order of the reduction does not matter).
     #[inline(always)]
@@ -140,6 +160,17 @@ impl F4 {
 }
 
 impl M4 {
+    /// The lane conditions `b[0..4]`.
+    #[inline(always)]
+    pub(crate) fn from_bools(b: [bool; 4]) -> M4 {
+        let m = |x: bool| -(x as i64);
+        M4(unsafe { _mm256_castsi256_pd(_mm256_set_epi64x(m(b[3]), m(b[2]), m(b[1]), m(b[0]))) })
+    }
+    /// bit j: the condition holds in lane j
+    #[inline(always)]
+    pub(crate) fn bits(self) -> u8 {
+        unsafe { _mm256_movemask_pd(self.0) as u8 }
+    }
     /// both conditions per lane
     #[inline(always)]
     pub(crate) fn and(self, o: M4) -> M4 {

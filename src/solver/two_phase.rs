@@ -149,6 +149,8 @@ use crate::flux::{wave_speeds, Sw1d};
 use crate::mesh::Mesh;
 
 #[cfg(target_arch = "x86_64")]
+mod cell4;
+#[cfg(target_arch = "x86_64")]
 mod edge4;
 
 /// The member of the model hierarchy that is solved (`[model] kind = …`).
@@ -624,14 +626,16 @@ impl CellLink {
 /// Per-edge record (each flux computed once). Scalars along the edge normal; momentum
 /// fluxes in world axes.
 #[derive(Debug, Clone, Copy, Default)]
+#[repr(C)]
 struct EdgeRec {
+    /// relative pore-fluid flux R (to the top layer), before limiting (first, next to the
+    /// top-fluid volume flux: the exchange limiter reads only these two)
+    rel: f64,
     /// the fluxes of the nine conserved values, in the order of the state (and of the
     /// gather, which adds them as one vector): solid volume, pore-fluid volume carried with
     /// the solid velocity, top-fluid volume, then the advective momentum fluxes of the solid,
     /// the pore fluid and the top fluid (x, y each)
     q: [f64; 9],
-    /// relative pore-fluid flux R (to the top layer), before limiting
-    rel: f64,
     /// column pressure g'H*²/2 and side corrections
     p_col: f64,
     corr_col: [f64; 2],
@@ -725,7 +729,8 @@ pub struct TwoPhaseSolver<'m> {
     new_diag: Vec<CellDiag>,
     /// F of the attempt in progress (becomes `shear_number` when the step is accepted)
     new_shear: Vec<f64>,
-    /// per cell: [`FINISH_CLIPPED`] / [`FINISH_BAD`] of the attempt in progress
+    /// per cell: [`FINISH_CLIPPED`] / [`FINISH_BAD`] / [`FINISH_LIMITED`] of the attempt in
+    /// progress
     finish_flag: Vec<u8>,
     /// per cell: the values (sol, mw, h_f) before clipping, written where the flag is set
     unclipped: Vec<[f64; 3]>,
@@ -737,6 +742,11 @@ pub struct TwoPhaseSolver<'m> {
     edge_min_area: Vec<f64>,
     /// static per-cell connectivity of the gathers
     links: Vec<CellLink>,
+    /// static per-cell 1/|T|
+    inv_area: Vec<f64>,
+    /// static per-cell cells across the three edges (`links[c].nb`, compact for the
+    /// neighbourhood-occupancy pass)
+    neighbours: Vec<[u32; 3]>,
     /// static per-edge distance of the granular-rest test ([`EdgeFriction::dist`])
     edge_dist: Vec<f64>,
     /// occupancy bits ([`OCC_MATERIAL`], [`OCC_MIXTURE`]) of each cell at the start of the step
@@ -930,6 +940,8 @@ impl<'m> TwoPhaseSolver<'m> {
                 })
                 .collect(),
             links: (0..n).map(|c| CellLink::of(mesh, c)).collect(),
+            neighbours: (0..n).map(|c| CellLink::of(mesh, c).nb).collect(),
+            inv_area: mesh.cell_area.iter().map(|&a| 1.0 / a).collect(),
             edge_dist: (0..mesh.n_edges())
                 .map(|e| {
                     let a = mesh.edge_cells[e][0] as usize;
@@ -1285,8 +1297,9 @@ impl<'m> TwoPhaseSolver<'m> {
             }
         }
         std::mem::swap(&mut self.diag, &mut self.new_diag);
-        for (c, d) in self.exchange_limit_count.iter_mut().zip(&self.diag) {
-            *c += d.limited as u32;
+        // the accepted attempt's cell update flagged the limited cells ([`CellDiag::limited`])
+        for (c, f) in self.exchange_limit_count.iter_mut().zip(&self.finish_flag) {
+            *c += (f & FINISH_LIMITED != 0) as u32;
         }
         self.shear_pass();
         self.time += dt;
@@ -1312,7 +1325,15 @@ impl<'m> TwoPhaseSolver<'m> {
     fn finish_positivity(&mut self, flags: u8, dt: f64) -> Result<(), (usize, String)> {
         if flags & FINISH_BAD != 0 {
             self.update_cells_raw(dt);
-            return self.check_and_clean();
+            let r = self.check_and_clean();
+            if r.is_ok() {
+                // (the serial check accepts what [`finish_cell`] rejected only if the two
+                // checks differed) the limited flags of the diagnostics, as counted
+                for (f, d) in self.finish_flag.iter_mut().zip(&self.new_diag) {
+                    *f = *f & !FINISH_LIMITED | d.limited as u8 * FINISH_LIMITED;
+                }
+            }
+            return r;
         }
         if flags & FINISH_CLIPPED != 0 {
             let a = &self.mesh.cell_area;
@@ -1334,6 +1355,7 @@ impl<'m> TwoPhaseSolver<'m> {
     fn update_ctx(&self, dt: f64) -> UpdateCtx<'_> {
         UpdateCtx {
             m: self.mesh,
+            inv_area: &self.inv_area,
             links: &self.links,
             near: &self.near,
             edge: &self.edge,
@@ -1393,9 +1415,9 @@ impl<'m> TwoPhaseSolver<'m> {
         } else {
             f(0, &mut self.prim, &mut self.occ);
         }
-        let (occ, links) = (&self.occ, &self.links);
+        let (occ, neighbours) = (&self.occ, &self.neighbours);
         let g = |(c, x): (usize, &mut u8)| {
-            let nb = links[c].nb;
+            let nb = neighbours[c];
             // SAFETY: the links index cells of the mesh; `occ` has one value per cell
             *x = occ[c]
                 | unsafe {
@@ -1542,6 +1564,7 @@ impl<'m> TwoPhaseSolver<'m> {
     fn update_cells(&mut self, dt: f64) -> u8 {
         let ctx = UpdateCtx {
             m: self.mesh,
+            inv_area: &self.inv_area,
             links: &self.links,
             near: &self.near,
             edge: &self.edge,
@@ -1744,6 +1767,9 @@ fn edge_rate(l: f64, speed: f64, min_area: f64) -> f64 {
 const FINISH_CLIPPED: u8 = 1;
 /// [`finish_cell`]: a non-finite value or a thickness negative beyond round-off.
 const FINISH_BAD: u8 = 2;
+/// Per-cell flag of the cell update (not of [`finish_cell`]): the exchange was limited
+/// ([`CellDiag::limited`]), for the step's count.
+const FINISH_LIMITED: u8 = 4;
 
 /// The per-cell part of [`TwoPhaseSolver::check_and_clean`] on the new values `o` of a cell
 /// whose start-of-step column was `col0`: round-off negative thicknesses set to zero (their
@@ -2253,7 +2279,7 @@ impl<'a> EdgeCtx<'a> {
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
     fn run_lanes(&self, base: usize, out: &mut [EdgeRec]) -> f64 {
-        use crate::solver::lanes::F4;
+        use crate::solver::lanes::{F4, M4};
         use edge4::{edge_flux4, Side4};
 
         let ph = self.ph;
@@ -2266,6 +2292,7 @@ impl<'a> EdgeCtx<'a> {
             dist,
         } = self.slices(base, out.len());
         let mut rate: f64 = 0.0;
+        let mut rate4 = F4::splat(0.0);
         let len = out.len();
         let mut start = 0;
         if ph.fast_paths {
@@ -2304,7 +2331,7 @@ impl<'a> EdgeCtx<'a> {
                         0.0
                     }
                 }));
-                let recs = edge_flux4(
+                let (recs, speed) = edge_flux4(
                     &ph,
                     [
                         F4::new(std::array::from_fn(|j| normals[i + j][0])),
@@ -2317,14 +2344,19 @@ impl<'a> EdgeCtx<'a> {
                     (tan_delta, F4::new(std::array::from_fn(|j| dist[i + j]))),
                     empty,
                 );
-                for (j, rec) in recs.into_iter().enumerate() {
-                    if !empty[j] {
-                        rate = rate.max(edge_rate(lengths[i + j], rec.speed, min_area[i + j]));
-                    }
-                    out[i + j] = rec;
-                }
+                // [`edge_rate`] per lane; the running maximum per lane (max is exact and the
+                // rates are ≥ +0 or NaN, so the maximum over the lanes at the end is that of
+                // the scalar loop)
+                let x = F4::splat(3.0) * (F4::new(std::array::from_fn(|j| lengths[i + j])) * speed)
+                    / F4::new(std::array::from_fn(|j| min_area[i + j]));
+                let counted = M4::from_bools(empty).not().and(x.eq(x));
+                rate4 = counted.select(rate4.max_num(x), rate4);
+                out[i..i + 4].copy_from_slice(&recs);
                 start += 4;
             }
+        }
+        for x in rate4.to_array() {
+            rate = rate.max(x);
         }
         rate.max(self.run_generic(base, out, start))
     }
@@ -2392,6 +2424,8 @@ struct CellsOut<'s> {
 /// Read-only context of the per-cell update.
 struct UpdateCtx<'a> {
     m: &'a Mesh,
+    /// 1/|T| per cell
+    inv_area: &'a [f64],
     links: &'a [CellLink],
     near: &'a [u8],
     edge: &'a [EdgeRec],
@@ -2528,11 +2562,19 @@ impl UpdateCtx<'_> {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn run_cells_avx2(&self, out: CellsOut<'_>) -> u8 {
-        self.run_cells_generic(out)
+        self.run_cells_body::<true>(out)
     }
 
     #[inline(always)]
     fn run_cells_generic(&self, out: CellsOut<'_>) -> u8 {
+        self.run_cells_body::<false>(out)
+    }
+
+    /// The cell loop; with `LANES` (only in the AVX2 copy) chunks of four mixture cells take
+    /// the four-lane update of [`cell4`] (bitwise the scalar one; lanes that leave its case are
+    /// redone by the scalar update).
+    #[inline(always)]
+    fn run_cells_body<const LANES: bool>(&self, out: CellsOut<'_>) -> u8 {
         let CellsOut {
             base,
             x,
@@ -2552,7 +2594,74 @@ impl UpdateCtx<'_> {
         );
         let [sol, mw, hf, sv0, sv1, wu0, wu1, fu0, fu1] = x;
         let mut flags = 0;
-        for i in 0..n {
+        let mut start = 0;
+        #[cfg(target_arch = "x86_64")]
+        if LANES && cell4::lanes_apply(self) {
+            let near = &self.near[base..base + n];
+            while start + 4 <= n {
+                let i = start;
+                start += 4;
+                if near[i..i + 4].iter().any(|&x| x & OCC_MIXTURE == 0) {
+                    for j in i..i + 4 {
+                        let (o, d, sh, fl) = self.finished_generic(base + j, &mut raw[j]);
+                        sol[j] = o[0];
+                        mw[j] = o[1];
+                        hf[j] = o[2];
+                        sv0[j] = o[3];
+                        sv1[j] = o[4];
+                        wu0[j] = o[5];
+                        wu1[j] = o[6];
+                        fu0[j] = o[7];
+                        fu1[j] = o[8];
+                        diag[j] = d;
+                        shear[j] = sh;
+                        flag[j] = fl;
+                        flags |= fl;
+                    }
+                    continue;
+                }
+                // SAFETY: cells base + i .. base + i + 4 exist (i + 4 <= n), the arrays have
+                // one value per cell or edge ([`TwoPhaseSolver::check_lengths`]), and `LANES`
+                // is set only in the AVX2 copy of the loop
+                let r = unsafe { cell4::cells4(self, base + i) };
+                for (x, v) in [
+                    &mut *sol, &mut *mw, &mut *hf, &mut *sv0, &mut *sv1, &mut *wu0, &mut *wu1,
+                    &mut *fu0, &mut *fu1,
+                ]
+                .into_iter()
+                .zip(&r.o)
+                {
+                    x[i..i + 4].copy_from_slice(v);
+                }
+                shear[i..i + 4].copy_from_slice(&r.shear);
+                for j in 0..4 {
+                    diag[i + j] = r.diag(j);
+                    flag[i + j] = (r.limited >> j & 1) * FINISH_LIMITED;
+                }
+                // the lanes that left the lane case: the scalar update
+                let mut back = r.fallback;
+                while back != 0 {
+                    let j = back.trailing_zeros() as usize;
+                    back &= back - 1;
+                    let k = i + j;
+                    let (o, d, sh, fl) = self.finished_generic(base + k, &mut raw[k]);
+                    sol[k] = o[0];
+                    mw[k] = o[1];
+                    hf[k] = o[2];
+                    sv0[k] = o[3];
+                    sv1[k] = o[4];
+                    wu0[k] = o[5];
+                    wu1[k] = o[6];
+                    fu0[k] = o[7];
+                    fu1[k] = o[8];
+                    diag[k] = d;
+                    shear[k] = sh;
+                    flag[k] = fl;
+                    flags |= fl;
+                }
+            }
+        }
+        for i in start..n {
             let (o, d, sh, fl) = self.finished_generic(base + i, &mut raw[i]);
             sol[i] = o[0];
             mw[i] = o[1];
@@ -2584,7 +2693,8 @@ impl UpdateCtx<'_> {
         }
         let (mut o, diag) = self.cell(c);
         let q0 = self.q0;
-        let flag = finish_cell(&mut o, q0.sol[c] + q0.mw[c] + q0.hf[c], dry, raw);
+        let flag = finish_cell(&mut o, q0.sol[c] + q0.mw[c] + q0.hf[c], dry, raw)
+            | diag.limited as u8 * FINISH_LIMITED;
         let shear = if ph.has_fluid {
             shear_of(&o, ph, dry)
         } else {
@@ -3541,7 +3651,7 @@ mod tests {
                     let empty: [bool; 4] =
                         std::array::from_fn(|j| l[j].is_empty() && r[j].is_empty());
                     let lanes = F4::new;
-                    let recs = edge_flux4(
+                    let (recs, _) = edge_flux4(
                         &ph,
                         [
                             lanes(std::array::from_fn(|j| nrm[j][0])),
@@ -3588,6 +3698,238 @@ mod tests {
             }
         }
         assert_eq!(compared, 4 * 4 * 4000);
+    }
+
+    /// The four-lane cell update ([`cell4`]) against the scalar [`UpdateCtx::finished_generic`]
+    /// on random cell states (random start-of-step volumes, momenta, edge records, limiter
+    /// factors and previous diagnostics on a real mesh), under six sets of physics (closure (A)
+    /// with Coulomb friction, no dilatancy, no Coulomb friction, the two-velocity member's
+    /// infinite k_i, constant k_i with a quadratic k_b, no viscous friction and the
+    /// Iverson–George permeability, the two-layer member without drag): every lane that
+    /// [`cell4::cells4`] does not hand back to the scalar code has bitwise the scalar new
+    /// values, diagnostics, shear number and no positivity flag. The lanes cover a solid held
+    /// by Coulomb friction, a moving solid (with the speed-dependent friction of closure (A):
+    /// the lane regula falsi), the dry-layer cleanup of either layer, the exchange limit of
+    /// the dilatancy step; the handed-back lanes include clipped states and cells whose
+    /// mixture vanished or that hold no solid.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn four_lane_cell_update_is_bitwise_the_scalar_one() {
+        if !detect_avx2() {
+            return;
+        }
+        let seed = std::cell::Cell::new(0x0bad_5eed_1234_5679_u64);
+        let rnd = || {
+            let mut x = seed.get();
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            seed.set(x);
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        // a value of one of a few kinds: exact zero, −0, below the dry depth, order `scale`
+        let pick = |scale: f64, neg: bool| -> f64 {
+            let k = rnd();
+            let x = if k < 0.1 {
+                0.0
+            } else if k < 0.12 {
+                -0.0
+            } else if k < 0.2 {
+                1e-7 * rnd()
+            } else {
+                scale * rnd()
+            };
+            if neg && rnd() < 0.5 {
+                -x
+            } else {
+                x
+            }
+        };
+        let mesh = dam_break_mesh(1500);
+        let n = mesh.n_cells();
+        let diag_bits = |d: &CellDiag| -> Vec<u64> {
+            let mut v: Vec<u64> = [
+                d.p_e_b,
+                d.p_e_mean,
+                d.p_s_b,
+                d.tan_delta_eff,
+                d.v_f,
+                d.dilatancy,
+                d.hm_phi,
+            ]
+            .iter()
+            .map(|x| x.to_bits())
+            .collect();
+            v.push(d.limited as u64);
+            v
+        };
+        // [lanes compared, handed back, held, moving, dry mixture, dry top, limited, moving
+        // with the speed-dependent friction of closure (A), chunks of four held lanes]
+        let mut count = [0usize; 9];
+        for variant in 0..6 {
+            let member = match variant {
+                3 => Member::TwoVelocity,
+                5 => Member::TwoLayer,
+                _ => Member::ThreeVelocity,
+            };
+            let base = two_phase_dam_break(&mesh, member, TwoPhaseLayers::Mixture, false).unwrap();
+            let mut params = base.params;
+            match variant {
+                1 => params.dilatancy = Dilatancy::Off,
+                2 => params.coulomb = false,
+                4 => {
+                    params.k_i = FluidFriction::Constant(3.0);
+                    params.k_b = FluidFriction::Quadratic(0.01);
+                    params.viscous_friction = false;
+                    params.closures.permeability =
+                        crate::closures::PermeabilityLaw::iverson_george(1e-9);
+                }
+                _ => {}
+            }
+            let mut s = TwoPhaseSolver::new(
+                &mesh,
+                base.statics.clone(),
+                params,
+                base.opts,
+                base.state.clone(),
+            )
+            .unwrap();
+            assert!(cell4::lanes_apply(&s.update_ctx(0.01)));
+            let dry = s.opts.dry_depth;
+            for round in 0..24 {
+                let dt = [0.002, 0.02, 0.1][round % 3];
+                for c in 0..n {
+                    let q = &mut s.q0;
+                    let two_layer = member == Member::TwoLayer;
+                    q.sol[c] = pick(0.6, false);
+                    // at-rest rounds: a dense packing (φ ≈ 0.6) without excess pressure, held
+                    let at_rest = round % 4 == 3;
+                    q.mw[c] = if two_layer {
+                        0.0
+                    } else if at_rest {
+                        0.66 * q.sol[c]
+                    } else {
+                        pick(0.4, false)
+                    };
+                    q.hf[c] = pick(0.5, false);
+                    for k in 0..2 {
+                        // every fourth round: solids at rest in every cell (whole chunks
+                        // without closure (A) and exchange, which the lanes skip)
+                        let speed = if at_rest || rnd() < 0.4 { 0.0 } else { 2.0 };
+                        let fluid = if at_rest { 0.0 } else { 2.0 };
+                        q.sv[k][c] = q.sol[c] * pick(speed, true);
+                        q.wu[k][c] = q.mw[c] * pick(fluid, true);
+                        q.fu[k][c] = q.hf[c] * pick(fluid, true);
+                    }
+                    s.prim[c] = primitive(&s.q0, c, dry);
+                    if rnd() < 0.05 {
+                        // mixture at the start of the step that all but leaves the cell
+                        s.q0.sol[c] = 2e-7 * rnd();
+                        s.q0.mw[c] = 2e-7 * rnd();
+                        s.prim[c].hm = 0.01;
+                    }
+                    s.alpha[c] = if rnd() < 0.7 { 1.0 } else { rnd() };
+                    s.diag[c] = if at_rest {
+                        CellDiag::default()
+                    } else {
+                        CellDiag {
+                            p_e_b: pick(500.0, true),
+                            p_e_mean: pick(300.0, true),
+                            ..Default::default()
+                        }
+                    };
+                    s.statics.tan_delta[c] = if rnd() < 0.9 { 0.3 } else { pick(0.3, true) };
+                    s.statics.permeability_factor[c] = if rnd() < 0.8 { 1.0 } else { rnd() };
+                    s.near[c] = OCC_MATERIAL | OCC_MIXTURE;
+                }
+                let scale = [0.002, 0.02, 0.2][(round / 3) % 3];
+                let rest_factor = if round % 4 == 3 { 0.0 } else { 1.0 };
+                for r in s.edge.iter_mut() {
+                    if rnd() < 0.3 {
+                        *r = EdgeRec::default();
+                        continue;
+                    }
+                    let q: [f64; 9] = std::array::from_fn(|i| {
+                        // at-rest rounds: no momentum flux (the solid stays held)
+                        if round % 4 == 3 && i >= 3 {
+                            0.0
+                        } else {
+                            pick(scale, true)
+                        }
+                    });
+                    *r = EdgeRec {
+                        q,
+                        rel: pick(scale, true),
+                        p_col: pick(10.0 * scale, true) * rest_factor,
+                        corr_col: [pick(scale, true), pick(scale, true)].map(|x| x * rest_factor),
+                        p_sol: pick(5.0 * scale, true) * rest_factor,
+                        corr_sol: [pick(scale, true), pick(scale, true)].map(|x| x * rest_factor),
+                        speed: 1.0,
+                    };
+                }
+                let ctx = s.update_ctx(dt);
+                for c in (0..n - 3).step_by(4) {
+                    // SAFETY: cells c..c + 4 exist; the CPU has AVX2 (checked above)
+                    let r = unsafe { cell4::cells4(&ctx, c) };
+                    if r.fallback == 0
+                        && (0..4).all(|j| r.o[3][j] == 0.0 && r.o[4][j] == 0.0 && r.o[0][j] > dry)
+                    {
+                        count[8] += 1;
+                    }
+                    for j in 0..4 {
+                        let mut raw = [0.0; 3];
+                        let (o, d, sh, fl) = ctx.finished_generic(c + j, &mut raw);
+                        if r.fallback & (1 << j) != 0 {
+                            count[1] += 1;
+                            continue;
+                        }
+                        let ob: Vec<u64> = o.iter().map(|x| x.to_bits()).collect();
+                        let lo: [f64; 9] = std::array::from_fn(|i| r.o[i][j]);
+                        let lb: Vec<u64> = lo.iter().map(|x| x.to_bits()).collect();
+                        assert!(
+                            ob == lb
+                                && diag_bits(&d) == diag_bits(&r.diag(j))
+                                && sh.to_bits() == r.shear[j].to_bits()
+                                && fl == d.limited as u8 * FINISH_LIMITED,
+                            "variant {variant}, cell {}: lanes {:?} {:?} {} vs scalar {:?} {:?} {} flag {fl}",
+                            c + j,
+                            lo,
+                            r.diag(j),
+                            r.shear[j],
+                            o,
+                            d,
+                            sh
+                        );
+                        count[0] += 1;
+                        if o[3] == 0.0 && o[4] == 0.0 && o[0] > dry {
+                            count[2] += 1;
+                        } else if o[3] != 0.0 {
+                            count[3] += 1;
+                            if s.phys.coulomb && s.phys.dilatancy == Dilatancy::A {
+                                count[7] += 1;
+                            }
+                        }
+                        if o[0] + o[1] <= dry {
+                            count[4] += 1;
+                        }
+                        if o[2] <= dry {
+                            count[5] += 1;
+                        }
+                        if d.limited && ctx.alpha[c + j] == 1.0 {
+                            count[6] += 1;
+                        }
+                    }
+                }
+            }
+        }
+        println!(
+            "four-lane cell update: [compared, handed back, held, moving, dry mixture, \
+             dry top, limited, moving with closure (A), held chunks] = {count:?}"
+        );
+        assert!(count[0] >= 64_000, "{count:?}");
+        for (k, &x) in count.iter().enumerate().skip(1) {
+            assert!(x >= 100, "case {k} not covered: {count:?}");
+        }
     }
 
     /// The half-dry and pure-water dam breaks (fronts running into dry cells, cells with and
