@@ -64,25 +64,32 @@ impl HllPick {
     }
 }
 
+/// The hydrostatic reconstruction of both sides per lane (Audusse et al. 2004):
+/// b* = max(b_L, b_R), h*_L,R = max(h + b − b*, 0) (fmax(a, b) = a > b ? a : b), and the
+/// normal velocities u·n; returns (h*_L, h*_R, u_n,L, u_n,R).
+#[inline(always)]
+fn hydrostatic4(n0: F4, n1: F4, l: [F4; 4], r: [F4; 4]) -> (F4, F4, F4, F4) {
+    let ([lh, lb, lu, lv], [rh, rb, ru, rv]) = (l, r);
+    let zero = F4::splat(0.0);
+    let bstar = lb.gt_or(rb);
+    let hl = (lh + lb - bstar).gt_or(zero);
+    let hr = (rh + rb - bstar).gt_or(zero);
+    (hl, hr, lu * n0 + lv * n1, ru * n0 + rv * n1)
+}
+
 /// [`super::hydrostatic_flux`] with the HLL flux, per lane: side values `l`, `r` as lanes
 /// `[h, b, u, v]`, unit normal `(n0, n1)`, edge length `len`.
 #[inline(always)]
 pub(super) fn hydrostatic_hll4(g: f64, n0: F4, n1: F4, len: F4, l: [F4; 4], r: [F4; 4]) -> Flux4 {
-    let [lh, lb, lu, lv] = l;
-    let [rh, rb, ru, rv] = r;
+    let ([lh, _, lu, lv], [rh, _, ru, rv]) = (l, r);
     let zero = F4::splat(0.0);
     let gs = F4::splat(g);
     let half_g = F4::splat(0.5 * g);
     let two = F4::splat(2.0);
     let half = F4::splat(0.5);
     let quarter = F4::splat(0.25);
-    // hydrostatic reconstruction (fmax(a, b) = a > b ? a : b)
-    let bstar = lb.gt_or(rb);
-    let hl = (lh + lb - bstar).gt_or(zero);
-    let hr = (rh + rb - bstar).gt_or(zero);
-    let unl = lu * n0 + lv * n1;
+    let (hl, hr, unl, unr) = hydrostatic4(n0, n1, l, r);
     let utl = lu.neg() * n1 + lv * n0;
-    let unr = ru * n0 + rv * n1;
     let utr = ru.neg() * n1 + rv * n0;
     // flux_hll: the wave speeds of `wave_speeds` for every wet/dry case
     let (cl, cr) = ((gs * hl).sqrt(), (gs * hr).sqrt());
@@ -138,18 +145,12 @@ pub(super) fn hydrostatic_hll4(g: f64, n0: F4, n1: F4, len: F4, l: [F4; 4], r: [
 /// `3 l s / a` with `a` the smaller cell area of the edge.
 #[inline(always)]
 pub(super) fn rate4(g: f64, n0: F4, n1: F4, len: F4, a: F4, l: [F4; 4], r: [F4; 4]) -> F4 {
-    let [lh, lb, lu, lv] = l;
-    let [rh, rb, ru, rv] = r;
     let zero = F4::splat(0.0);
     let gs = F4::splat(g);
     let two = F4::splat(2.0);
     let half = F4::splat(0.5);
     let quarter = F4::splat(0.25);
-    let bstar = lb.gt_or(rb);
-    let hl = (lh + lb - bstar).gt_or(zero);
-    let hr = (rh + rb - bstar).gt_or(zero);
-    let unl = lu * n0 + lv * n1;
-    let unr = ru * n0 + rv * n1;
+    let (hl, hr, unl, unr) = hydrostatic4(n0, n1, l, r);
     // signal_speed (fmin / fmax: a < b ? a : b, a > b ? a : b)
     let (cl, cr) = ((gs * hl).sqrt(), (gs * hr).sqrt());
     let left_dry = hl.le(zero);
