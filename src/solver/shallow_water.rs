@@ -2181,17 +2181,38 @@ fn reconstruct_cell(
             gy[v] = phi * uy;
         }
     }
-    let mut s = [0.0; 2];
-    let dd = &geom.d;
-    for k in 0..3 {
-        let d = dd[k];
-        let mut e = [0.0; 4];
+    let mut e = [[0.0; 4]; 3];
+    for (e, d) in e.iter_mut().zip(&geom.d) {
         for v in 0..4 {
             e[v] = p[v] + (gx[v] * d[0] + gy[v] * d[1]);
         }
-        let he = e[H];
+    }
+    midpoint_sides_and_source(&geom.d, &e, &p, [gx[ETA], gy[ETA]], area, g, wet, side, src);
+    (gx, gy)
+}
+
+/// The end of a reconstruction, from the limited values `e[k] = [η, h, u, v]` at the three
+/// edge midpoints (offsets `dd` from the centroid): the side values `[h, b, u, v]` (h clipped
+/// at 0) and the bed-slope source `Σ_e l_e g/2 h_e² n_e − g h |T| ∇η` (zero for a dry cell).
+/// Shared by [`reconstruct_cell`] and its lane version.
+#[allow(clippy::too_many_arguments)]
+#[inline(always)]
+fn midpoint_sides_and_source(
+    dd: &[[f64; 2]; 3],
+    e: &[[f64; 4]; 3],
+    p: &Prim,
+    grad_eta: [f64; 2],
+    area: f64,
+    g: f64,
+    wet: bool,
+    side: &mut [SideValue; 3],
+    src: &mut [f64; 2],
+) {
+    let mut s = [0.0; 2];
+    for k in 0..3 {
+        let he = e[k][H];
         let h = fmax(he, 0.0);
-        side[k] = [h, e[ETA] - h, e[U], e[V]];
+        side[k] = [h, e[k][ETA] - h, e[k][U], e[k][V]];
         let pe = 0.5 * g * he * he;
         // l_k n_k out of the cell: the anticlockwise edge vector node k → k+1, turned
         let (d1, d2) = (dd[(k + 1) % 3], dd[(k + 2) % 3]);
@@ -2202,11 +2223,10 @@ fn reconstruct_cell(
     }
     *src = if wet {
         let a = area * g * p[H];
-        [s[0] - a * gx[ETA], s[1] - a * gy[ETA]]
+        [s[0] - a * grad_eta[0], s[1] - a * grad_eta[1]]
     } else {
         [0.0; 2]
     };
-    (gx, gy)
 }
 
 #[cfg(test)]

@@ -192,7 +192,7 @@ pub(super) fn reconstruct_cell_lanes<const VENKAT: bool>(
     side: &mut [super::SideValue; 3],
     src: &mut [f64; 2],
 ) -> ([f64; 4], [f64; 4]) {
-    use super::{ETA, H, U, V};
+    use super::{ETA, H};
     let pc = &prim[c];
     let (p0, p1, p2) = (
         &prim[geom.nb[0] as usize],
@@ -244,28 +244,15 @@ pub(super) fn reconstruct_cell_lanes<const VENKAT: bool>(
     } else {
         (zero, zero)
     };
-    let mut s = [0.0; 2];
     let dd = &geom.d;
-    for k in 0..3 {
-        let d = dd[k];
-        let e = (p + (gx * F4::splat(d[0]) + gy * F4::splat(d[1]))).to_array();
-        let he = e[H];
-        let h = if he > 0.0 { he } else { 0.0 };
-        side[k] = [h, e[ETA] - h, e[U], e[V]];
-        let pe = 0.5 * g * he * he;
-        let (d1, d2) = (dd[(k + 1) % 3], dd[(k + 2) % 3]);
-        let ex = 2.0 * (d1[0] - d2[0]);
-        let ey = 2.0 * (d1[1] - d2[1]);
-        s[0] += pe * ey;
-        s[1] -= pe * ex;
-    }
+    // a plain array, not `map` with a closure: a closure loses the AVX2 feature
+    let e = [
+        (p + (gx * F4::splat(dd[0][0]) + gy * F4::splat(dd[0][1]))).to_array(),
+        (p + (gx * F4::splat(dd[1][0]) + gy * F4::splat(dd[1][1]))).to_array(),
+        (p + (gx * F4::splat(dd[2][0]) + gy * F4::splat(dd[2][1]))).to_array(),
+    ];
     let (gx, gy) = (gx.to_array(), gy.to_array());
-    *src = if wet {
-        let a = area * g * pc[H];
-        [s[0] - a * gx[ETA], s[1] - a * gy[ETA]]
-    } else {
-        [0.0; 2]
-    };
+    super::midpoint_sides_and_source(dd, &e, pc, [gx[ETA], gy[ETA]], area, g, wet, side, src);
     (gx, gy)
 }
 
