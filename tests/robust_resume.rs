@@ -107,17 +107,20 @@ fn sigkill_part_way_then_resume_is_bitwise_identical() {
         .unwrap();
     let ckpts = CheckpointSet::new(&out_dir, "ch");
     let t0 = Instant::now();
-    let mut size_at_ckpt = None;
+    // The file grows while a record is being written, before the record count in its header
+    // is synced, so growth alone is not a record: poll the record count the header declares
+    // (the classic format has no lock, so it can be read during the run) and compare it with
+    // what the newest checkpoint holds.
     loop {
         if let Some(st) = child.try_wait().unwrap() {
             panic!("the run ended ({st}) before it could be killed; make it longer");
         }
-        let have_ckpt = !ckpts.list().0.is_empty();
-        let size = std::fs::metadata(&nc).map(|m| m.len()).unwrap_or(0);
-        match size_at_ckpt {
-            None if have_ckpt => size_at_ckpt = Some(size),
-            Some(s0) if size > s0 => break,
-            _ => {}
+        let kept = ckpts
+            .newest_valid()
+            .0
+            .and_then(|c| c.count("records/netcdf").ok());
+        if kept.is_some_and(|k| nc_records(&nc) as u64 > k) {
+            break;
         }
         assert!(
             t0.elapsed() < Duration::from_secs(300),
