@@ -275,13 +275,13 @@ fn resume_without_checkpoint_is_a_clear_error() {
 #[test]
 fn wall_clock_checkpoints_keep_the_last_two() {
     let dir = tmpdir("wall");
-    // every 0.03 s of wall time
+    // every 6 ms of wall time: the 1000-step run takes ~0.3 s, so a dozen or more
     let scene = channel_scene(
         &dir,
         2.0,
         0.5,
         MAX_DT,
-        "[checkpoint]\nwall_minutes = 0.0005\n",
+        "[checkpoint]\nwall_minutes = 0.0001\n",
     );
     let out = lahar()
         .arg("run")
