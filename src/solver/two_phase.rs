@@ -753,6 +753,9 @@ pub struct TwoPhaseSolver<'m> {
     occ: Vec<u8>,
     /// occupancy bits of each cell or any of its neighbours
     near: Vec<u8>,
+    /// h_m p̄_e per cell at the start of the step (p̄_e of the last step's diagnostics), the
+    /// compact operand of the cell update's Green–Gauss gradient of h_m p̄_e
+    pe_hm: Vec<f64>,
     /// run the AVX2 copies of the kernels ([`crate::solver::detect_avx2`])
     avx2: bool,
 }
@@ -957,6 +960,7 @@ impl<'m> TwoPhaseSolver<'m> {
                 .collect(),
             occ: vec![0; n],
             near: vec![0; n],
+            pe_hm: vec![0.0; n],
             avx2: detect_avx2(),
         })
     }
@@ -1363,6 +1367,7 @@ impl<'m> TwoPhaseSolver<'m> {
             prim: &self.prim,
             q0: &self.q0,
             old_diag: &self.diag,
+            pe_hm: &self.pe_hm,
             statics: &self.statics,
             grad_b: &self.grad_b,
             ph: self.phys,
@@ -1415,19 +1420,28 @@ impl<'m> TwoPhaseSolver<'m> {
         } else {
             f(0, &mut self.prim, &mut self.occ);
         }
-        let (occ, neighbours) = (&self.occ, &self.neighbours);
-        let g = |(c, x): (usize, &mut u8)| {
+        let (occ, neighbours, prim, diag) = (&self.occ, &self.neighbours, &self.prim, &self.diag);
+        let g = |(c, (x, pe)): (usize, (&mut u8, &mut f64))| {
             let nb = neighbours[c];
             // SAFETY: the links index cells of the mesh; `occ` has one value per cell
             *x = occ[c]
                 | unsafe {
                     at(occ, nb[0] as usize) | at(occ, nb[1] as usize) | at(occ, nb[2] as usize)
                 };
+            *pe = diag[c].p_e_mean * prim[c].hm;
         };
         if self.opts.parallel {
-            self.near.par_iter_mut().enumerate().for_each(g);
+            self.near
+                .par_iter_mut()
+                .zip(self.pe_hm.par_iter_mut())
+                .enumerate()
+                .for_each(g);
         } else {
-            self.near.iter_mut().enumerate().for_each(g);
+            self.near
+                .iter_mut()
+                .zip(self.pe_hm.iter_mut())
+                .enumerate()
+                .for_each(g);
         }
     }
 
@@ -1572,6 +1586,7 @@ impl<'m> TwoPhaseSolver<'m> {
             prim: &self.prim,
             q0: &self.q0,
             old_diag: &self.diag,
+            pe_hm: &self.pe_hm,
             statics: &self.statics,
             grad_b: &self.grad_b,
             ph: self.phys,
@@ -2433,6 +2448,8 @@ struct UpdateCtx<'a> {
     prim: &'a [Prim],
     q0: &'a TwoPhaseState,
     old_diag: &'a [CellDiag],
+    /// [`TwoPhaseSolver::pe_hm`]
+    pe_hm: &'a [f64],
     statics: &'a TwoPhaseStatics,
     grad_b: &'a [[f64; 2]],
     ph: Physics,
@@ -2810,20 +2827,15 @@ impl UpdateCtx<'_> {
         let mut div_rel = 0.0;
         let mut grad_pe = [0.0f64; 2];
         let mut limited = alpha_c < 1.0;
-        let pe_c = od.p_e_mean * p0.hm;
+        // SAFETY: as above
+        let pe_c = unsafe { *at(self.pe_hm, c) };
         for k in 0..3 {
             let e = lk.edges[k] as usize;
             let nb = lk.nb[k] as usize;
             // SAFETY: the links index the solver's own per-edge and per-cell arrays
             // ([`TwoPhaseSolver::check_lengths`])
-            let (r, alpha_nb, diag_nb, prim_nb) = unsafe {
-                (
-                    at(self.edge, e),
-                    *at(self.alpha, nb),
-                    at(self.old_diag, nb),
-                    at(self.prim, nb),
-                )
-            };
+            let (r, alpha_nb, pe_nb) =
+                unsafe { (at(self.edge, e), *at(self.alpha, nb), *at(self.pe_hm, nb)) };
             let n = lk.n[k];
             let first = lk.is_first(k);
             let s = lk.s[k]; // sign for "into the cell"
@@ -2855,7 +2867,7 @@ impl UpdateCtx<'_> {
             f_sol[0] += s * ps * n[0];
             f_sol[1] += s * ps * n[1];
             // Green–Gauss gradient of h_m p̄_e (previous step), outward normal
-            let pe_e = 0.5 * (pe_c + diag_nb.p_e_mean * prim_nb.hm);
+            let pe_e = 0.5 * (pe_c + pe_nb);
             grad_pe[0] -= s * pe_e * n[0];
             grad_pe[1] -= s * pe_e * n[1];
         }
@@ -3841,6 +3853,8 @@ mod tests {
                     s.statics.tan_delta[c] = if rnd() < 0.9 { 0.3 } else { pick(0.3, true) };
                     s.statics.permeability_factor[c] = if rnd() < 0.8 { 1.0 } else { rnd() };
                     s.near[c] = OCC_MATERIAL | OCC_MIXTURE;
+                    // as the primitives pass sets it
+                    s.pe_hm[c] = s.diag[c].p_e_mean * s.prim[c].hm;
                 }
                 let scale = [0.002, 0.02, 0.2][(round / 3) % 3];
                 let rest_factor = if round % 4 == 3 { 0.0 } else { 1.0 };

@@ -125,7 +125,6 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
     let p0_v = [F4::new(p0.map(|p| p.v[0])), F4::new(p0.map(|p| p.v[1]))];
     let p0_u = [F4::new(p0.map(|p| p.u[0])), F4::new(p0.map(|p| p.u[1]))];
     let p0_uf = [F4::new(p0.map(|p| p.uf[0])), F4::new(p0.map(|p| p.uf[1]))];
-    let od_p_e_mean = F4::new(od.map(|d| d.p_e_mean));
     let od_p_e_b = F4::new(od.map(|d| d.p_e_b));
 
     // --- gather of the edge fluxes (as in the scalar code, edge by edge)
@@ -135,15 +134,14 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
     let mut div_rel = zero;
     let mut grad_pe = [zero; 2];
     let mut limited = alpha_c.lt(one);
-    let pe_c = od_p_e_mean * p0_hm;
+    let pe_c = lanes(ctx.pe_hm);
     for k in 0..3 {
         let r = lk.map(|l| unsafe { at(ctx.edge, l.edges[k] as usize) });
         let nb = lk.map(|l| l.nb[k] as usize);
         let first = lk.map(|l| l.is_first(k));
         let side = first.map(|f| if f { 0 } else { 1 });
         let alpha_nb = F4::new(nb.map(|c| unsafe { *at(ctx.alpha, c) }));
-        let pe_nb = F4::new(nb.map(|c| unsafe { at(ctx.old_diag, c).p_e_mean }));
-        let hm_nb = F4::new(nb.map(|c| unsafe { at(ctx.prim, c).hm }));
+        let pe_nb = F4::new(nb.map(|c| unsafe { *at(ctx.pe_hm, c) }));
         let n = [
             F4::new(lk.map(|l| l.n[k][0])),
             F4::new(lk.map(|l| l.n[k][1])),
@@ -169,7 +167,7 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
         f_col[1] = f_col[1] + s * pc * n[1];
         f_sol[0] = f_sol[0] + s * ps * n[0];
         f_sol[1] = f_sol[1] + s * ps * n[1];
-        let pe_e = half * (pe_c + pe_nb * hm_nb);
+        let pe_e = half * (pe_c + pe_nb);
         grad_pe[0] = grad_pe[0] - s * pe_e * n[0];
         grad_pe[1] = grad_pe[1] - s * pe_e * n[1];
     }
