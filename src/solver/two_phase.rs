@@ -648,6 +648,15 @@ struct EdgeRec {
 /// Index of the top-fluid volume flux in [`EdgeRec::q`].
 const FLUX_HF: usize = 2;
 
+impl EdgeRec {
+    /// The two values [`TwoPhaseSolver::exchange_limiter`] reads: the top-fluid volume flux
+    /// and the relative flux R.
+    #[inline(always)]
+    fn limiter_operands(&self) -> [f64; 2] {
+        [self.q[FLUX_HF], self.rel]
+    }
+}
+
 /// Cell diagnostics of the last step.
 #[derive(Debug, Clone, Copy, Default)]
 struct CellDiag {
@@ -724,6 +733,10 @@ pub struct TwoPhaseSolver<'m> {
     phys: Physics,
     prim: Vec<Prim>,
     edge: Vec<EdgeRec>,
+    /// per edge: the top-fluid volume flux and the relative flux of its record
+    /// ([`EdgeRec::q`]`[FLUX_HF]`, [`EdgeRec::rel`]), the compact operands of
+    /// [`Self::exchange_limiter`]
+    edge_lim: Vec<[f64; 2]>,
     alpha: Vec<f64>,
     diag: Vec<CellDiag>,
     new_diag: Vec<CellDiag>,
@@ -921,6 +934,7 @@ impl<'m> TwoPhaseSolver<'m> {
             phys,
             prim: vec![Prim::default(); n],
             edge: vec![EdgeRec::default(); mesh.n_edges()],
+            edge_lim: vec![[0.0; 2]; mesh.n_edges()],
             alpha: vec![1.0; n],
             diag: vec![CellDiag::default(); n],
             new_diag: vec![CellDiag::default(); n],
@@ -1464,11 +1478,12 @@ impl<'m> TwoPhaseSolver<'m> {
         if self.opts.parallel {
             self.edge[..ni]
                 .par_chunks_mut(EDGE_CHUNK)
+                .zip(self.edge_lim[..ni].par_chunks_mut(EDGE_CHUNK))
                 .enumerate()
-                .map(|(k, out)| ctx.run(k * EDGE_CHUNK, out))
+                .map(|(k, (out, lim))| ctx.run(k * EDGE_CHUNK, out, lim))
                 .reduce(|| 0.0, f64::max)
         } else {
-            ctx.run(0, &mut self.edge[..ni])
+            ctx.run(0, &mut self.edge[..ni], &mut self.edge_lim[..ni])
         }
     }
 
@@ -1483,6 +1498,7 @@ impl<'m> TwoPhaseSolver<'m> {
             let inside = self.prim[c];
             if inside.is_empty() {
                 self.edge[e] = EdgeRec::default();
+                self.edge_lim[e] = [0.0; 2];
                 continue;
             }
             let (cc, mid) = (m.cell_centroid[c], m.edge_midpoint[e]);
@@ -1522,6 +1538,7 @@ impl<'m> TwoPhaseSolver<'m> {
                 dist: self.edge_dist[e],
             };
             self.edge[e] = edge_flux(&ph, n, &inside, (b, tilt_c), &ghost, (b, tilt_g), fr);
+            self.edge_lim[e] = self.edge[e].limiter_operands();
             rate = rate.max(edge_rate(
                 m.edge_length[e],
                 self.edge[e].speed,
@@ -1535,7 +1552,7 @@ impl<'m> TwoPhaseSolver<'m> {
     /// non-negative: hf A/dt ≥ out(F_hf) + α out(R).
     fn exchange_limiter(&mut self, dt: f64) {
         let m = self.mesh;
-        let (edge, hf) = (&self.edge, &self.q0.hf);
+        let (edge_lim, hf) = (&self.edge_lim, &self.q0.hf);
         let (near, links) = (&self.near, &self.links);
         let has_fluid = self.phys.has_fluid;
         // no mixture in the cell or next to it: no relative flux through its edges (without
@@ -1554,10 +1571,10 @@ impl<'m> TwoPhaseSolver<'m> {
             let lk = &links[c];
             for (k, &e) in lk.edges.iter().enumerate() {
                 // SAFETY: as in [`UpdateCtx::cell`]
-                let r = unsafe { at(edge, e as usize) };
+                let [q_hf, rel] = unsafe { *at(edge_lim, e as usize) };
                 let s = -lk.s[k]; // outward: +l where the cell is first
-                out_f += (s * r.q[FLUX_HF]).max(0.0);
-                out_r += (s * r.rel).max(0.0);
+                out_f += (s * q_hf).max(0.0);
+                out_r += (s * rel).max(0.0);
             }
             if out_r > 0.0 {
                 let avail = hf[c] * m.cell_area[c] / dt - out_f;
@@ -2260,19 +2277,19 @@ struct EdgeCtx<'a> {
 impl<'a> EdgeCtx<'a> {
     /// The records of the interior edges `base..base + out.len()`; returns their largest
     /// time-step rate.
-    fn run(&self, base: usize, out: &mut [EdgeRec]) -> f64 {
+    fn run(&self, base: usize, out: &mut [EdgeRec], lim: &mut [[f64; 2]]) -> f64 {
         #[cfg(target_arch = "x86_64")]
         if self.avx2 {
             // SAFETY: `avx2` is set only where the CPU was detected to support AVX2.
-            return unsafe { self.run_avx2(base, out) };
+            return unsafe { self.run_avx2(base, out, lim) };
         }
-        self.run_generic(base, out, 0)
+        self.run_generic(base, out, lim, 0)
     }
 
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
-    unsafe fn run_avx2(&self, base: usize, out: &mut [EdgeRec]) -> f64 {
-        self.run_lanes(base, out)
+    unsafe fn run_avx2(&self, base: usize, out: &mut [EdgeRec], lim: &mut [[f64; 2]]) -> f64 {
+        self.run_lanes(base, out, lim)
     }
 
     /// The per-edge fields of interior edges `base..base + len`.
@@ -2293,7 +2310,7 @@ impl<'a> EdgeCtx<'a> {
     /// (unit test) every edge takes the scalar general path.
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
-    fn run_lanes(&self, base: usize, out: &mut [EdgeRec]) -> f64 {
+    fn run_lanes(&self, base: usize, out: &mut [EdgeRec], lim: &mut [[f64; 2]]) -> f64 {
         use crate::solver::lanes::{F4, M4};
         use edge4::{edge_flux4, Side4};
 
@@ -2324,6 +2341,9 @@ impl<'a> EdgeCtx<'a> {
                 if empty == [true; 4] {
                     for rec in &mut out[i..i + 4] {
                         *rec = EdgeRec::default();
+                    }
+                    for l in &mut lim[i..i + 4] {
+                        *l = [0.0; 2];
                     }
                     start += 4;
                     continue;
@@ -2367,17 +2387,26 @@ impl<'a> EdgeCtx<'a> {
                 let counted = M4::from_bools(empty).not().and(x.eq(x));
                 rate4 = counted.select(rate4.max_num(x), rate4);
                 out[i..i + 4].copy_from_slice(&recs);
+                for (l, r) in lim[i..i + 4].iter_mut().zip(&recs) {
+                    *l = r.limiter_operands();
+                }
                 start += 4;
             }
         }
         for x in rate4.to_array() {
             rate = rate.max(x);
         }
-        rate.max(self.run_generic(base, out, start))
+        rate.max(self.run_generic(base, out, lim, start))
     }
 
     #[inline(always)]
-    fn run_generic(&self, base: usize, out: &mut [EdgeRec], start: usize) -> f64 {
+    fn run_generic(
+        &self,
+        base: usize,
+        out: &mut [EdgeRec],
+        lim: &mut [[f64; 2]],
+        start: usize,
+    ) -> f64 {
         let ph = self.ph;
         let (prim, bed, tilt, occ) = (self.prim, self.bed, self.tilt, self.occ);
         let EdgeSlices {
@@ -2388,13 +2417,14 @@ impl<'a> EdgeCtx<'a> {
             dist,
         } = self.slices(base, out.len());
         let mut rate: f64 = 0.0;
-        for (i, rec) in out.iter_mut().enumerate().skip(start) {
+        for (i, (rec, l)) in out.iter_mut().zip(lim.iter_mut()).enumerate().skip(start) {
             let [a, b] = edges[i];
             let (a, b) = (a as usize, b as usize);
             // SAFETY: interior edges join two cells of the mesh, and every per-cell array has
             // one value per cell ([`TwoPhaseSolver::check_lengths`])
             if unsafe { at(occ, a) | at(occ, b) } == 0 {
                 *rec = EdgeRec::default();
+                *l = [0.0; 2];
                 continue;
             }
             let (pa, pb, ba, bb, ta, tb, da, db) = unsafe {
@@ -2418,6 +2448,7 @@ impl<'a> EdgeCtx<'a> {
                 dist: dist[i],
             };
             *rec = edge_flux(&ph, normals[i], pa, (ba, ta), pb, (bb, tb), fr);
+            *l = rec.limiter_operands();
             rate = rate.max(edge_rate(lengths[i], rec.speed, min_area[i]));
         }
         rate
