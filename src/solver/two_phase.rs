@@ -623,18 +623,13 @@ impl CellLink {
     }
 }
 
-/// Per-edge record (each flux computed once). Scalars along the edge normal; momentum
-/// fluxes in world axes.
+/// The parts of an edge flux as the scalar flux functions build them: the pressures of the
+/// edge and the correction each side adds to them. Stored as an [`EdgeRec`].
 #[derive(Debug, Clone, Copy, Default)]
-#[repr(C)]
-struct EdgeRec {
-    /// relative pore-fluid flux R (to the top layer), before limiting (first, next to the
-    /// top-fluid volume flux: the exchange limiter reads only these two)
+struct EdgeParts {
+    /// [`EdgeRec::rel`]
     rel: f64,
-    /// the fluxes of the nine conserved values, in the order of the state (and of the
-    /// gather, which adds them as one vector): solid volume, pore-fluid volume carried with
-    /// the solid velocity, top-fluid volume, then the advective momentum fluxes of the solid,
-    /// the pore fluid and the top fluid (x, y each)
+    /// [`EdgeRec::q`]
     q: [f64; 9],
     /// column pressure g'H*²/2 and side corrections
     p_col: f64,
@@ -642,13 +637,64 @@ struct EdgeRec {
     /// reduced solid pressure r'g'φh_m*²/2 and side corrections
     p_sol: f64,
     corr_sol: [f64; 2],
+    /// [`EdgeRec::speed`]
     speed: f64,
+}
+
+/// Per-edge record (each flux computed once). Scalars along the edge normal; momentum
+/// fluxes in world axes. Sixteen f64 on one 128-byte boundary (two cache lines), so that the
+/// lane kernels move four records as four 4 × 4 transposes ([`EdgeRec::rows`]).
+#[derive(Debug, Clone, Copy, Default)]
+#[repr(C, align(64))]
+struct EdgeRec {
+    /// the fluxes of the nine conserved values, in the order of the state (and of the
+    /// gather, which adds them as one vector): solid volume, pore-fluid volume carried with
+    /// the solid velocity, top-fluid volume, then the advective momentum fluxes of the solid,
+    /// the pore fluid and the top fluid (x, y each)
+    q: [f64; 9],
+    /// relative pore-fluid flux R (to the top layer), before limiting
+    rel: f64,
+    /// column pressure g'H*²/2 plus the correction of side 0 (first cell) and side 1
+    p_col_side: [f64; 2],
+    /// reduced solid pressure r'g'φh_m*²/2 plus the correction of side 0 and side 1
+    p_sol_side: [f64; 2],
+    speed: f64,
+    /// (padding to sixteen values; always +0)
+    pad: f64,
+}
+
+impl From<EdgeParts> for EdgeRec {
+    #[inline(always)]
+    fn from(p: EdgeParts) -> EdgeRec {
+        EdgeRec {
+            q: p.q,
+            rel: p.rel,
+            p_col_side: [p.p_col + p.corr_col[0], p.p_col + p.corr_col[1]],
+            p_sol_side: [p.p_sol + p.corr_sol[0], p.p_sol + p.corr_sol[1]],
+            speed: p.speed,
+            pad: 0.0,
+        }
+    }
 }
 
 /// Index of the top-fluid volume flux in [`EdgeRec::q`].
 const FLUX_HF: usize = 2;
 
 impl EdgeRec {
+    /// The record as four rows of four values (fields in declaration order).
+    #[inline(always)]
+    fn rows(&self) -> &[[f64; 4]; 4] {
+        // SAFETY: `repr(C)`, sixteen f64 without padding between them
+        unsafe { &*(self as *const EdgeRec as *const [[f64; 4]; 4]) }
+    }
+
+    /// [`Self::rows`], writable.
+    #[inline(always)]
+    fn rows_mut(&mut self) -> &mut [[f64; 4]; 4] {
+        // SAFETY: as in [`Self::rows`]
+        unsafe { &mut *(self as *mut EdgeRec as *mut [[f64; 4]; 4]) }
+    }
+
     /// The two values [`TwoPhaseSolver::exchange_limiter`] reads: the top-fluid volume flux
     /// and the relative flux R.
     #[inline(always)]
@@ -2047,7 +2093,7 @@ fn edge_flux(
     let (vl, vr) = (rot(l.v), rot(r.v));
     let (ul, ur) = (rot(l.u), rot(r.u));
     let (fl, fr) = (rot(l.uf), rot(r.uf));
-    let mut rec = EdgeRec {
+    let mut rec = EdgeParts {
         corr_col: [
             0.5 * g * (col_l * col_l - hcl * hcl),
             0.5 * g * (col_r * col_r - hcr * hcr),
@@ -2059,7 +2105,7 @@ fn edge_flux(
         ..Default::default()
     };
     if hcl0 <= 0.0 && hcr0 <= 0.0 {
-        return rec;
+        return rec.into();
     }
     let mixture = l.hm > 0.0 || r.hm > 0.0;
     let top = l.hf > 0.0 || r.hf > 0.0;
@@ -2081,7 +2127,7 @@ fn edge_flux(
         }
     }
     if !(sl < sr) {
-        return rec;
+        return rec.into();
     }
     let inv = 1.0 / (sr - sl);
     rec.speed = max_num(sl.abs(), sr.abs());
@@ -2135,7 +2181,7 @@ fn edge_flux(
             [rec.q[5], rec.q[6]] = to_world(w * fu[1], w * fu[2]);
         }
     }
-    rec
+    rec.into()
 }
 
 /// [`crate::flux::wave_speeds`] of columns of depths `hl`, `hr` with celerities
@@ -2182,7 +2228,7 @@ fn edge_flux_top(
     let hfl = (l.hf + bfl - bfs).max(0.0);
     let hfr = (r.hf + bfr - bfs).max(0.0);
     let rot = |w: [f64; 2]| (w[0] * n[0] + w[1] * n[1], -w[0] * n[1] + w[1] * n[0]);
-    let mut rec = EdgeRec {
+    let mut rec = EdgeParts {
         corr_col: [
             0.5 * g * (col_l * col_l - hcl * hcl),
             0.5 * g * (col_r * col_r - hcr * hcr),
@@ -2190,7 +2236,7 @@ fn edge_flux_top(
         ..Default::default()
     };
     if hcl0 <= 0.0 && hcr0 <= 0.0 || !(l.hf > 0.0 || r.hf > 0.0) {
-        return rec;
+        return rec.into();
     }
     let (fl, fr) = (rot(l.uf), rot(r.uf));
     let (x, y) = wave_speeds(
@@ -2208,7 +2254,7 @@ fn edge_flux_top(
     );
     let (sl, sr) = (f64::INFINITY.min(x), f64::NEG_INFINITY.max(y));
     if !(sl < sr) {
-        return rec;
+        return rec.into();
     }
     let inv = 1.0 / (sr - sl);
     rec.speed = sl.abs().max(sr.abs());
@@ -2225,7 +2271,7 @@ fn edge_flux_top(
     rec.q[FLUX_HF] = f[0];
     rec.q[7] = f[1] * n[0] - f[2] * n[1];
     rec.q[8] = f[1] * n[1] + f[2] * n[0];
-    rec
+    rec.into()
 }
 
 /// Cells per work unit of the primitives pass (the split does not change any value).
@@ -2366,7 +2412,10 @@ impl<'a> EdgeCtx<'a> {
                         0.0
                     }
                 }));
-                let (recs, speed) = edge_flux4(
+                let recs: &mut [EdgeRec; 4] = (&mut out[i..i + 4])
+                    .try_into()
+                    .expect("a slice of four records");
+                let speed = edge_flux4(
                     &ph,
                     [
                         F4::new(std::array::from_fn(|j| normals[i + j][0])),
@@ -2378,6 +2427,7 @@ impl<'a> EdgeCtx<'a> {
                     (lanes(bed, 1), lanes(tilt, 1)),
                     (tan_delta, F4::new(std::array::from_fn(|j| dist[i + j]))),
                     empty,
+                    recs,
                 );
                 // [`edge_rate`] per lane; the running maximum per lane (max is exact and the
                 // rates are ≥ +0 or NaN, so the maximum over the lanes at the end is that of
@@ -2386,8 +2436,7 @@ impl<'a> EdgeCtx<'a> {
                     / F4::new(std::array::from_fn(|j| min_area[i + j]));
                 let counted = M4::from_bools(empty).not().and(x.eq(x));
                 rate4 = counted.select(rate4.max_num(x), rate4);
-                out[i..i + 4].copy_from_slice(&recs);
-                for (l, r) in lim[i..i + 4].iter_mut().zip(&recs) {
+                for (l, r) in lim[i..i + 4].iter_mut().zip(&out[i..i + 4]) {
                     *l = r.limiter_operands();
                 }
                 start += 4;
@@ -2776,7 +2825,7 @@ impl UpdateCtx<'_> {
             d_hf += s * r.q[FLUX_HF];
             d_fu[0] += s * r.q[7];
             d_fu[1] += s * r.q[8];
-            let pc = r.p_col + r.corr_col[side];
+            let pc = r.p_col_side[side];
             f_col[0] += s * pc * n[0];
             f_col[1] += s * pc * n[1];
         }
@@ -2891,8 +2940,8 @@ impl UpdateCtx<'_> {
                 *dj += s * fj;
             }
             div_rel -= s * rel;
-            let pc = r.p_col + r.corr_col[side];
-            let ps = r.p_sol + r.corr_sol[side];
+            let pc = r.p_col_side[side];
+            let ps = r.p_sol_side[side];
             f_col[0] += s * pc * n[0];
             f_col[1] += s * pc * n[1];
             f_sol[0] += s * ps * n[0];
@@ -3623,13 +3672,12 @@ mod tests {
             v.extend(
                 [
                     r.rel,
-                    r.p_col,
-                    r.corr_col[0],
-                    r.corr_col[1],
-                    r.p_sol,
-                    r.corr_sol[0],
-                    r.corr_sol[1],
+                    r.p_col_side[0],
+                    r.p_col_side[1],
+                    r.p_sol_side[0],
+                    r.p_sol_side[1],
                     r.speed,
+                    r.pad,
                 ]
                 .iter()
                 .map(|x| x.to_bits()),
@@ -3694,7 +3742,16 @@ mod tests {
                     let empty: [bool; 4] =
                         std::array::from_fn(|j| l[j].is_empty() && r[j].is_empty());
                     let lanes = F4::new;
-                    let (recs, _) = edge_flux4(
+                    // every field of every lane must be written: start from NaN records
+                    let mut recs = [EdgeRec {
+                        q: [f64::NAN; 9],
+                        rel: f64::NAN,
+                        p_col_side: [f64::NAN; 2],
+                        p_sol_side: [f64::NAN; 2],
+                        speed: f64::NAN,
+                        pad: f64::NAN,
+                    }; 4];
+                    edge_flux4(
                         &ph,
                         [
                             lanes(std::array::from_fn(|j| nrm[j][0])),
@@ -3709,6 +3766,7 @@ mod tests {
                             lanes(std::array::from_fn(|j| fr[j].dist)),
                         ),
                         empty,
+                        &mut recs,
                     );
                     for j in 0..4 {
                         let want = if empty[j] {
@@ -3902,7 +3960,7 @@ mod tests {
                             pick(scale, true)
                         }
                     });
-                    *r = EdgeRec {
+                    *r = EdgeParts {
                         q,
                         rel: pick(scale, true),
                         p_col: pick(10.0 * scale, true) * rest_factor,
@@ -3910,7 +3968,8 @@ mod tests {
                         p_sol: pick(5.0 * scale, true) * rest_factor,
                         corr_sol: [pick(scale, true), pick(scale, true)].map(|x| x * rest_factor),
                         speed: 1.0,
-                    };
+                    }
+                    .into();
                 }
                 let ctx = s.update_ctx(dt);
                 for c in (0..n - 3).step_by(4) {

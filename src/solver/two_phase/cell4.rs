@@ -23,6 +23,7 @@
 //! The lanes are AVX registers: this code runs only inside the AVX2 copy of the cell pass
 //! ([`super::UpdateCtx::run_cells`], on CPUs detected to have AVX2).
 
+use super::edge4::gather4;
 use super::{at, CellDiag, Dilatancy, FluidFriction, UpdateCtx, FLUX_HF};
 use crate::closures::PermeabilityLaw;
 use crate::solver::lanes::{F4, M4};
@@ -136,10 +137,18 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
     let mut limited = alpha_c.lt(one);
     let pe_c = lanes(ctx.pe_hm);
     for k in 0..3 {
-        let r = lk.map(|l| unsafe { at(ctx.edge, l.edges[k] as usize) });
+        let r = unsafe {
+            [
+                at(ctx.edge, lk[0].edges[k] as usize),
+                at(ctx.edge, lk[1].edges[k] as usize),
+                at(ctx.edge, lk[2].edges[k] as usize),
+                at(ctx.edge, lk[3].edges[k] as usize),
+            ]
+        };
+        let f = gather4(r);
         let nb = lk.map(|l| l.nb[k] as usize);
-        let first = lk.map(|l| l.is_first(k));
-        let side = first.map(|f| if f { 0 } else { 1 });
+        // side 0 of the record where the cell is the first of the edge
+        let first = M4::from_bools(lk.map(|l| l.is_first(k)));
         let alpha_nb = F4::new(nb.map(|c| unsafe { *at(ctx.alpha, c) }));
         let pe_nb = F4::new(nb.map(|c| unsafe { *at(ctx.pe_hm, c) }));
         let n = [
@@ -148,21 +157,22 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
         ];
         let s = F4::new(lk.map(|l| l.s[k]));
         let boundary = M4::from_bools(lk.map(|l| l.boundary & (1 << k) != 0));
-        let r_rel = F4::new(r.map(|r| r.rel));
+        let r_rel = f[9];
         // relative flux, limited by its donor (the first cell of the edge if R > 0)
-        let donor_c = M4::from_bools(std::array::from_fn(|j| (r[j].rel > 0.0) == first[j]));
+        let positive = r_rel.gt(zero);
+        let donor_c = positive.and(first).or(positive.not().and(first.not()));
         let a = donor_c.select(alpha_c, boundary.select(one, alpha_nb));
         let rel = r_rel.ne(zero).select(a * r_rel, zero);
         for (j, dj) in d.iter_mut().enumerate() {
-            let mut fj = F4::new(r.map(|r| r.q[j]));
+            let mut fj = f[j];
             if j == FLUX_HF {
                 fj = fj + rel;
             }
             *dj = *dj + s * fj;
         }
         div_rel = div_rel - s * rel;
-        let pc = F4::new(std::array::from_fn(|j| r[j].p_col + r[j].corr_col[side[j]]));
-        let ps = F4::new(std::array::from_fn(|j| r[j].p_sol + r[j].corr_sol[side[j]]));
+        let pc = first.select(f[10], f[11]);
+        let ps = first.select(f[12], f[13]);
         f_col[0] = f_col[0] + s * pc * n[0];
         f_col[1] = f_col[1] + s * pc * n[1];
         f_sol[0] = f_sol[0] + s * ps * n[0];

@@ -14,7 +14,7 @@
 //! copy of the edge pass ([`super::EdgeCtx`], on CPUs detected to have AVX2).
 
 use super::{EdgeRec, Physics, Prim};
-use crate::solver::lanes::{F4, M4};
+use crate::solver::lanes::{transpose4, F4, M4};
 
 /// One side of four edges: the primitive values of [`Prim`] as lanes.
 #[derive(Clone, Copy)]
@@ -115,8 +115,8 @@ fn column_wave_speeds4(hl: F4, hr: F4, cl: F4, cr: F4, ul: F4, ur: F4) -> (F4, F
 
 /// The four records of [`super::edge_flux`] (general path) of the edges with normals `n`,
 /// sides `l`, `r`, beds `b*` and tilts `t*`, Coulomb data `tan_delta`, `dist`; `empty`
-/// lanes (no material on either side) get the empty record; with them, the wave speeds of
-/// the records as lanes.
+/// lanes (no material on either side) get the empty record, all written to `out` (four
+/// 4 × 4 transposes); returns the wave speeds of the records as lanes.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub(super) fn edge_flux4(
@@ -128,7 +128,8 @@ pub(super) fn edge_flux4(
     (br, tr): (F4, F4),
     (tan_delta, dist): (F4, F4),
     empty: [bool; 4],
-) -> ([EdgeRec; 4], F4) {
+    out: &mut [EdgeRec; 4],
+) -> F4 {
     let zero = F4::splat(0.0);
     let half = F4::splat(0.5);
     let one = F4::splat(1.0);
@@ -244,32 +245,71 @@ pub(super) fn edge_flux4(
             q[6] = mx.or_zero(m[1]);
         }
     }
-    let q: [[f64; 4]; 9] = F4::arrays(q);
-    let speed4 = speed;
-    let (rel, p_col, p_sol, speed) = (
-        rel.to_array(),
-        p_col.to_array(),
-        p_sol.to_array(),
-        speed.to_array(),
-    );
-    let corr_col = F4::arrays(corr_col);
-    let corr_sol = F4::arrays(corr_sol);
-    let mut out = [EdgeRec::default(); 4];
-    for (j, rec) in out.iter_mut().enumerate() {
-        if empty[j] {
-            continue;
-        }
-        *rec = EdgeRec {
-            q: [
-                q[0][j], q[1][j], q[2][j], q[3][j], q[4][j], q[5][j], q[6][j], q[7][j], q[8][j],
-            ],
-            rel: rel[j],
-            p_col: p_col[j],
-            corr_col: [corr_col[0][j], corr_col[1][j]],
-            p_sol: p_sol[j],
-            corr_sol: [corr_sol[0][j], corr_sol[1][j]],
-            speed: speed[j],
-        };
+    // the record fields in declaration order ([`EdgeRec::rows`]); empty lanes are +0
+    // everywhere, as `EdgeRec::default()`
+    let mut f = [
+        q[0],
+        q[1],
+        q[2],
+        q[3],
+        q[4],
+        q[5],
+        q[6],
+        q[7],
+        q[8],
+        rel,
+        p_col + corr_col[0],
+        p_col + corr_col[1],
+        p_sol + corr_sol[0],
+        p_sol + corr_sol[1],
+        speed,
+        zero,
+    ];
+    let filled = M4::from_bools(empty).not();
+    for x in f.iter_mut() {
+        *x = filled.or_zero(*x);
     }
-    (out, speed4)
+    let [r0, r1, r2, r3] = out;
+    let mut rows = [r0.rows_mut(), r1.rows_mut(), r2.rows_mut(), r3.rows_mut()];
+    store_transposed([f[0], f[1], f[2], f[3]], &mut rows, 0);
+    store_transposed([f[4], f[5], f[6], f[7]], &mut rows, 1);
+    store_transposed([f[8], f[9], f[10], f[11]], &mut rows, 2);
+    store_transposed([f[12], f[13], f[14], f[15]], &mut rows, 3);
+    speed
+}
+
+/// The inverse of [`crate::solver::lanes::transpose4`]: lanes of four fields (columns) →
+/// row `g` (those four fields) of four records.
+#[inline(always)]
+fn store_transposed(cols: [F4; 4], rows: &mut [&mut [[f64; 4]; 4]; 4], g: usize) {
+    use std::arch::x86_64::*;
+    // SAFETY: AVX code entered only where the CPU has AVX2 (module doc); the stores go
+    // through references to four f64
+    unsafe {
+        let [a, b, c, d] = [cols[0].0, cols[1].0, cols[2].0, cols[3].0];
+        let t0 = _mm256_unpacklo_pd(a, b); // a0 b0 a2 b2
+        let t1 = _mm256_unpackhi_pd(a, b); // a1 b1 a3 b3
+        let t2 = _mm256_unpacklo_pd(c, d); // c0 d0 c2 d2
+        let t3 = _mm256_unpackhi_pd(c, d); // c1 d1 c3 d3
+        let [r0, r1, r2, r3] = rows;
+        _mm256_storeu_pd(r0[g].as_mut_ptr(), _mm256_permute2f128_pd::<0x20>(t0, t2));
+        _mm256_storeu_pd(r1[g].as_mut_ptr(), _mm256_permute2f128_pd::<0x20>(t1, t3));
+        _mm256_storeu_pd(r2[g].as_mut_ptr(), _mm256_permute2f128_pd::<0x31>(t0, t2));
+        _mm256_storeu_pd(r3[g].as_mut_ptr(), _mm256_permute2f128_pd::<0x31>(t1, t3));
+    }
+}
+
+/// The sixteen record fields of four edges as lanes (field k of [`EdgeRec::rows`] order in
+/// element k): four 4 × 4 transposes.
+#[inline(always)]
+pub(super) fn gather4(r: [&EdgeRec; 4]) -> [F4; 16] {
+    let [a, b, c, d] = [r[0].rows(), r[1].rows(), r[2].rows(), r[3].rows()];
+    let g0 = transpose4([&a[0], &b[0], &c[0], &d[0]]);
+    let g1 = transpose4([&a[1], &b[1], &c[1], &d[1]]);
+    let g2 = transpose4([&a[2], &b[2], &c[2], &d[2]]);
+    let g3 = transpose4([&a[3], &b[3], &c[3], &d[3]]);
+    [
+        g0[0], g0[1], g0[2], g0[3], g1[0], g1[1], g1[2], g1[3], g2[0], g2[1], g2[2], g2[3], g3[0],
+        g3[1], g3[2], g3[3],
+    ]
 }
