@@ -550,8 +550,12 @@ impl From<Phase> for usize {
     }
 }
 
-/// Primitive values of a cell at the start of a step.
+/// Primitive values of a cell at the start of a step, with the cell's static bed fields
+/// beside them (copied by the primitives pass) so that the edge pass reads one record per
+/// side. Twelve f64 on a 32-byte boundary: the lane kernels read four cells' records as
+/// three 4 × 4 transposes ([`Prim::rows`]).
 #[derive(Debug, Clone, Copy, Default)]
+#[repr(C, align(32))]
 struct Prim {
     hm: f64,
     phi: f64,
@@ -559,9 +563,29 @@ struct Prim {
     v: [f64; 2],
     u: [f64; 2],
     uf: [f64; 2],
+    /// b ([`TwoPhaseStatics::bed`])
+    bed: f64,
+    /// b̃ = x tanθ ([`TwoPhaseSolver::tilt`])
+    tilt: f64,
+    /// tan δ ([`TwoPhaseStatics::tan_delta`])
+    tan_delta: f64,
 }
 
 impl Prim {
+    /// The record as three rows of four values (fields in declaration order).
+    #[inline(always)]
+    fn rows(&self) -> &[[f64; 4]; 3] {
+        // SAFETY: `repr(C)`, twelve f64 without padding between them
+        unsafe { &*(self as *const Prim as *const [[f64; 4]; 3]) }
+    }
+
+    /// [`Self::rows`], writable.
+    #[inline(always)]
+    fn rows_mut(&mut self) -> &mut [[f64; 4]; 3] {
+        // SAFETY: as in [`Self::rows`]
+        unsafe { &mut *(self as *mut Prim as *mut [[f64; 4]; 3]) }
+    }
+
     /// No material at all in the cell (every layer exactly empty).
     #[inline]
     fn is_empty(&self) -> bool {
@@ -1460,16 +1484,21 @@ impl<'m> TwoPhaseSolver<'m> {
     /// Primitives and occupancy bits of every cell, then the occupancy of each neighbourhood.
     fn primitives(&mut self) {
         let st = &self.q0;
+        let beds = BedFields {
+            bed: &self.statics.bed,
+            tilt: &self.tilt,
+            tan_delta: &self.statics.tan_delta,
+        };
         let dry = self.opts.dry_depth;
         let avx2 = self.avx2;
         let f = |base: usize, p: &mut [Prim], o: &mut [u8]| {
             #[cfg(target_arch = "x86_64")]
             if avx2 {
                 // SAFETY: `avx2` is set only where the CPU was detected to support AVX2.
-                unsafe { primitives_avx2(st, base, p, o, dry) };
+                unsafe { primitives_avx2(st, beds, base, p, o, dry) };
                 return;
             }
-            primitives_generic(st, base, p, o, dry);
+            primitives_generic(st, beds, base, p, o, dry);
         };
         if self.opts.parallel {
             self.prim
@@ -2279,18 +2308,61 @@ const CELL_CHUNK: usize = 1024;
 
 /// Primitives and occupancy bits of the cells `base..base + p.len()` of `st`.
 #[inline(always)]
-fn primitives_generic(st: &TwoPhaseState, base: usize, p: &mut [Prim], o: &mut [u8], dry: f64) {
-    for (i, (p, o)) in p.iter_mut().zip(o.iter_mut()).enumerate() {
-        *p = primitive(st, base + i, dry);
+fn primitives_generic(
+    st: &TwoPhaseState,
+    beds: BedFields<'_>,
+    base: usize,
+    p: &mut [Prim],
+    o: &mut [u8],
+    dry: f64,
+) {
+    let r = base..base + p.len();
+    let fields = beds.bed[r.clone()]
+        .iter()
+        .zip(&beds.tilt[r.clone()])
+        .zip(&beds.tan_delta[r]);
+    for (i, ((p, o), ((&bed, &tilt), &tan_delta))) in
+        p.iter_mut().zip(o.iter_mut()).zip(fields).enumerate()
+    {
+        *p = Prim {
+            bed,
+            tilt,
+            tan_delta,
+            ..primitive(st, base + i, dry)
+        };
         *o = occupancy(p);
     }
+}
+
+/// The static per-cell fields the primitives pass copies into [`Prim`].
+#[derive(Clone, Copy)]
+struct BedFields<'a> {
+    bed: &'a [f64],
+    tilt: &'a [f64],
+    tan_delta: &'a [f64],
 }
 
 /// [`primitives_generic`] compiled for AVX2.
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn primitives_avx2(st: &TwoPhaseState, base: usize, p: &mut [Prim], o: &mut [u8], dry: f64) {
-    primitives_generic(st, base, p, o, dry)
+unsafe fn primitives_avx2(
+    st: &TwoPhaseState,
+    beds: BedFields<'_>,
+    base: usize,
+    p: &mut [Prim],
+    o: &mut [u8],
+    dry: f64,
+) {
+    let n = p.len();
+    let mut i = 0;
+    while i + 4 <= n {
+        let (rec, occ) = (&mut p[i..i + 4], &mut o[i..i + 4]);
+        let rec: &mut [Prim; 4] = rec.try_into().expect("four records");
+        let occ: &mut [u8; 4] = occ.try_into().expect("four cells");
+        edge4::primitives4(st, beds, base + i, dry, rec, occ);
+        i += 4;
+    }
+    primitives_generic(st, beds, base + i, &mut p[i..], &mut o[i..], dry)
 }
 
 /// Interior edges per work unit of the edge pass (the split does not change any value).
@@ -2361,7 +2433,7 @@ impl<'a> EdgeCtx<'a> {
         use edge4::{edge_flux4, Side4};
 
         let ph = self.ph;
-        let (prim, bed, tilt, occ) = (self.prim, self.bed, self.tilt, self.occ);
+        let (prim, occ) = (self.prim, self.occ);
         let EdgeSlices {
             edges,
             normals,
@@ -2394,24 +2466,30 @@ impl<'a> EdgeCtx<'a> {
                     start += 4;
                     continue;
                 }
-                let side = |k: usize| {
-                    // SAFETY: as above
-                    Side4::of(std::array::from_fn(|j| unsafe { at(prim, ab[j][k]) }))
+                // SAFETY: as above
+                let (sa, sb) = unsafe {
+                    (
+                        Side4::of([
+                            at(prim, ab[0][0]),
+                            at(prim, ab[1][0]),
+                            at(prim, ab[2][0]),
+                            at(prim, ab[3][0]),
+                        ]),
+                        Side4::of([
+                            at(prim, ab[0][1]),
+                            at(prim, ab[1][1]),
+                            at(prim, ab[2][1]),
+                            at(prim, ab[3][1]),
+                        ]),
+                    )
                 };
-                let lanes = |x: &[f64], k: usize| {
-                    // SAFETY: as above
-                    F4::new(std::array::from_fn(|j| unsafe { *at(x, ab[j][k]) }))
+                // the smaller tan δ of the two cells, ≥ +0 (as the scalar
+                // `min_num(da, db).max(0.0)`)
+                let tan_delta = if ph.coulomb {
+                    sa.tan_delta.min_num(sb.tan_delta).max0()
+                } else {
+                    F4::splat(0.0)
                 };
-                let tan_delta = F4::new(std::array::from_fn(|j| {
-                    if ph.coulomb {
-                        // SAFETY: as above
-                        let (da, db) =
-                            unsafe { (*at(self.tan_d, ab[j][0]), *at(self.tan_d, ab[j][1])) };
-                        min_num(da, db).max(0.0)
-                    } else {
-                        0.0
-                    }
-                }));
                 let recs: &mut [EdgeRec; 4] = (&mut out[i..i + 4])
                     .try_into()
                     .expect("a slice of four records");
@@ -2421,10 +2499,10 @@ impl<'a> EdgeCtx<'a> {
                         F4::new(std::array::from_fn(|j| normals[i + j][0])),
                         F4::new(std::array::from_fn(|j| normals[i + j][1])),
                     ],
-                    &side(0),
-                    (lanes(bed, 0), lanes(tilt, 0)),
-                    &side(1),
-                    (lanes(bed, 1), lanes(tilt, 1)),
+                    &sa,
+                    (sa.bed, sa.tilt),
+                    &sb,
+                    (sb.bed, sb.tilt),
                     (tan_delta, F4::new(std::array::from_fn(|j| dist[i + j]))),
                     empty,
                     recs,
@@ -3632,6 +3710,111 @@ mod tests {
     /// The four-lane edge kernel ([`edge4`]) against the scalar [`edge_flux`] on random edge
     /// states (dry and wet sides, empty layers, solids at rest and held by friction, beds
     /// steps, signed zeros): every field of every record bitwise equal.
+    /// The four-lane primitives pass ([`edge4::primitives4`]) against the scalar
+    /// [`primitive`] + [`occupancy`], every bit of every field, on states mixing exact zeros,
+    /// −0, volumes at the 1e-12 relative threshold of a phase, thicknesses at the dry depth,
+    /// negative round-off, NaN and ±∞, for several dry depths.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn four_lane_primitives_are_bitwise_the_scalar_ones() {
+        if !detect_avx2() {
+            return;
+        }
+        let seed = std::cell::Cell::new(0x0bad_5eed_1234_9876_u64);
+        let rnd = || {
+            let mut x = seed.get();
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            seed.set(x);
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        };
+        let n = 4096;
+        let mut compared = 0;
+        for dry in [0.0f64, 1e-6, 1e-3, -1.0] {
+            // a thickness of one of a few kinds, relative to the dry depth and to `other`
+            let pick = |other: f64| -> f64 {
+                let k = rnd();
+                if k < 0.15 {
+                    0.0
+                } else if k < 0.2 {
+                    -0.0
+                } else if k < 0.3 {
+                    other * 1e-12 * [0.5, 1.0, 2.0][(rnd() * 3.0) as usize]
+                } else if k < 0.4 {
+                    dry.max(0.0) * [0.5, 1.0, 2.0][(rnd() * 3.0) as usize]
+                } else if k < 0.45 {
+                    -1e-15 * rnd()
+                } else if k < 0.47 {
+                    [f64::NAN, f64::INFINITY, f64::NEG_INFINITY][(rnd() * 3.0) as usize]
+                } else {
+                    rnd()
+                }
+            };
+            let mut st = TwoPhaseState::zeros(n);
+            for c in 0..n {
+                st.sol[c] = pick(1.0);
+                st.mw[c] = pick(st.sol[c].abs());
+                st.hf[c] = pick(1.0);
+                for k in 0..2 {
+                    st.sv[k][c] = if rnd() < 0.2 { 0.0 } else { rnd() - 0.5 };
+                    st.wu[k][c] = if rnd() < 0.2 { -0.0 } else { rnd() - 0.5 };
+                    st.fu[k][c] = if rnd() < 0.2 { 0.0 } else { rnd() - 0.5 };
+                }
+            }
+            let (bed, tilt, tan_d): (Vec<f64>, Vec<f64>, Vec<f64>) =
+                (0..n).map(|_| (rnd(), rnd() - 0.5, rnd())).fold(
+                    (Vec::new(), Vec::new(), Vec::new()),
+                    |(mut a, mut b, mut c), (x, y, z)| {
+                        a.push(x);
+                        b.push(y);
+                        c.push(z);
+                        (a, b, c)
+                    },
+                );
+            let beds = BedFields {
+                bed: &bed,
+                tilt: &tilt,
+                tan_delta: &tan_d,
+            };
+            for c in (0..n).step_by(4) {
+                let mut recs = [Prim {
+                    hm: f64::NAN,
+                    phi: f64::NAN,
+                    hf: f64::NAN,
+                    v: [f64::NAN; 2],
+                    u: [f64::NAN; 2],
+                    uf: [f64::NAN; 2],
+                    bed: f64::NAN,
+                    tilt: f64::NAN,
+                    tan_delta: f64::NAN,
+                }; 4];
+                let mut occ = [0xff; 4];
+                edge4::primitives4(&st, beds, c, dry, &mut recs, &mut occ);
+                for j in 0..4 {
+                    let want = Prim {
+                        bed: bed[c + j],
+                        tilt: tilt[c + j],
+                        tan_delta: tan_d[c + j],
+                        ..primitive(&st, c + j, dry)
+                    };
+                    let bits = |p: &Prim| p.rows().map(|r| r.map(f64::to_bits));
+                    assert_eq!(
+                        bits(&recs[j]),
+                        bits(&want),
+                        "cell {}, dry {dry}: lanes {:?} vs scalar {:?}",
+                        c + j,
+                        recs[j],
+                        want
+                    );
+                    assert_eq!(occ[j], occupancy(&want), "cell {}, dry {dry}", c + j);
+                    compared += 1;
+                }
+            }
+        }
+        assert_eq!(compared, 4 * 4096);
+    }
+
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn four_lane_edge_flux_is_bitwise_the_scalar_one() {

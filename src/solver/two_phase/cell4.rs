@@ -23,7 +23,7 @@
 //! The lanes are AVX registers: this code runs only inside the AVX2 copy of the cell pass
 //! ([`super::UpdateCtx::run_cells`], on CPUs detected to have AVX2).
 
-use super::edge4::gather4;
+use super::edge4::{gather4, Side4};
 use super::{at, CellDiag, Dilatancy, FluidFriction, UpdateCtx, FLUX_HF};
 use crate::closures::PermeabilityLaw;
 use crate::solver::lanes::{F4, M4};
@@ -100,7 +100,7 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
     let cells: [usize; 4] = [c, c + 1, c + 2, c + 3];
     // SAFETY (every `at` below): the caller's contract; the links index the solver's own
     // per-edge and per-cell arrays
-    let lanes = |x: &[f64]| unsafe { load4(x, cells) };
+    let lanes = |x: &[f64]| unsafe { load4(x, c) };
     let p0 = cells.map(|c| unsafe { at(ctx.prim, c) });
     let od = cells.map(|c| unsafe { at(ctx.old_diag, c) });
     let lk = cells.map(|c| unsafe { at(ctx.links, c) });
@@ -121,11 +121,14 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
     let perm = lanes(&ctx.statics.permeability_factor);
     let gb = cells.map(|c| unsafe { *at(ctx.grad_b, c) });
     let gb = [F4::new(gb.map(|g| g[0])), F4::new(gb.map(|g| g[1]))];
-    let p0_hm = F4::new(p0.map(|p| p.hm));
-    let p0_phi = F4::new(p0.map(|p| p.phi));
-    let p0_v = [F4::new(p0.map(|p| p.v[0])), F4::new(p0.map(|p| p.v[1]))];
-    let p0_u = [F4::new(p0.map(|p| p.u[0])), F4::new(p0.map(|p| p.u[1]))];
-    let p0_uf = [F4::new(p0.map(|p| p.uf[0])), F4::new(p0.map(|p| p.uf[1]))];
+    let Side4 {
+        hm: p0_hm,
+        phi: p0_phi,
+        v: p0_v,
+        u: p0_u,
+        uf: p0_uf,
+        ..
+    } = Side4::of(p0);
     let od_p_e_b = F4::new(od.map(|d| d.p_e_b));
 
     // --- gather of the edge fluxes (as in the scalar code, edge by edge)
@@ -676,19 +679,14 @@ fn material4(ctx: &UpdateCtx<'_>, sol: F4, mw: F4, perm: F4) -> (F4, F4, F4, F4)
     (phi, p_hydro, beta, excess)
 }
 
-/// `x` at four cells as lanes (a function, not a closure: inlined into the AVX2 kernel).
+/// `x[c..c + 4]` as lanes: one unaligned vector load (a function, not a closure: inlined
+/// into the AVX2 kernel).
 ///
 /// # Safety
-/// Every index of `cells` is below `x.len()`.
+/// `c + 4 <= x.len()`; the CPU has AVX (the AVX2 kernel).
 #[inline(always)]
-unsafe fn load4(x: &[f64], cells: [usize; 4]) -> F4 {
+unsafe fn load4(x: &[f64], c: usize) -> F4 {
+    debug_assert!(c + 4 <= x.len());
     // SAFETY: the caller's contract
-    unsafe {
-        F4::new([
-            *at(x, cells[0]),
-            *at(x, cells[1]),
-            *at(x, cells[2]),
-            *at(x, cells[3]),
-        ])
-    }
+    unsafe { F4(std::arch::x86_64::_mm256_loadu_pd(x.as_ptr().add(c))) }
 }

@@ -13,41 +13,44 @@
 //! The lanes are AVX registers ([`crate::solver::lanes`]): this code runs only inside the AVX2
 //! copy of the edge pass ([`super::EdgeCtx`], on CPUs detected to have AVX2).
 
-use super::{EdgeRec, Physics, Prim};
+use super::{BedFields, EdgeRec, Physics, Prim, TwoPhaseState, OCC_MATERIAL, OCC_MIXTURE};
 use crate::solver::lanes::{transpose4, F4, M4};
 
-/// One side of four edges: the primitive values of [`Prim`] as lanes.
+/// One side of four edges: the values of [`Prim`] as lanes.
 #[derive(Clone, Copy)]
 pub(super) struct Side4 {
-    hm: F4,
-    phi: F4,
-    hf: F4,
-    v: [F4; 2],
-    u: [F4; 2],
-    uf: [F4; 2],
+    pub(super) hm: F4,
+    pub(super) phi: F4,
+    pub(super) hf: F4,
+    pub(super) v: [F4; 2],
+    pub(super) u: [F4; 2],
+    pub(super) uf: [F4; 2],
+    /// [`Prim::bed`]
+    pub(super) bed: F4,
+    /// [`Prim::tilt`]
+    pub(super) tilt: F4,
+    /// [`Prim::tan_delta`]
+    pub(super) tan_delta: F4,
 }
 
 impl Side4 {
-    /// The lanes of four cells' primitives.
+    /// The lanes of four cells' records: three 4 × 4 transposes.
     #[inline(always)]
     pub(super) fn of(p: [&Prim; 4]) -> Side4 {
-        let [a, b, c, d] = p;
+        let [a, b, c, d] = [p[0].rows(), p[1].rows(), p[2].rows(), p[3].rows()];
+        let g0 = transpose4([&a[0], &b[0], &c[0], &d[0]]);
+        let g1 = transpose4([&a[1], &b[1], &c[1], &d[1]]);
+        let g2 = transpose4([&a[2], &b[2], &c[2], &d[2]]);
         Side4 {
-            hm: F4::new([a.hm, b.hm, c.hm, d.hm]),
-            phi: F4::new([a.phi, b.phi, c.phi, d.phi]),
-            hf: F4::new([a.hf, b.hf, c.hf, d.hf]),
-            v: [
-                F4::new([a.v[0], b.v[0], c.v[0], d.v[0]]),
-                F4::new([a.v[1], b.v[1], c.v[1], d.v[1]]),
-            ],
-            u: [
-                F4::new([a.u[0], b.u[0], c.u[0], d.u[0]]),
-                F4::new([a.u[1], b.u[1], c.u[1], d.u[1]]),
-            ],
-            uf: [
-                F4::new([a.uf[0], b.uf[0], c.uf[0], d.uf[0]]),
-                F4::new([a.uf[1], b.uf[1], c.uf[1], d.uf[1]]),
-            ],
+            hm: g0[0],
+            phi: g0[1],
+            hf: g0[2],
+            v: [g0[3], g1[0]],
+            u: [g1[1], g1[2]],
+            uf: [g1[3], g2[0]],
+            bed: g2[1],
+            tilt: g2[2],
+            tan_delta: g2[3],
         }
     }
 }
@@ -281,7 +284,7 @@ pub(super) fn edge_flux4(
 /// The inverse of [`crate::solver::lanes::transpose4`]: lanes of four fields (columns) →
 /// row `g` (those four fields) of four records.
 #[inline(always)]
-fn store_transposed(cols: [F4; 4], rows: &mut [&mut [[f64; 4]; 4]; 4], g: usize) {
+fn store_transposed<const N: usize>(cols: [F4; 4], rows: &mut [&mut [[f64; 4]; N]; 4], g: usize) {
     use std::arch::x86_64::*;
     // SAFETY: AVX code entered only where the CPU has AVX2 (module doc); the stores go
     // through references to four f64
@@ -312,4 +315,69 @@ pub(super) fn gather4(r: [&EdgeRec; 4]) -> [F4; 16] {
         g0[0], g0[1], g0[2], g0[3], g1[0], g1[1], g1[2], g1[3], g2[0], g2[1], g2[2], g2[3], g3[0],
         g3[1], g3[2], g3[3],
     ]
+}
+
+/// [`super::primitive`] and [`super::occupancy`] of the cells `c..c + 4` as lanes (every
+/// branch a per-lane select, the same IEEE operations: bitwise the scalar primitives), with
+/// the bed fields beside them, written to `out` (three 4 × 4 transposes).
+///
+/// # Panics
+/// If `c + 4` exceeds the state or the bed fields (never: the primitives pass runs over the
+/// solver's cells).
+#[inline(always)]
+pub(super) fn primitives4(
+    st: &TwoPhaseState,
+    beds: BedFields<'_>,
+    c: usize,
+    dry: f64,
+    out: &mut [Prim; 4],
+    occ: &mut [u8; 4],
+) {
+    let load = |x: &[f64]| -> [f64; 4] { x[c..c + 4].try_into().expect("four cells") };
+    let (sol, mw, hf) = (
+        F4::new(load(&st.sol)),
+        F4::new(load(&st.mw)),
+        F4::new(load(&st.hf)),
+    );
+    let sv = [F4::new(load(&st.sv[0])), F4::new(load(&st.sv[1]))];
+    let wu = [F4::new(load(&st.wu[0])), F4::new(load(&st.wu[1]))];
+    let fu = [F4::new(load(&st.fu[0])), F4::new(load(&st.fu[1]))];
+    let (bed, tilt, tan_delta) = (
+        F4::new(load(beds.bed)),
+        F4::new(load(beds.tilt)),
+        F4::new(load(beds.tan_delta)),
+    );
+    let zero = F4::splat(0.0);
+    let dry = F4::splat(dry);
+    let hm = sol + mw;
+    let phi = hm.gt(zero).or_zero(sol / hm);
+    // the mixture velocities where h_m > dry: v from the solid, u from the pore fluid, each
+    // the other's where its phase is absent (`primitive_with`)
+    let wet = hm.gt(dry);
+    let tiny = F4::splat(1e-12) * hm;
+    let (has_s, has_w) = (sol.gt(tiny), mw.gt(tiny));
+    let top = hf.gt(dry);
+    let mut v = [zero; 2];
+    let mut u = [zero; 2];
+    let mut uf = [zero; 2];
+    for k in 0..2 {
+        let v_raw = has_s.or_zero(sv[k] / sol);
+        let u_raw = has_w.or_zero(wu[k] / mw);
+        let v_all = has_s.select(v_raw, u_raw);
+        let u_all = has_w.select(u_raw, v_all);
+        v[k] = wet.or_zero(v_all);
+        u[k] = wet.or_zero(u_all);
+        uf[k] = top.or_zero(fu[k] / hf);
+    }
+    let [r0, r1, r2, r3] = out;
+    let mut rows = [r0.rows_mut(), r1.rows_mut(), r2.rows_mut(), r3.rows_mut()];
+    store_transposed([hm, phi, hf, v[0]], &mut rows, 0);
+    store_transposed([v[1], u[0], u[1], uf[0]], &mut rows, 1);
+    store_transposed([uf[1], bed, tilt, tan_delta], &mut rows, 2);
+    // [`super::occupancy`]: material unless h_m = 0 and h_f = 0; mixture where h_m ≠ 0
+    let material = hm.eq(zero).and(hf.eq(zero)).not().bits();
+    let mixture = hm.ne(zero).bits();
+    for (j, o) in occ.iter_mut().enumerate() {
+        *o = (material >> j & 1) * OCC_MATERIAL | (mixture >> j & 1) * OCC_MIXTURE;
+    }
 }
