@@ -1481,56 +1481,50 @@ impl<'m> TwoPhaseSolver<'m> {
         }
     }
 
-    /// Primitives and occupancy bits of every cell, then the occupancy of each neighbourhood.
+    /// Primitives, occupancy bits and h_m p̄_e of every cell, then the occupancy of each
+    /// neighbourhood.
     fn primitives(&mut self) {
         let st = &self.q0;
-        let beds = BedFields {
+        let beds = PrimFields {
             bed: &self.statics.bed,
             tilt: &self.tilt,
             tan_delta: &self.statics.tan_delta,
+            diag: &self.diag,
         };
         let dry = self.opts.dry_depth;
         let avx2 = self.avx2;
-        let f = |base: usize, p: &mut [Prim], o: &mut [u8]| {
+        let f = |base: usize, out: (&mut [Prim], &mut [u8], &mut [f64])| {
             #[cfg(target_arch = "x86_64")]
             if avx2 {
                 // SAFETY: `avx2` is set only where the CPU was detected to support AVX2.
-                unsafe { primitives_avx2(st, beds, base, p, o, dry) };
+                unsafe { primitives_avx2(st, beds, base, out, dry) };
                 return;
             }
-            primitives_generic(st, beds, base, p, o, dry);
+            primitives_generic(st, beds, base, out, dry);
         };
         if self.opts.parallel {
             self.prim
                 .par_chunks_mut(CELL_CHUNK)
                 .zip(self.occ.par_chunks_mut(CELL_CHUNK))
+                .zip(self.pe_hm.par_chunks_mut(CELL_CHUNK))
                 .enumerate()
-                .for_each(|(k, (p, o))| f(k * CELL_CHUNK, p, o));
+                .for_each(|(k, ((p, o), pe))| f(k * CELL_CHUNK, (p, o, pe)));
         } else {
-            f(0, &mut self.prim, &mut self.occ);
+            f(0, (&mut self.prim, &mut self.occ, &mut self.pe_hm));
         }
-        let (occ, neighbours, prim, diag) = (&self.occ, &self.neighbours, &self.prim, &self.diag);
-        let g = |(c, (x, pe)): (usize, (&mut u8, &mut f64))| {
+        let (occ, neighbours) = (&self.occ, &self.neighbours);
+        let g = |(c, x): (usize, &mut u8)| {
             let nb = neighbours[c];
             // SAFETY: the links index cells of the mesh; `occ` has one value per cell
             *x = occ[c]
                 | unsafe {
                     at(occ, nb[0] as usize) | at(occ, nb[1] as usize) | at(occ, nb[2] as usize)
                 };
-            *pe = diag[c].p_e_mean * prim[c].hm;
         };
         if self.opts.parallel {
-            self.near
-                .par_iter_mut()
-                .zip(self.pe_hm.par_iter_mut())
-                .enumerate()
-                .for_each(g);
+            self.near.par_iter_mut().enumerate().for_each(g);
         } else {
-            self.near
-                .iter_mut()
-                .zip(self.pe_hm.iter_mut())
-                .enumerate()
-                .for_each(g);
+            self.near.iter_mut().enumerate().for_each(g);
         }
     }
 
@@ -2310,19 +2304,23 @@ const CELL_CHUNK: usize = 1024;
 #[inline(always)]
 fn primitives_generic(
     st: &TwoPhaseState,
-    beds: BedFields<'_>,
+    beds: PrimFields<'_>,
     base: usize,
-    p: &mut [Prim],
-    o: &mut [u8],
+    (p, o, pe): (&mut [Prim], &mut [u8], &mut [f64]),
     dry: f64,
 ) {
     let r = base..base + p.len();
     let fields = beds.bed[r.clone()]
         .iter()
         .zip(&beds.tilt[r.clone()])
-        .zip(&beds.tan_delta[r]);
-    for (i, ((p, o), ((&bed, &tilt), &tan_delta))) in
-        p.iter_mut().zip(o.iter_mut()).zip(fields).enumerate()
+        .zip(&beds.tan_delta[r.clone()])
+        .zip(&beds.diag[r]);
+    for (i, (((p, o), pe), (((&bed, &tilt), &tan_delta), d))) in p
+        .iter_mut()
+        .zip(o.iter_mut())
+        .zip(pe.iter_mut())
+        .zip(fields)
+        .enumerate()
     {
         *p = Prim {
             bed,
@@ -2331,15 +2329,18 @@ fn primitives_generic(
             ..primitive(st, base + i, dry)
         };
         *o = occupancy(p);
+        *pe = d.p_e_mean * p.hm;
     }
 }
 
-/// The static per-cell fields the primitives pass copies into [`Prim`].
+/// What the primitives pass reads besides the state: the static per-cell fields it copies
+/// into [`Prim`], and the last step's diagnostics (for [`TwoPhaseSolver::pe_hm`]).
 #[derive(Clone, Copy)]
-struct BedFields<'a> {
+struct PrimFields<'a> {
     bed: &'a [f64],
     tilt: &'a [f64],
     tan_delta: &'a [f64],
+    diag: &'a [CellDiag],
 }
 
 /// [`primitives_generic`] compiled for AVX2.
@@ -2347,22 +2348,27 @@ struct BedFields<'a> {
 #[target_feature(enable = "avx2")]
 unsafe fn primitives_avx2(
     st: &TwoPhaseState,
-    beds: BedFields<'_>,
+    beds: PrimFields<'_>,
     base: usize,
-    p: &mut [Prim],
-    o: &mut [u8],
+    (p, o, pe): (&mut [Prim], &mut [u8], &mut [f64]),
     dry: f64,
 ) {
     let n = p.len();
     let mut i = 0;
     while i + 4 <= n {
-        let (rec, occ) = (&mut p[i..i + 4], &mut o[i..i + 4]);
-        let rec: &mut [Prim; 4] = rec.try_into().expect("four records");
-        let occ: &mut [u8; 4] = occ.try_into().expect("four cells");
-        edge4::primitives4(st, beds, base + i, dry, rec, occ);
+        let rec: &mut [Prim; 4] = (&mut p[i..i + 4]).try_into().expect("four records");
+        let occ: &mut [u8; 4] = (&mut o[i..i + 4]).try_into().expect("four cells");
+        let pe: &mut [f64; 4] = (&mut pe[i..i + 4]).try_into().expect("four cells");
+        edge4::primitives4(st, beds, base + i, dry, (rec, occ, pe));
         i += 4;
     }
-    primitives_generic(st, beds, base + i, &mut p[i..], &mut o[i..], dry)
+    primitives_generic(
+        st,
+        beds,
+        base + i,
+        (&mut p[i..], &mut o[i..], &mut pe[i..]),
+        dry,
+    )
 }
 
 /// Interior edges per work unit of the edge pass (the split does not change any value).
@@ -3772,10 +3778,17 @@ mod tests {
                         (a, b, c)
                     },
                 );
-            let beds = BedFields {
+            let diag: Vec<CellDiag> = (0..n)
+                .map(|_| CellDiag {
+                    p_e_mean: if rnd() < 0.2 { 0.0 } else { 300.0 * (rnd() - 0.5) },
+                    ..Default::default()
+                })
+                .collect();
+            let beds = PrimFields {
                 bed: &bed,
                 tilt: &tilt,
                 tan_delta: &tan_d,
+                diag: &diag,
             };
             for c in (0..n).step_by(4) {
                 let mut recs = [Prim {
@@ -3790,7 +3803,8 @@ mod tests {
                     tan_delta: f64::NAN,
                 }; 4];
                 let mut occ = [0xff; 4];
-                edge4::primitives4(&st, beds, c, dry, &mut recs, &mut occ);
+                let mut pe = [f64::NAN; 4];
+                edge4::primitives4(&st, beds, c, dry, (&mut recs, &mut occ, &mut pe));
                 for j in 0..4 {
                     let want = Prim {
                         bed: bed[c + j],
@@ -3808,6 +3822,8 @@ mod tests {
                         want
                     );
                     assert_eq!(occ[j], occupancy(&want), "cell {}, dry {dry}", c + j);
+                    let pe_want = diag[c + j].p_e_mean * want.hm;
+                    assert_eq!(pe[j].to_bits(), pe_want.to_bits(), "cell {}", c + j);
                     compared += 1;
                 }
             }

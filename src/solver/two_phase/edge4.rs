@@ -13,7 +13,7 @@
 //! The lanes are AVX registers ([`crate::solver::lanes`]): this code runs only inside the AVX2
 //! copy of the edge pass ([`super::EdgeCtx`], on CPUs detected to have AVX2).
 
-use super::{BedFields, EdgeRec, Physics, Prim, TwoPhaseState, OCC_MATERIAL, OCC_MIXTURE};
+use super::{PrimFields, EdgeRec, Physics, Prim, TwoPhaseState, OCC_MATERIAL, OCC_MIXTURE};
 use crate::solver::lanes::{transpose4, F4, M4};
 
 /// One side of four edges: the values of [`Prim`] as lanes.
@@ -319,7 +319,8 @@ pub(super) fn gather4(r: [&EdgeRec; 4]) -> [F4; 16] {
 
 /// [`super::primitive`] and [`super::occupancy`] of the cells `c..c + 4` as lanes (every
 /// branch a per-lane select, the same IEEE operations: bitwise the scalar primitives), with
-/// the bed fields beside them, written to `out` (three 4 × 4 transposes).
+/// the bed fields beside them, written to `out` (three 4 × 4 transposes); the occupancy bits
+/// to `occ` and h_m p̄_e to `pe`.
 ///
 /// # Panics
 /// If `c + 4` exceeds the state or the bed fields (never: the primitives pass runs over the
@@ -327,11 +328,10 @@ pub(super) fn gather4(r: [&EdgeRec; 4]) -> [F4; 16] {
 #[inline(always)]
 pub(super) fn primitives4(
     st: &TwoPhaseState,
-    beds: BedFields<'_>,
+    beds: PrimFields<'_>,
     c: usize,
     dry: f64,
-    out: &mut [Prim; 4],
-    occ: &mut [u8; 4],
+    (out, occ, pe): (&mut [Prim; 4], &mut [u8; 4], &mut [f64; 4]),
 ) {
     let load = |x: &[f64]| -> [f64; 4] { x[c..c + 4].try_into().expect("four cells") };
     let (sol, mw, hf) = (
@@ -380,4 +380,8 @@ pub(super) fn primitives4(
     for (j, o) in occ.iter_mut().enumerate() {
         *o = (material >> j & 1) * OCC_MATERIAL | (mixture >> j & 1) * OCC_MIXTURE;
     }
+    // [`super::TwoPhaseSolver::pe_hm`]: p̄_e of the last step times h_m
+    let d = &beds.diag[c..c + 4];
+    let p_e_mean = F4::new([d[0].p_e_mean, d[1].p_e_mean, d[2].p_e_mean, d[3].p_e_mean]);
+    *pe = (p_e_mean * hm).to_array();
 }
