@@ -30,6 +30,20 @@ pub(crate) fn detect_avx2() -> bool {
     }
 }
 
+/// Whether the CPU runs AVX-512F and AVX-512VL (the solvers' AVX-512 copies of their AVX2
+/// lane kernels: the same source with 32 vector registers and mask registers).
+pub(crate) fn detect_avx512() -> bool {
+    #[cfg(target_arch = "x86_64")]
+    {
+        std::arch::is_x86_feature_detected!("avx512f")
+            && std::arch::is_x86_feature_detected!("avx512vl")
+    }
+    #[cfg(not(target_arch = "x86_64"))]
+    {
+        false
+    }
+}
+
 /// Wall time spent per named phase of a solver's step pipeline (indexed like the solver's
 /// `PHASES`).
 #[derive(Debug, Clone, Default)]

@@ -139,7 +139,7 @@ use std::time::Instant;
 
 use rayon::prelude::*;
 
-use super::{detect_avx2, PhaseTimers};
+use super::{detect_avx2, detect_avx512, PhaseTimers};
 
 use crate::closures::{
     bed_excess_pressure_factor, critical_fraction_closure_b, dilatancy_rate_closure_c,
@@ -841,6 +841,10 @@ pub struct TwoPhaseSolver<'m> {
     pe_hm: Vec<f64>,
     /// run the AVX2 copies of the kernels ([`crate::solver::detect_avx2`])
     avx2: bool,
+    /// run the AVX-512 copies of the lane kernels: the same AVX2 source compiled with
+    /// AVX-512F/VL enabled (32 vector registers, mask registers), bitwise the same results
+    /// ([`crate::solver::detect_avx512`]; only where `avx2` is set)
+    avx512: bool,
 }
 
 impl<'m> TwoPhaseSolver<'m> {
@@ -1046,6 +1050,7 @@ impl<'m> TwoPhaseSolver<'m> {
             near: vec![0; n],
             pe_hm: vec![0.0; n],
             avx2: detect_avx2(),
+            avx512: detect_avx2() && detect_avx512(),
         })
     }
 
@@ -1459,6 +1464,7 @@ impl<'m> TwoPhaseSolver<'m> {
             dry: self.opts.dry_depth,
             dt,
             avx2: self.avx2,
+            avx512: self.avx512,
         }
     }
 
@@ -1492,8 +1498,15 @@ impl<'m> TwoPhaseSolver<'m> {
             diag: &self.diag,
         };
         let dry = self.opts.dry_depth;
-        let avx2 = self.avx2;
+        let (avx2, avx512) = (self.avx2, self.avx512);
         let f = |base: usize, out: (&mut [Prim], &mut [u8], &mut [f64])| {
+            #[cfg(target_arch = "x86_64")]
+            if avx512 {
+                // SAFETY: `avx512` is set only where the CPU was detected to support
+                // AVX2, AVX-512F and AVX-512VL.
+                unsafe { primitives_avx512(st, beds, base, out, dry) };
+                return;
+            }
             #[cfg(target_arch = "x86_64")]
             if avx2 {
                 // SAFETY: `avx2` is set only where the CPU was detected to support AVX2.
@@ -1542,6 +1555,7 @@ impl<'m> TwoPhaseSolver<'m> {
             dist: &self.edge_dist,
             ph: self.phys,
             avx2: self.avx2,
+            avx512: self.avx512,
         };
         let ni = self.mesh.n_interior;
         if self.opts.parallel {
@@ -1680,6 +1694,7 @@ impl<'m> TwoPhaseSolver<'m> {
             dry: self.opts.dry_depth,
             dt,
             avx2: self.avx2,
+            avx512: self.avx512,
         };
         // new values, positivity and dry-layer cleanup (as [`Self::check_and_clean`]) and the
         // shear number F of the cleaned values, written straight into the state: chunks of
@@ -2350,6 +2365,33 @@ unsafe fn primitives_avx2(
     st: &TwoPhaseState,
     beds: PrimFields<'_>,
     base: usize,
+    out: (&mut [Prim], &mut [u8], &mut [f64]),
+    dry: f64,
+) {
+    primitives_lanes(st, beds, base, out, dry)
+}
+
+/// [`primitives_lanes`] compiled with AVX-512F/VL enabled ([`TwoPhaseSolver::avx512`]).
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,avx512f,avx512vl")]
+unsafe fn primitives_avx512(
+    st: &TwoPhaseState,
+    beds: PrimFields<'_>,
+    base: usize,
+    out: (&mut [Prim], &mut [u8], &mut [f64]),
+    dry: f64,
+) {
+    primitives_lanes(st, beds, base, out, dry)
+}
+
+/// The primitives of cells `base..base + p.len()` four at a time ([`edge4::primitives4`]),
+/// the rest scalar.
+#[cfg(target_arch = "x86_64")]
+#[inline(always)]
+fn primitives_lanes(
+    st: &TwoPhaseState,
+    beds: PrimFields<'_>,
+    base: usize,
     (p, o, pe): (&mut [Prim], &mut [u8], &mut [f64]),
     dry: f64,
 ) {
@@ -2396,12 +2438,20 @@ struct EdgeCtx<'a> {
     dist: &'a [f64],
     ph: Physics,
     avx2: bool,
+    /// [`TwoPhaseSolver::avx512`]
+    avx512: bool,
 }
 
 impl<'a> EdgeCtx<'a> {
     /// The records of the interior edges `base..base + out.len()`; returns their largest
     /// time-step rate.
     fn run(&self, base: usize, out: &mut [EdgeRec], lim: &mut [[f64; 2]]) -> f64 {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx512 {
+            // SAFETY: `avx512` is set only where the CPU was detected to support AVX2,
+            // AVX-512F and AVX-512VL.
+            return unsafe { self.run_avx512(base, out, lim) };
+        }
         #[cfg(target_arch = "x86_64")]
         if self.avx2 {
             // SAFETY: `avx2` is set only where the CPU was detected to support AVX2.
@@ -2413,6 +2463,13 @@ impl<'a> EdgeCtx<'a> {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn run_avx2(&self, base: usize, out: &mut [EdgeRec], lim: &mut [[f64; 2]]) -> f64 {
+        self.run_lanes(base, out, lim)
+    }
+
+    /// [`Self::run_lanes`] compiled with AVX-512F/VL enabled ([`TwoPhaseSolver::avx512`]).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,avx512f,avx512vl")]
+    unsafe fn run_avx512(&self, base: usize, out: &mut [EdgeRec], lim: &mut [[f64; 2]]) -> f64 {
         self.run_lanes(base, out, lim)
     }
 
@@ -2622,6 +2679,8 @@ struct UpdateCtx<'a> {
     dt: f64,
     /// run the AVX2 copy of [`Self::run_cells`]
     avx2: bool,
+    /// run the AVX-512 copy ([`TwoPhaseSolver::avx512`])
+    avx512: bool,
 }
 
 /// The material state of a mixture column entering its basal closure: h_m, φ, tan δ, the
@@ -2733,6 +2792,12 @@ impl UpdateCtx<'_> {
     /// [`finish_cell`] flags.
     fn run_cells(&self, out: CellsOut<'_>) -> u8 {
         #[cfg(target_arch = "x86_64")]
+        if self.avx512 {
+            // SAFETY: `avx512` is set only where the CPU was detected to support AVX2,
+            // AVX-512F and AVX-512VL.
+            return unsafe { self.run_cells_avx512(out) };
+        }
+        #[cfg(target_arch = "x86_64")]
         if self.avx2 {
             // SAFETY: `avx2` is set only where the CPU was detected to support AVX2.
             return unsafe { self.run_cells_avx2(out) };
@@ -2743,6 +2808,13 @@ impl UpdateCtx<'_> {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn run_cells_avx2(&self, out: CellsOut<'_>) -> u8 {
+        self.run_cells_body::<true>(out)
+    }
+
+    /// [`Self::run_cells_body`] compiled with AVX-512F/VL enabled ([`TwoPhaseSolver::avx512`]).
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,avx512f,avx512vl")]
+    unsafe fn run_cells_avx512(&self, out: CellsOut<'_>) -> u8 {
         self.run_cells_body::<true>(out)
     }
 
@@ -3688,24 +3760,33 @@ mod tests {
         println!("HASH total {:016x} ({} scenes)", hash_bits(&all), all.len());
     }
 
-    /// The AVX2 kernels (where the CPU has them) against the baseline copies of the same
-    /// source, as a CPU without AVX2 runs them: bitwise the same run.
+    /// The AVX2 kernels and their AVX-512 copies (where the CPU has them) against the
+    /// baseline copies of the same source, as a CPU without AVX2 runs them: bitwise the same
+    /// run.
     #[test]
     fn avx2_kernels_are_bitwise_the_baseline_ones() {
         let mesh = dam_break_mesh(1500);
         for layers in [TwoPhaseLayers::Mixture, TwoPhaseLayers::HalfDry] {
             for member in [Member::ThreeVelocity, Member::TwoLayer] {
-                let run = |avx2: bool| {
+                let run = |avx2: bool, avx512: bool| {
                     let mut s = two_phase_dam_break(&mesh, member, layers, false).unwrap();
                     s.avx2 = avx2 && detect_avx2();
+                    s.avx512 = avx512 && s.avx2 && detect_avx512();
                     for _ in 0..40 {
                         s.step(1.0).unwrap();
                     }
                     bits(&s)
                 };
+                let baseline = run(false, false);
                 assert!(
-                    run(true) == run(false),
+                    run(true, false) == baseline,
                     "{} {}: the AVX2 kernels differ from the baseline ones",
+                    member.name(),
+                    layers.name()
+                );
+                assert!(
+                    run(true, true) == baseline,
+                    "{} {}: the AVX-512 copies differ from the baseline ones",
                     member.name(),
                     layers.name()
                 );
@@ -3713,9 +3794,6 @@ mod tests {
         }
     }
 
-    /// The four-lane edge kernel ([`edge4`]) against the scalar [`edge_flux`] on random edge
-    /// states (dry and wet sides, empty layers, solids at rest and held by friction, beds
-    /// steps, signed zeros): every field of every record bitwise equal.
     /// The four-lane primitives pass ([`edge4::primitives4`]) against the scalar
     /// [`primitive`] + [`occupancy`], every bit of every field, on states mixing exact zeros,
     /// −0, volumes at the 1e-12 relative threshold of a phase, thicknesses at the dry depth,
@@ -3780,7 +3858,11 @@ mod tests {
                 );
             let diag: Vec<CellDiag> = (0..n)
                 .map(|_| CellDiag {
-                    p_e_mean: if rnd() < 0.2 { 0.0 } else { 300.0 * (rnd() - 0.5) },
+                    p_e_mean: if rnd() < 0.2 {
+                        0.0
+                    } else {
+                        300.0 * (rnd() - 0.5)
+                    },
                     ..Default::default()
                 })
                 .collect();
@@ -3831,6 +3913,9 @@ mod tests {
         assert_eq!(compared, 4 * 4096);
     }
 
+    /// The four-lane edge kernel ([`edge4`]) against the scalar [`edge_flux`] on random edge
+    /// states (dry and wet sides, empty layers, solids at rest and held by friction, beds
+    /// steps, signed zeros): every field of every record bitwise equal.
     #[cfg(target_arch = "x86_64")]
     #[test]
     fn four_lane_edge_flux_is_bitwise_the_scalar_one() {

@@ -13,7 +13,7 @@
 //! The lanes are AVX registers ([`crate::solver::lanes`]): this code runs only inside the AVX2
 //! copy of the edge pass ([`super::EdgeCtx`], on CPUs detected to have AVX2).
 
-use super::{PrimFields, EdgeRec, Physics, Prim, TwoPhaseState, OCC_MATERIAL, OCC_MIXTURE};
+use super::{EdgeRec, Physics, Prim, PrimFields, TwoPhaseState, OCC_MATERIAL, OCC_MIXTURE};
 use crate::solver::lanes::{transpose4, F4, M4};
 
 /// One side of four edges: the values of [`Prim`] as lanes.
