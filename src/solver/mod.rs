@@ -3,6 +3,8 @@
 
 #[cfg(target_arch = "x86_64")]
 pub(crate) mod lanes;
+#[cfg(target_arch = "x86_64")]
+pub(crate) mod lanes8;
 pub(crate) mod par;
 pub mod shallow_water;
 pub mod two_phase;

@@ -2463,14 +2463,106 @@ impl<'a> EdgeCtx<'a> {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn run_avx2(&self, base: usize, out: &mut [EdgeRec], lim: &mut [[f64; 2]]) -> f64 {
-        self.run_lanes(base, out, lim)
+        self.run_lanes_from(base, out, lim, 0)
     }
 
     /// [`Self::run_lanes`] compiled with AVX-512F/VL enabled ([`TwoPhaseSolver::avx512`]).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,avx512f,avx512vl")]
     unsafe fn run_avx512(&self, base: usize, out: &mut [EdgeRec], lim: &mut [[f64; 2]]) -> f64 {
-        self.run_lanes(base, out, lim)
+        self.run_lanes8(base, out, lim)
+    }
+
+    /// [`Self::run_generic`] eight edges at a time with the AVX-512 lanes of
+    /// [`edge4::edge_flux8`] (bitwise the scalar records, as the four-lane kernel), the rest
+    /// by [`Self::run_lanes`].
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    fn run_lanes8(&self, base: usize, out: &mut [EdgeRec], lim: &mut [[f64; 2]]) -> f64 {
+        use crate::solver::lanes8::{Lane, LaneMask, F8, M8};
+        use edge4::{edge_flux8, Side};
+
+        let ph = self.ph;
+        let (prim, occ) = (self.prim, self.occ);
+        let EdgeSlices {
+            edges,
+            normals,
+            lengths,
+            min_area,
+            dist,
+        } = self.slices(base, out.len());
+        let mut rate8 = <F8 as Lane>::splat(0.0);
+        let len = out.len();
+        let mut start = 0;
+        if ph.fast_paths {
+            while start + 8 <= len {
+                let i = start;
+                let ab: [[usize; 2]; 8] = std::array::from_fn(|j| {
+                    let [a, b] = edges[i + j];
+                    [a as usize, b as usize]
+                });
+                // SAFETY: interior edges join two cells of the mesh, and every per-cell array
+                // has one value per cell ([`TwoPhaseSolver::check_lengths`])
+                let empty: [bool; 8] =
+                    std::array::from_fn(|j| unsafe { at(occ, ab[j][0]) | at(occ, ab[j][1]) } == 0);
+                if empty == [true; 8] {
+                    for rec in &mut out[i..i + 8] {
+                        *rec = EdgeRec::default();
+                    }
+                    for l in &mut lim[i..i + 8] {
+                        *l = [0.0; 2];
+                    }
+                    start += 8;
+                    continue;
+                }
+                // SAFETY: as above
+                let (sa, sb) = unsafe {
+                    (
+                        Side::of8(std::array::from_fn(|j| at(prim, ab[j][0]))),
+                        Side::of8(std::array::from_fn(|j| at(prim, ab[j][1]))),
+                    )
+                };
+                // the smaller tan δ of the two cells, ≥ +0 (as the scalar
+                // `min_num(da, db).max(0.0)`)
+                let tan_delta = if ph.coulomb {
+                    sa.tan_delta.min_num(sb.tan_delta).max0()
+                } else {
+                    <F8 as Lane>::splat(0.0)
+                };
+                let recs: &mut [EdgeRec; 8] = (&mut out[i..i + 8])
+                    .try_into()
+                    .expect("a slice of eight records");
+                let speed = edge_flux8(
+                    &ph,
+                    [
+                        F8::new(std::array::from_fn(|j| normals[i + j][0])),
+                        F8::new(std::array::from_fn(|j| normals[i + j][1])),
+                    ],
+                    &sa,
+                    (sa.bed, sa.tilt),
+                    &sb,
+                    (sb.bed, sb.tilt),
+                    (tan_delta, F8::new(std::array::from_fn(|j| dist[i + j]))),
+                    empty,
+                    recs,
+                );
+                // [`edge_rate`] per lane, the running maximum per lane (as the four-lane loop)
+                let x = <F8 as Lane>::splat(3.0)
+                    * (F8::new(std::array::from_fn(|j| lengths[i + j])) * speed)
+                    / F8::new(std::array::from_fn(|j| min_area[i + j]));
+                let counted = M8::from_bools(empty).not().and(x.eq(x));
+                rate8 = counted.select(rate8.max_num(x), rate8);
+                for (l, r) in lim[i..i + 8].iter_mut().zip(&out[i..i + 8]) {
+                    *l = r.limiter_operands();
+                }
+                start += 8;
+            }
+        }
+        let mut rate: f64 = 0.0;
+        for x in rate8.to_array() {
+            rate = rate.max(x);
+        }
+        rate.max(self.run_lanes_from(base, out, lim, start))
     }
 
     /// The per-edge fields of interior edges `base..base + len`.
@@ -2486,12 +2578,18 @@ impl<'a> EdgeCtx<'a> {
         }
     }
 
-    /// [`Self::run_generic`] four edges at a time with the AVX lanes of [`edge4`] (bitwise
-    /// the scalar records); the last `out.len() % 4` edges scalar. Without the fast paths
+    /// [`Self::run_generic`] from edge `from` on, four edges at a time with the AVX lanes of
+    /// [`edge4`] (bitwise the scalar records); the last edges scalar. Without the fast paths
     /// (unit test) every edge takes the scalar general path.
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
-    fn run_lanes(&self, base: usize, out: &mut [EdgeRec], lim: &mut [[f64; 2]]) -> f64 {
+    fn run_lanes_from(
+        &self,
+        base: usize,
+        out: &mut [EdgeRec],
+        lim: &mut [[f64; 2]],
+        from: usize,
+    ) -> f64 {
         use crate::solver::lanes::{F4, M4};
         use edge4::{edge_flux4, Side4};
 
@@ -2507,7 +2605,7 @@ impl<'a> EdgeCtx<'a> {
         let mut rate: f64 = 0.0;
         let mut rate4 = F4::splat(0.0);
         let len = out.len();
-        let mut start = 0;
+        let mut start = from;
         if ph.fast_paths {
             while start + 4 <= len {
                 let i = start;

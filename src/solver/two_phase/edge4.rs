@@ -15,25 +15,30 @@
 
 use super::{EdgeRec, Physics, Prim, PrimFields, TwoPhaseState, OCC_MATERIAL, OCC_MIXTURE};
 use crate::solver::lanes::{transpose4, F4, M4};
+use crate::solver::lanes8::{Lane, LaneMask, F8, M8};
 
-/// One side of four edges: the values of [`Prim`] as lanes.
+/// One side of a set of edges: the values of [`Prim`] as lanes ([`Side4`]: four edges,
+/// `Side<F8>`: eight).
 #[derive(Clone, Copy)]
-pub(super) struct Side4 {
-    pub(super) hm: F4,
-    pub(super) phi: F4,
-    pub(super) hf: F4,
-    pub(super) v: [F4; 2],
-    pub(super) u: [F4; 2],
-    pub(super) uf: [F4; 2],
+pub(super) struct Side<L> {
+    pub(super) hm: L,
+    pub(super) phi: L,
+    pub(super) hf: L,
+    pub(super) v: [L; 2],
+    pub(super) u: [L; 2],
+    pub(super) uf: [L; 2],
     /// [`Prim::bed`]
-    pub(super) bed: F4,
+    pub(super) bed: L,
     /// [`Prim::tilt`]
-    pub(super) tilt: F4,
+    pub(super) tilt: L,
     /// [`Prim::tan_delta`]
-    pub(super) tan_delta: F4,
+    pub(super) tan_delta: L,
 }
 
-impl Side4 {
+/// One side of four edges.
+pub(super) type Side4 = Side<F4>;
+
+impl Side<F4> {
     /// The lanes of four cells' records: three 4 × 4 transposes.
     #[inline(always)]
     pub(super) fn of(p: [&Prim; 4]) -> Side4 {
@@ -55,33 +60,54 @@ impl Side4 {
     }
 }
 
+impl Side<F8> {
+    /// The lanes of eight cells' records: two [`Side4::of`] joined.
+    #[inline(always)]
+    pub(super) fn of8(p: [&Prim; 8]) -> Side<F8> {
+        let a = Side4::of([p[0], p[1], p[2], p[3]]);
+        let b = Side4::of([p[4], p[5], p[6], p[7]]);
+        let j = F8::from_halves;
+        Side {
+            hm: j(a.hm, b.hm),
+            phi: j(a.phi, b.phi),
+            hf: j(a.hf, b.hf),
+            v: [j(a.v[0], b.v[0]), j(a.v[1], b.v[1])],
+            u: [j(a.u[0], b.u[0]), j(a.u[1], b.u[1])],
+            uf: [j(a.uf[0], b.uf[0]), j(a.uf[1], b.uf[1])],
+            bed: j(a.bed, b.bed),
+            tilt: j(a.tilt, b.tilt),
+            tan_delta: j(a.tan_delta, b.tan_delta),
+        }
+    }
+}
+
 /// [`super::hll`] per lane.
 #[inline(always)]
-fn hll4(sl: F4, sr: F4, inv: F4, ql: F4, qr: F4, fl: F4, fr: F4) -> F4 {
+fn hll4<L: Lane>(sl: L, sr: L, inv: L, ql: L, qr: L, fl: L, fr: L) -> L {
     let mid = (sr * fl - sl * fr + sl * sr * (qr - ql)) * inv;
-    let zero = F4::splat(0.0);
+    let zero = L::splat(0.0);
     sl.ge(zero).select(fl, sr.le(zero).select(fr, mid))
 }
 
 /// [`super::layer_flux`] per lane (`centred` per lane).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn layer_flux4(
-    sl: F4,
-    sr: F4,
-    inv: F4,
-    hl: F4,
-    hr: F4,
-    (unl, utl): (F4, F4),
-    (unr, utr): (F4, F4),
-    centred: M4,
-) -> [F4; 3] {
+fn layer_flux4<L: Lane>(
+    sl: L,
+    sr: L,
+    inv: L,
+    hl: L,
+    hr: L,
+    (unl, utl): (L, L),
+    (unr, utr): (L, L),
+    centred: L::M,
+) -> [L; 3] {
     let (ql, qr) = (hl * unl, hr * unr);
     let fl = [ql, ql * unl, ql * utl];
     let fr = [qr, qr * unr, qr * utr];
     let cl = [hl, ql, hl * utl];
     let cr = [hr, qr, hr * utr];
-    let half = F4::splat(0.5);
+    let half = L::splat(0.5);
     [
         centred.select(
             half * (fl[0] + fr[0]),
@@ -100,9 +126,9 @@ fn layer_flux4(
 
 /// [`super::column_wave_speeds`] per lane.
 #[inline(always)]
-fn column_wave_speeds4(hl: F4, hr: F4, cl: F4, cr: F4, ul: F4, ur: F4) -> (F4, F4) {
-    let (half, quarter, two) = (F4::splat(0.5), F4::splat(0.25), F4::splat(2.0));
-    let zero = F4::splat(0.0);
+fn column_wave_speeds4<L: Lane>(hl: L, hr: L, cl: L, cr: L, ul: L, ur: L) -> (L, L) {
+    let (half, quarter, two) = (L::splat(0.5), L::splat(0.25), L::splat(2.0));
+    let zero = L::splat(0.0);
     let cs = half * (cl + cr) + quarter * (ul - ur);
     let us = half * (ul + ur) + cl - cr;
     let cs = cs.max0();
@@ -116,29 +142,40 @@ fn column_wave_speeds4(hl: F4, hr: F4, cl: F4, cr: F4, ul: F4, ur: F4) -> (F4, F
     )
 }
 
-/// The four records of [`super::edge_flux`] (general path) of the edges with normals `n`,
-/// sides `l`, `r`, beds `b*` and tilts `t*`, Coulomb data `tan_delta`, `dist`; `empty`
-/// lanes (no material on either side) get the empty record, all written to `out` (four
-/// 4 × 4 transposes); returns the wave speeds of the records as lanes.
+/// A velocity in world axes → (normal, tangential) components for the edge normal `n`
+/// (a function, not a closure: closures over lanes are called out of line).
+#[inline(always)]
+fn rot<L: Lane>(w: [L; 2], n: [L; 2]) -> (L, L) {
+    (w[0] * n[0] + w[1] * n[1], w[0].neg() * n[1] + w[1] * n[0])
+}
+
+/// (normal, tangential) components for the edge normal `n` → world axes.
+#[inline(always)]
+fn to_world<L: Lane>(mn: L, mt: L, n: [L; 2]) -> [L; 2] {
+    [mn * n[0] - mt * n[1], mn * n[1] + mt * n[0]]
+}
+
+/// The sixteen record fields ([`EdgeRec::rows`] order) of [`super::edge_flux`] (general
+/// path) per lane, for edges with normals `n`, sides `l`, `r`, beds `b*` and tilts `t*`,
+/// Coulomb data `tan_delta`, `dist`, and the wave speeds of the records. Generic over the lane
+/// width ([`Lane`]): every lane performs exactly the scalar operations.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-pub(super) fn edge_flux4(
+fn edge_fields<L: Lane>(
     ph: &Physics,
-    n: [F4; 2],
-    l: &Side4,
-    (bl, tl): (F4, F4),
-    r: &Side4,
-    (br, tr): (F4, F4),
-    (tan_delta, dist): (F4, F4),
-    empty: [bool; 4],
-    out: &mut [EdgeRec; 4],
-) -> F4 {
-    let zero = F4::splat(0.0);
-    let half = F4::splat(0.5);
-    let one = F4::splat(1.0);
+    n: [L; 2],
+    l: &Side<L>,
+    (bl, tl): (L, L),
+    r: &Side<L>,
+    (br, tr): (L, L),
+    (tan_delta, dist): (L, L),
+) -> ([L; 16], L) {
+    let zero = L::splat(0.0);
+    let half = L::splat(0.5);
+    let one = L::splat(1.0);
     let friction = tan_delta.gt(zero);
-    let g = F4::splat(ph.g_n);
-    let reduced = F4::splat(ph.reduced);
+    let g = L::splat(ph.g_n);
+    let reduced = L::splat(ph.reduced);
     let bstar = bl.max_num(br);
     let (col_l, col_r) = (l.hm + l.hf, r.hm + r.hf);
     let hcl0 = (col_l + bl - bstar).max0();
@@ -153,10 +190,9 @@ pub(super) fn edge_flux4(
     let bfs = bfl.max_num(bfr);
     let hfl = (l.hf + bfl - bfs).max0();
     let hfr = (r.hf + bfr - bfs).max0();
-    let rot = |w: [F4; 2]| (w[0] * n[0] + w[1] * n[1], w[0].neg() * n[1] + w[1] * n[0]);
-    let (vl, vr) = (rot(l.v), rot(r.v));
-    let (ul, ur) = (rot(l.u), rot(r.u));
-    let (fl, fr) = (rot(l.uf), rot(r.uf));
+    let (vl, vr) = (rot(l.v, n), rot(r.v, n));
+    let (ul, ur) = (rot(l.u, n), rot(r.u, n));
+    let (fl, fr) = (rot(l.uf, n), rot(r.uf, n));
     let corr_col = [
         half * g * (col_l * col_l - hcl * hcl),
         half * g * (col_r * col_r - hcr * hcr),
@@ -169,7 +205,7 @@ pub(super) fn edge_flux4(
     let live = hcl0.le(zero).and(hcr0.le(zero)).not();
     let mixture = l.hm.gt(zero).or(r.hm.gt(zero));
     let top = l.hf.gt(zero).or(r.hf.gt(zero));
-    let (mut sl, mut sr) = (F4::splat(f64::INFINITY), F4::splat(f64::NEG_INFINITY));
+    let (mut sl, mut sr) = (L::splat(f64::INFINITY), L::splat(f64::NEG_INFINITY));
     let (cel_l, cel_r) = ((g * hcl0).sqrt(), (g * hcr0).sqrt());
     let (x, y) = column_wave_speeds4(hcl0, hcr0, cel_l, cel_r, fl.0, fr.0);
     sl = top.select(sl.min_num(x), sl);
@@ -186,7 +222,6 @@ pub(super) fn edge_flux4(
     let ok = live.and(sl.lt(sr));
     let inv = one / (sr - sl);
     let speed = ok.or_zero(sl.abs().max_num(sr.abs()));
-    let to_world = |mn: F4, mt: F4| [mn * n[0] - mt * n[1], mn * n[1] + mt * n[0]];
     let p_col = ok.or_zero(hll4(
         sl,
         sr,
@@ -199,8 +234,8 @@ pub(super) fn edge_flux4(
     let mut q = [zero; 9];
     let top_ok = ok.and(top);
     {
-        let f = layer_flux4(sl, sr, inv, hfl, hfr, fl, fr, M4::splat(false));
-        let w = to_world(f[1], f[2]);
+        let f = layer_flux4(sl, sr, inv, hfl, hfr, fl, fr, L::M::splat(false));
+        let w = to_world(f[1], f[2], n);
         q[2] = top_ok.or_zero(f[0]);
         q[7] = top_ok.or_zero(w[0]);
         q[8] = top_ok.or_zero(w[1]);
@@ -217,7 +252,7 @@ pub(super) fn edge_flux4(
         let held = friction.and(at_rest);
         let fv = layer_flux4(sl, sr, inv, hml, hmr, vl, vr, held);
         let phi_v = fv[0].ge(zero).select(l.phi, r.phi);
-        let w = to_world(phi_v * fv[1], phi_v * fv[2]);
+        let w = to_world(phi_v * fv[1], phi_v * fv[2], n);
         q[0] = mx.or_zero(phi_v * fv[0]);
         q[1] = mx.or_zero((one - phi_v) * fv[0]);
         q[3] = mx.or_zero(w[0]);
@@ -242,43 +277,100 @@ pub(super) fn edge_flux4(
             let fu = layer_flux4(sl, sr, inv, hml, hmr, ul, ur, held);
             let phi_u = fu[0].ge(zero).select(l.phi, r.phi);
             let w = one - phi_u;
-            let m = to_world(w * fu[1], w * fu[2]);
+            let m = to_world(w * fu[1], w * fu[2], n);
             rel = mx.or_zero(w * fu[0] - (one - phi_v) * fv[0]);
             q[5] = mx.or_zero(m[0]);
             q[6] = mx.or_zero(m[1]);
         }
     }
-    // the record fields in declaration order ([`EdgeRec::rows`]); empty lanes are +0
-    // everywhere, as `EdgeRec::default()`
-    let mut f = [
-        q[0],
-        q[1],
-        q[2],
-        q[3],
-        q[4],
-        q[5],
-        q[6],
-        q[7],
-        q[8],
-        rel,
-        p_col + corr_col[0],
-        p_col + corr_col[1],
-        p_sol + corr_sol[0],
-        p_sol + corr_sol[1],
+    (
+        [
+            q[0],
+            q[1],
+            q[2],
+            q[3],
+            q[4],
+            q[5],
+            q[6],
+            q[7],
+            q[8],
+            rel,
+            p_col + corr_col[0],
+            p_col + corr_col[1],
+            p_sol + corr_sol[0],
+            p_sol + corr_sol[1],
+            speed,
+            zero,
+        ],
         speed,
-        zero,
-    ];
+    )
+}
+
+/// The four records of [`super::edge_flux`] (general path) of the edges with normals `n`,
+/// sides `l`, `r`, beds `b*` and tilts `t*`, Coulomb data `tan_delta`, `dist`; `empty`
+/// lanes (no material on either side) get the empty record, all written to `out` (four
+/// 4 × 4 transposes); returns the wave speeds of the records as lanes.
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(super) fn edge_flux4(
+    ph: &Physics,
+    n: [F4; 2],
+    l: &Side4,
+    b_l: (F4, F4),
+    r: &Side4,
+    b_r: (F4, F4),
+    friction: (F4, F4),
+    empty: [bool; 4],
+    out: &mut [EdgeRec; 4],
+) -> F4 {
+    let (mut f, speed) = edge_fields(ph, n, l, b_l, r, b_r, friction);
+    // empty lanes are +0 everywhere, as `EdgeRec::default()`
     let filled = M4::from_bools(empty).not();
     for x in f.iter_mut() {
         *x = filled.or_zero(*x);
     }
+    store_records4(&f, out);
+    speed
+}
+
+/// [`edge_flux4`] for eight edges (AVX-512 lanes).
+#[inline(always)]
+#[allow(clippy::too_many_arguments)]
+pub(super) fn edge_flux8(
+    ph: &Physics,
+    n: [F8; 2],
+    l: &Side<F8>,
+    b_l: (F8, F8),
+    r: &Side<F8>,
+    b_r: (F8, F8),
+    friction: (F8, F8),
+    empty: [bool; 8],
+    out: &mut [EdgeRec; 8],
+) -> F8 {
+    let (f, speed) = edge_fields(ph, n, l, b_l, r, b_r, friction);
+    let filled = LaneMask::not(M8::from_bools(empty));
+    let mut lo = [F4::splat(0.0); 16];
+    let mut hi = [F4::splat(0.0); 16];
+    for k in 0..16 {
+        let (a, b) = filled.or_zero(f[k]).halves();
+        lo[k] = a;
+        hi[k] = b;
+    }
+    let (o0, o1) = out.split_at_mut(4);
+    store_records4(&lo, o0.try_into().expect("four records"));
+    store_records4(&hi, o1.try_into().expect("four records"));
+    speed
+}
+
+/// The sixteen fields of four records as lanes → the records (four 4 × 4 transposes).
+#[inline(always)]
+fn store_records4(f: &[F4; 16], out: &mut [EdgeRec; 4]) {
     let [r0, r1, r2, r3] = out;
     let mut rows = [r0.rows_mut(), r1.rows_mut(), r2.rows_mut(), r3.rows_mut()];
     store_transposed([f[0], f[1], f[2], f[3]], &mut rows, 0);
     store_transposed([f[4], f[5], f[6], f[7]], &mut rows, 1);
     store_transposed([f[8], f[9], f[10], f[11]], &mut rows, 2);
     store_transposed([f[12], f[13], f[14], f[15]], &mut rows, 3);
-    speed
 }
 
 /// The inverse of [`crate::solver::lanes::transpose4`]: lanes of four fields (columns) →
