@@ -4067,8 +4067,23 @@ mod tests {
             v
         };
         let mut compared = 0;
+        let mut compared8 = 0;
+        type Group = (
+            [Prim; 4],
+            [Prim; 4],
+            [f64; 4],
+            [f64; 4],
+            [f64; 4],
+            [f64; 4],
+            [[f64; 2]; 4],
+            [EdgeFriction; 4],
+            [bool; 4],
+            [EdgeRec; 4],
+        );
         for has_fluid in [true, false] {
             for coulomb in [true, false] {
+                // the previous group of four edges (of this physics)
+                let mut prev: Option<Group> = None;
                 let ph = Physics {
                     g_n: 9.7,
                     g_t: 0.3,
@@ -4177,10 +4192,75 @@ mod tests {
                         );
                         compared += 1;
                     }
+                    // the eight-lane copy ([`edge4::edge_flux8`], AVX-512) on this group and
+                    // the previous one: bitwise the four-lane records just checked
+                    if let Some((pl, pr, pbl, pbr, ptl, ptr, pn, pf, pe, prec)) = prev.take() {
+                        if detect_avx512() {
+                            use crate::solver::lanes8::F8;
+                            let cat = |a: [f64; 4], b: [f64; 4]| {
+                                F8::new(std::array::from_fn(
+                                    |j| if j < 4 { a[j] } else { b[j - 4] },
+                                ))
+                            };
+                            let col = |x: &dyn Fn(usize) -> f64, y: &dyn Fn(usize) -> f64| {
+                                cat(std::array::from_fn(x), std::array::from_fn(y))
+                            };
+                            let side = |a: &[Prim; 4], b: &[Prim; 4]| {
+                                edge4::Side::of8(std::array::from_fn(|j| {
+                                    if j < 4 {
+                                        &a[j]
+                                    } else {
+                                        &b[j - 4]
+                                    }
+                                }))
+                            };
+                            let empty8: [bool; 8] =
+                                std::array::from_fn(|j| if j < 4 { pe[j] } else { empty[j - 4] });
+                            let mut recs8 = [recs[0]; 8];
+                            for x in recs8.iter_mut() {
+                                x.q = [f64::NAN; 9];
+                                x.speed = f64::NAN;
+                                x.pad = f64::NAN;
+                            }
+                            edge4::edge_flux8(
+                                &ph,
+                                [
+                                    col(&|j| pn[j][0], &|j| nrm[j][0]),
+                                    col(&|j| pn[j][1], &|j| nrm[j][1]),
+                                ],
+                                &side(&pl, &l),
+                                (cat(pbl, bl), cat(ptl, tl)),
+                                &side(&pr, &r),
+                                (cat(pbr, br), cat(ptr, tr)),
+                                (
+                                    col(&|j| pf[j].tan_delta, &|j| fr[j].tan_delta),
+                                    col(&|j| pf[j].dist, &|j| fr[j].dist),
+                                ),
+                                empty8,
+                                &mut recs8,
+                            );
+                            for j in 0..8 {
+                                let four = if j < 4 { &prec[j] } else { &recs[j - 4] };
+                                assert_eq!(
+                                    fields(&recs8[j]),
+                                    fields(four),
+                                    "eight lanes, lane {j}"
+                                );
+                                compared8 += 1;
+                            }
+                        }
+                    } else {
+                        prev = Some((l, r, bl, br, tl, tr, nrm, fr, empty, recs));
+                    }
                 }
             }
         }
         assert_eq!(compared, 4 * 4 * 4000);
+        if detect_avx512() {
+            assert_eq!(compared8, 4 * 4 * 4000);
+        } else {
+            eprintln!("no AVX-512 on this CPU: the eight-lane edge kernel was not compared");
+        }
     }
 
     /// The four-lane cell update ([`cell4`]) against the scalar [`UpdateCtx::finished_generic`]
