@@ -84,15 +84,18 @@ impl F4 {
     pub(crate) fn min_num(self, o: F4) -> F4 {
         F4(unsafe { _mm256_min_pd(o.0, self.0) })
     }
-    /// `if self > o { self } else { o }` per lane
+    /// `if self > o { self } else { o }` per lane, in one `vmaxpd` (it returns its first
+    /// operand where that is greater than the second, else the second: also on ties of
+    /// signed zeros and on NaN, so bit for bit the compare-and-select)
     #[inline(always)]
     pub(crate) fn gt_or(self, o: F4) -> F4 {
-        self.gt(o).select(self, o)
+        F4(unsafe { _mm256_max_pd(self.0, o.0) })
     }
-    /// `if self < o { self } else { o }` per lane
+    /// `if self < o { self } else { o }` per lane, in one `vminpd` (first operand where it is
+    /// less than the second, else the second: bit for bit the compare-and-select)
     #[inline(always)]
     pub(crate) fn lt_or(self, o: F4) -> F4 {
-        self.lt(o).select(self, o)
+        F4(unsafe { _mm256_min_pd(self.0, o.0) })
     }
     /// √x per lane (correctly rounded, as `f64::sqrt`)
     #[inline(always)]
