@@ -227,15 +227,17 @@ pub(super) fn reconstruct_cell_lanes<const VENKAT: bool>(
         let lim_n = dneg
             .lt(F4::splat(-1e-300))
             .and(d1n.neg().lt(F4::splat(-2.0) * dneg));
+        // the scalar code divides by 1 where the limiter does not act; the quotient is
+        // used only where it acts, so the division need not wait for the condition
+        // (lanes that do not act may hold any value, even ±∞ or NaN: the selects below
+        // drop them)
         let (fp, fn_) = if VENKAT {
             (
-                limiter_num(venkat, eps2, d1p, dpos)
-                    / lim_p.select(limiter_den(venkat, eps2, d1p, dpos), one),
-                limiter_num(venkat, eps2, d1n, dneg)
-                    / lim_n.select(limiter_den(venkat, eps2, d1n, dneg), one),
+                limiter_num(venkat, eps2, d1p, dpos) / limiter_den(venkat, eps2, d1p, dpos),
+                limiter_num(venkat, eps2, d1n, dneg) / limiter_den(venkat, eps2, d1n, dneg),
             )
         } else {
-            (d1p / lim_p.select(dpos, one), d1n / lim_n.select(dneg, one))
+            (d1p / dpos, d1n / dneg)
         };
         let phi = lim_p.select(one.lt_or(fp), one);
         let phi = lim_n.select(phi.lt_or(fn_), phi);
