@@ -657,9 +657,6 @@ pub fn measure_two_phase(
                     let sec = t0.elapsed().as_secs_f64();
                     let cpu = cpu0.and_then(|a| process_cpu_seconds().map(|b| b - a));
                     rejected = s.rejected_steps;
-                    if std::env::var_os("LAHAR_PHASES").is_some() {
-                        eprintln!("PHASES {:?}", s.timers.total);
-                    }
                     (sec, cpu)
                 }
                 _ => {
