@@ -81,7 +81,7 @@ use std::time::{Duration, Instant};
 #[cfg(target_arch = "x86_64")]
 use super::lanes::{transpose4, F4};
 use super::par::{unit_range, SharedSlice, Team, MAX_UNITS};
-use super::{detect_avx2, PhaseTimers};
+use super::{detect_avx2, detect_avx512, PhaseTimers};
 
 use crate::boundary::{inflow_ghost_depth, BoundaryCondition};
 use crate::flux::{NumericalFlux, Sw1d};
@@ -486,6 +486,10 @@ pub struct ShallowWaterSolver<'m> {
     /// the threads of a step (`None` only while a step runs)
     team: Option<Team>,
     avx2: bool,
+    /// run the AVX-512 copies of the lane kernels: the same AVX2 source compiled with
+    /// AVX-512F/VL enabled, bitwise the same values ([`crate::solver::detect_avx512`];
+    /// only where `avx2` is set)
+    avx512: bool,
 }
 
 impl<'m> ShallowWaterSolver<'m> {
@@ -593,6 +597,7 @@ impl<'m> ShallowWaterSolver<'m> {
             ],
             team: None,
             avx2: detect_avx2(),
+            avx512: detect_avx2() && detect_avx512(),
         }
     }
 
@@ -951,6 +956,7 @@ impl<'m> ShallowWaterSolver<'m> {
             g: self.opts.g,
             venkat_k: limiter_lanes(self.opts.limiter),
             avx2: self.avx2,
+            avx512: self.avx512,
         };
         let side = SharedSlice::new(&mut self.side);
         let src = SharedSlice::new(&mut self.src);
@@ -983,6 +989,7 @@ impl<'m> ShallowWaterSolver<'m> {
             flux: self.opts.flux,
             g: self.opts.g,
             avx2: self.avx2,
+            avx512: self.avx512,
         };
         let bc = BoundaryCtx {
             mesh: m,
@@ -1066,6 +1073,7 @@ impl<'m> ShallowWaterSolver<'m> {
             flux: self.opts.flux,
             g: self.opts.g,
             avx2: self.avx2,
+            avx512: self.avx512,
         };
         let bc = BoundaryCtx {
             mesh: m,
@@ -1532,6 +1540,8 @@ struct ReconstructConsts<'a> {
     g: f64,
     venkat_k: [f64; 4],
     avx2: bool,
+    /// [`ShallowWaterSolver::avx512`]
+    avx512: bool,
 }
 
 impl ReconstructConsts<'_> {
@@ -1544,6 +1554,13 @@ impl ReconstructConsts<'_> {
         src: &mut [[f64; 2]],
         pred: &mut [Pred],
     ) {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx512 {
+            // SAFETY: `avx512` is set only where the CPU was detected to support AVX2,
+            // AVX-512F and AVX-512VL.
+            unsafe { self.run_avx512::<PREDICT>(base, side, src, pred) };
+            return;
+        }
         #[cfg(target_arch = "x86_64")]
         if self.avx2 {
             // SAFETY: `avx2` is set only where the CPU was detected to support AVX2.
@@ -1558,6 +1575,33 @@ impl ReconstructConsts<'_> {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn run_avx2<const PREDICT: bool>(
+        &self,
+        base: usize,
+        side: &mut [[SideValue; 3]],
+        src: &mut [[f64; 2]],
+        pred: &mut [Pred],
+    ) {
+        self.run_wide::<PREDICT>(base, side, src, pred)
+    }
+
+    /// [`Self::run_avx2`] compiled with AVX-512F/VL enabled (32 vector registers, mask
+    /// registers; [`ShallowWaterSolver::avx512`]): the same source, bitwise the same values.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,avx512f,avx512vl")]
+    unsafe fn run_avx512<const PREDICT: bool>(
+        &self,
+        base: usize,
+        side: &mut [[SideValue; 3]],
+        src: &mut [[f64; 2]],
+        pred: &mut [Pred],
+    ) {
+        self.run_wide::<PREDICT>(base, side, src, pred)
+    }
+
+    /// The body of [`Self::run_avx2`] and [`Self::run_avx512`].
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    fn run_wide<const PREDICT: bool>(
         &self,
         base: usize,
         side: &mut [[SideValue; 3]],
@@ -1670,12 +1714,20 @@ struct RateConsts<'a> {
     flux: NumericalFlux,
     g: f64,
     avx2: bool,
+    /// [`ShallowWaterSolver::avx512`]
+    avx512: bool,
 }
 
 impl RateConsts<'_> {
     /// The largest cell rate `3 l_e s_e / |T|` over the interior edges `begin..end` and
     /// both their cells.
     fn run(&self, begin: usize, end: usize) -> f64 {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx512 {
+            // SAFETY: `avx512` is set only where the CPU was detected to support AVX2,
+            // AVX-512F and AVX-512VL.
+            return unsafe { self.run_avx512(begin, end) };
+        }
         #[cfg(target_arch = "x86_64")]
         if self.avx2 {
             // SAFETY: `avx2` is set only where the CPU was detected to support AVX2.
@@ -1687,6 +1739,21 @@ impl RateConsts<'_> {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn run_avx2(&self, begin: usize, end: usize) -> f64 {
+        self.run_wide(begin, end)
+    }
+
+    /// [`Self::run_avx2`] compiled with AVX-512F/VL enabled (32 vector registers, mask
+    /// registers; [`ShallowWaterSolver::avx512`]): the same source, bitwise the same values.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,avx512f,avx512vl")]
+    unsafe fn run_avx512(&self, begin: usize, end: usize) -> f64 {
+        self.run_wide(begin, end)
+    }
+
+    /// The body of [`Self::run_avx2`] and [`Self::run_avx512`].
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    fn run_wide(&self, begin: usize, end: usize) -> f64 {
         if matches!(self.flux, NumericalFlux::Hll | NumericalFlux::Hllc) {
             // the signal speed of HLL and HLLC is the same; four edges at a time, the rest
             // one by one (the largest rate does not depend on the order: no NaN, no −0)
@@ -1820,11 +1887,20 @@ struct EdgeConsts<'a> {
     flux: NumericalFlux,
     g: f64,
     avx2: bool,
+    /// [`ShallowWaterSolver::avx512`]
+    avx512: bool,
 }
 
 impl EdgeConsts<'_> {
     /// Fluxes of the edges `base..base + out.len()`.
     fn run(&self, base: usize, out: &mut [EdgeFlux]) {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx512 {
+            // SAFETY: `avx512` is set only where the CPU was detected to support AVX2,
+            // AVX-512F and AVX-512VL.
+            unsafe { self.run_avx512(base, out) };
+            return;
+        }
         #[cfg(target_arch = "x86_64")]
         if self.avx2 {
             // SAFETY: `avx2` is set only where the CPU was detected to support AVX2.
@@ -1837,6 +1913,21 @@ impl EdgeConsts<'_> {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn run_avx2(&self, base: usize, out: &mut [EdgeFlux]) {
+        self.run_wide(base, out)
+    }
+
+    /// [`Self::run_avx2`] compiled with AVX-512F/VL enabled (32 vector registers, mask
+    /// registers; [`ShallowWaterSolver::avx512`]): the same source, bitwise the same values.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,avx512f,avx512vl")]
+    unsafe fn run_avx512(&self, base: usize, out: &mut [EdgeFlux]) {
+        self.run_wide(base, out)
+    }
+
+    /// The body of [`Self::run_avx2`] and [`Self::run_avx512`].
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    fn run_wide(&self, base: usize, out: &mut [EdgeFlux]) {
         if self.flux == NumericalFlux::Hll {
             // four edges at a time, the rest one by one
             let four = out.len() / 4 * 4;
@@ -2498,6 +2589,72 @@ mod tests {
             }
         }
         cases
+    }
+
+    /// The AVX2 lane kernels and their AVX-512 copies (where the CPU has them) against the
+    /// baseline copies of the same source, as a CPU without AVX2 runs them: a dam break over
+    /// a bumpy bed that wets and dries, at orders 1 and 2, both steppings and both limiters,
+    /// 60 steps each; every depth and discharge bitwise the same.
+    #[test]
+    fn lane_kernels_are_bitwise_the_baseline_ones() {
+        let (m, _) = Mesh::build(&MeshSource::rectangle(0.0, 0.0, 10.0, 2.0, 40, 8, 0.3)).unwrap();
+        let n = m.n_cells();
+        let bed: Vec<f64> = (0..n)
+            .map(|c| {
+                let p = m.cell_centroid[c];
+                0.3 * (p[0] * 1.3).sin().abs() + 0.05 * p[1]
+            })
+            .collect();
+        let run = |opts: SchemeOptions, avx2: bool, avx512: bool| {
+            let mut st = SwState::zeros(n);
+            for c in 0..n {
+                let x = m.cell_centroid[c][0];
+                st.h[c] = ((if x < 4.0 { 1.0 } else { 0.35 }) - bed[c]).max(0.0);
+            }
+            let bcs = vec![BoundaryCondition::Wall; m.boundary_tags.len()];
+            let mut s = ShallowWaterSolver::new(
+                &m,
+                StaticFields {
+                    bed: bed.clone(),
+                    friction: Friction::None,
+                },
+                bcs,
+                opts,
+                st,
+            );
+            s.avx2 = avx2 && detect_avx2();
+            s.avx512 = avx512 && s.avx2 && detect_avx512();
+            for _ in 0..60 {
+                s.step(1.0).unwrap();
+            }
+            let st = &s.state;
+            [&st.h, &st.hu, &st.hv].map(|v| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>())
+        };
+        for order in [Order::First, Order::Second] {
+            for stepping in [Stepping::RungeKutta, Stepping::Hancock] {
+                for limiter in [Limiter::Venkatakrishnan, Limiter::BarthJespersen] {
+                    let opts = SchemeOptions {
+                        order,
+                        stepping,
+                        limiter,
+                        parallel: false,
+                        ..Default::default()
+                    };
+                    let baseline = run(opts, false, false);
+                    assert!(
+                        run(opts, true, false) == baseline,
+                        "{order:?} {stepping:?} {limiter:?}: the AVX2 kernels differ"
+                    );
+                    assert!(
+                        run(opts, true, true) == baseline,
+                        "{order:?} {stepping:?} {limiter:?}: the AVX-512 copies differ"
+                    );
+                }
+            }
+        }
+        if !detect_avx512() {
+            eprintln!("no AVX-512 on this CPU: only the AVX2 kernels were compared");
+        }
     }
 
     /// Exactly flat lake at rest (dyadic bed, level 0.5; wet and dry cells): the Hancock
