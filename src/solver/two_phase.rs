@@ -2463,106 +2463,22 @@ impl<'a> EdgeCtx<'a> {
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn run_avx2(&self, base: usize, out: &mut [EdgeRec], lim: &mut [[f64; 2]]) -> f64 {
-        self.run_lanes_from(base, out, lim, 0)
+        use crate::solver::lanes::F4;
+        let (start, rate) = self.run_lanes::<F4>(base, out, lim, 0);
+        rate.max(self.run_generic(base, out, lim, start))
     }
 
-    /// [`Self::run_lanes`] compiled with AVX-512F/VL enabled ([`TwoPhaseSolver::avx512`]).
+    /// [`Self::run_avx2`] with eight-edge AVX-512 lanes first ([`TwoPhaseSolver::avx512`]).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,avx512f,avx512vl")]
     unsafe fn run_avx512(&self, base: usize, out: &mut [EdgeRec], lim: &mut [[f64; 2]]) -> f64 {
-        self.run_lanes8(base, out, lim)
-    }
-
-    /// [`Self::run_generic`] eight edges at a time with the AVX-512 lanes of
-    /// [`edge4::edge_flux8`] (bitwise the scalar records, as the four-lane kernel), the rest
-    /// by [`Self::run_lanes`].
-    #[cfg(target_arch = "x86_64")]
-    #[inline(always)]
-    fn run_lanes8(&self, base: usize, out: &mut [EdgeRec], lim: &mut [[f64; 2]]) -> f64 {
-        use crate::solver::lanes8::{Lane, LaneMask, F8, M8};
-        use edge4::{edge_flux8, Side};
-
-        let ph = self.ph;
-        let (prim, occ) = (self.prim, self.occ);
-        let EdgeSlices {
-            edges,
-            normals,
-            lengths,
-            min_area,
-            dist,
-        } = self.slices(base, out.len());
-        let mut rate8 = <F8 as Lane>::splat(0.0);
-        let len = out.len();
-        let mut start = 0;
-        if ph.fast_paths {
-            while start + 8 <= len {
-                let i = start;
-                let ab: [[usize; 2]; 8] = std::array::from_fn(|j| {
-                    let [a, b] = edges[i + j];
-                    [a as usize, b as usize]
-                });
-                // SAFETY: interior edges join two cells of the mesh, and every per-cell array
-                // has one value per cell ([`TwoPhaseSolver::check_lengths`])
-                let empty: [bool; 8] =
-                    std::array::from_fn(|j| unsafe { at(occ, ab[j][0]) | at(occ, ab[j][1]) } == 0);
-                if empty == [true; 8] {
-                    for rec in &mut out[i..i + 8] {
-                        *rec = EdgeRec::default();
-                    }
-                    for l in &mut lim[i..i + 8] {
-                        *l = [0.0; 2];
-                    }
-                    start += 8;
-                    continue;
-                }
-                // SAFETY: as above
-                let (sa, sb) = unsafe {
-                    (
-                        Side::of8(std::array::from_fn(|j| at(prim, ab[j][0]))),
-                        Side::of8(std::array::from_fn(|j| at(prim, ab[j][1]))),
-                    )
-                };
-                // the smaller tan δ of the two cells, ≥ +0 (as the scalar
-                // `min_num(da, db).max(0.0)`)
-                let tan_delta = if ph.coulomb {
-                    sa.tan_delta.min_num(sb.tan_delta).max0()
-                } else {
-                    <F8 as Lane>::splat(0.0)
-                };
-                let recs: &mut [EdgeRec; 8] = (&mut out[i..i + 8])
-                    .try_into()
-                    .expect("a slice of eight records");
-                let speed = edge_flux8(
-                    &ph,
-                    [
-                        F8::new(std::array::from_fn(|j| normals[i + j][0])),
-                        F8::new(std::array::from_fn(|j| normals[i + j][1])),
-                    ],
-                    &sa,
-                    (sa.bed, sa.tilt),
-                    &sb,
-                    (sb.bed, sb.tilt),
-                    (tan_delta, F8::new(std::array::from_fn(|j| dist[i + j]))),
-                    empty,
-                    recs,
-                );
-                // [`edge_rate`] per lane, the running maximum per lane (as the four-lane loop)
-                let x = <F8 as Lane>::splat(3.0)
-                    * (F8::new(std::array::from_fn(|j| lengths[i + j])) * speed)
-                    / F8::new(std::array::from_fn(|j| min_area[i + j]));
-                let counted = M8::from_bools(empty).not().and(x.eq(x));
-                rate8 = counted.select(rate8.max_num(x), rate8);
-                for (l, r) in lim[i..i + 8].iter_mut().zip(&out[i..i + 8]) {
-                    *l = r.limiter_operands();
-                }
-                start += 8;
-            }
-        }
-        let mut rate: f64 = 0.0;
-        for x in rate8.to_array() {
-            rate = rate.max(x);
-        }
-        rate.max(self.run_lanes_from(base, out, lim, start))
+        use crate::solver::lanes::F4;
+        use crate::solver::lanes8::F8;
+        let (start8, rate8) = self.run_lanes::<F8>(base, out, lim, 0);
+        let (start, rate4) = self.run_lanes::<F4>(base, out, lim, start8);
+        rate8
+            .max(rate4)
+            .max(self.run_generic(base, out, lim, start))
     }
 
     /// The per-edge fields of interior edges `base..base + len`.
@@ -2578,21 +2494,22 @@ impl<'a> EdgeCtx<'a> {
         }
     }
 
-    /// [`Self::run_generic`] from edge `from` on, four edges at a time with the AVX lanes of
-    /// [`edge4`] (bitwise the scalar records); the last edges scalar. Without the fast paths
-    /// (unit test) every edge takes the scalar general path.
+    /// [`Self::run_generic`] from edge `from` on, `L::W` edges at a time with the lanes of
+    /// [`edge4::EdgeLanes`] (bitwise the scalar records) while whole groups remain; returns
+    /// the first edge not done and the largest time-step rate of those done. Without the fast
+    /// paths (unit test) no edge is done here: every edge takes the scalar general path.
     #[cfg(target_arch = "x86_64")]
     #[inline(always)]
-    fn run_lanes_from(
+    fn run_lanes<L: edge4::EdgeLanes>(
         &self,
         base: usize,
         out: &mut [EdgeRec],
         lim: &mut [[f64; 2]],
         from: usize,
-    ) -> f64 {
-        use crate::solver::lanes::{F4, M4};
-        use edge4::{edge_flux4, Side4};
+    ) -> (usize, f64) {
+        use crate::solver::lanes8::LaneMask;
 
+        let w = L::W;
         let ph = self.ph;
         let (prim, occ) = (self.prim, self.occ);
         let EdgeSlices {
@@ -2602,89 +2519,70 @@ impl<'a> EdgeCtx<'a> {
             min_area,
             dist,
         } = self.slices(base, out.len());
-        let mut rate: f64 = 0.0;
-        let mut rate4 = F4::splat(0.0);
-        let len = out.len();
+        let mut rate_lanes = L::splat(0.0);
         let mut start = from;
         if ph.fast_paths {
-            while start + 4 <= len {
+            while start + w <= out.len() {
                 let i = start;
-                let ab: [[usize; 2]; 4] = std::array::from_fn(|j| {
+                start += w;
+                let mut ab = [[0usize; 2]; 8];
+                let mut empty = [false; 8];
+                for j in 0..w {
                     let [a, b] = edges[i + j];
-                    [a as usize, b as usize]
-                });
-                // SAFETY: interior edges join two cells of the mesh, and every per-cell array
-                // has one value per cell ([`TwoPhaseSolver::check_lengths`])
-                let empty: [bool; 4] =
-                    std::array::from_fn(|j| unsafe { at(occ, ab[j][0]) | at(occ, ab[j][1]) } == 0);
-                if empty == [true; 4] {
-                    for rec in &mut out[i..i + 4] {
+                    ab[j] = [a as usize, b as usize];
+                    // SAFETY: interior edges join two cells of the mesh, and every per-cell
+                    // array has one value per cell ([`TwoPhaseSolver::check_lengths`])
+                    empty[j] = unsafe { at(occ, ab[j][0]) | at(occ, ab[j][1]) } == 0;
+                }
+                let empty = &empty[..w];
+                if empty.iter().all(|&e| e) {
+                    for rec in &mut out[i..i + w] {
                         *rec = EdgeRec::default();
                     }
-                    for l in &mut lim[i..i + 4] {
+                    for l in &mut lim[i..i + w] {
                         *l = [0.0; 2];
                     }
-                    start += 4;
                     continue;
                 }
-                // SAFETY: as above
-                let (sa, sb) = unsafe {
-                    (
-                        Side4::of([
-                            at(prim, ab[0][0]),
-                            at(prim, ab[1][0]),
-                            at(prim, ab[2][0]),
-                            at(prim, ab[3][0]),
-                        ]),
-                        Side4::of([
-                            at(prim, ab[0][1]),
-                            at(prim, ab[1][1]),
-                            at(prim, ab[2][1]),
-                            at(prim, ab[3][1]),
-                        ]),
-                    )
-                };
+                let (mut pa, mut pb) = ([&prim[0]; 8], [&prim[0]; 8]);
+                for j in 0..w {
+                    // SAFETY: as above
+                    (pa[j], pb[j]) = unsafe { (at(prim, ab[j][0]), at(prim, ab[j][1])) };
+                }
+                let (sa, sb) = (L::side(&pa[..w]), L::side(&pb[..w]));
                 // the smaller tan δ of the two cells, ≥ +0 (as the scalar
                 // `min_num(da, db).max(0.0)`)
                 let tan_delta = if ph.coulomb {
                     sa.tan_delta.min_num(sb.tan_delta).max0()
                 } else {
-                    F4::splat(0.0)
+                    L::splat(0.0)
                 };
-                let recs: &mut [EdgeRec; 4] = (&mut out[i..i + 4])
-                    .try_into()
-                    .expect("a slice of four records");
-                let speed = edge_flux4(
+                let normal = [
+                    edge4::lanes_of::<L>(i, |e| normals[e][0]),
+                    edge4::lanes_of::<L>(i, |e| normals[e][1]),
+                ];
+                let speed = L::flux(
                     &ph,
-                    [
-                        F4::new(std::array::from_fn(|j| normals[i + j][0])),
-                        F4::new(std::array::from_fn(|j| normals[i + j][1])),
-                    ],
-                    &sa,
-                    (sa.bed, sa.tilt),
-                    &sb,
-                    (sb.bed, sb.tilt),
-                    (tan_delta, F4::new(std::array::from_fn(|j| dist[i + j]))),
+                    normal,
+                    (&sa, (sa.bed, sa.tilt)),
+                    (&sb, (sb.bed, sb.tilt)),
+                    (tan_delta, edge4::lanes_of::<L>(i, |e| dist[e])),
                     empty,
-                    recs,
+                    &mut out[i..i + w],
                 );
                 // [`edge_rate`] per lane; the running maximum per lane (max is exact and the
                 // rates are ≥ +0 or NaN, so the maximum over the lanes at the end is that of
                 // the scalar loop)
-                let x = F4::splat(3.0) * (F4::new(std::array::from_fn(|j| lengths[i + j])) * speed)
-                    / F4::new(std::array::from_fn(|j| min_area[i + j]));
-                let counted = M4::from_bools(empty).not().and(x.eq(x));
-                rate4 = counted.select(rate4.max_num(x), rate4);
-                for (l, r) in lim[i..i + 4].iter_mut().zip(&out[i..i + 4]) {
+                let x = L::splat(3.0) * (edge4::lanes_of::<L>(i, |e| lengths[e]) * speed)
+                    / edge4::lanes_of::<L>(i, |e| min_area[e]);
+                let counted = L::mask(empty).not().and(x.eq(x));
+                rate_lanes = counted.select(rate_lanes.max_num(x), rate_lanes);
+                for (l, r) in lim[i..i + w].iter_mut().zip(&out[i..i + w]) {
                     *l = r.limiter_operands();
                 }
-                start += 4;
             }
         }
-        for x in rate4.to_array() {
-            rate = rate.max(x);
-        }
-        rate.max(self.run_generic(base, out, lim, start))
+        (start, rate_lanes.max_lanes())
     }
 
     #[inline(always)]

@@ -362,6 +362,126 @@ pub(super) fn edge_flux8(
     speed
 }
 
+/// A lane width of the interior edge pass ([`F4`]: four edges per group, [`F8`]: eight,
+/// AVX-512), for the one generic loop [`super::EdgeCtx::run_lanes`]. Slices have `W` values.
+pub(super) trait EdgeLanes: Lane {
+    /// edges per group
+    const W: usize;
+    /// the lanes `x[0..W]`
+    fn from_slice(x: &[f64]) -> Self;
+    /// the lane conditions `b[0..W]`
+    fn mask(b: &[bool]) -> Self::M;
+    /// the records of `W` cells as lanes
+    fn side(p: &[&Prim]) -> Side<Self>;
+    /// [`edge_flux4`] / [`edge_flux8`]: the records of `W` edges written to `out`, their wave
+    /// speeds returned
+    fn flux(
+        ph: &Physics,
+        n: [Self; 2],
+        l: (&Side<Self>, (Self, Self)),
+        r: (&Side<Self>, (Self, Self)),
+        friction: (Self, Self),
+        empty: &[bool],
+        out: &mut [EdgeRec],
+    ) -> Self;
+    /// the largest lane by `f64::max` from +0, lane by lane (as the scalar loop)
+    fn max_lanes(self) -> f64;
+}
+
+impl EdgeLanes for F4 {
+    const W: usize = 4;
+    #[inline(always)]
+    fn from_slice(x: &[f64]) -> F4 {
+        F4::new(x.try_into().expect("four values"))
+    }
+    #[inline(always)]
+    fn mask(b: &[bool]) -> M4 {
+        M4::from_bools(b.try_into().expect("four conditions"))
+    }
+    #[inline(always)]
+    fn side(p: &[&Prim]) -> Side4 {
+        Side4::of([p[0], p[1], p[2], p[3]])
+    }
+    #[inline(always)]
+    fn flux(
+        ph: &Physics,
+        n: [F4; 2],
+        l: (&Side4, (F4, F4)),
+        r: (&Side4, (F4, F4)),
+        friction: (F4, F4),
+        empty: &[bool],
+        out: &mut [EdgeRec],
+    ) -> F4 {
+        edge_flux4(
+            ph,
+            n,
+            l.0,
+            l.1,
+            r.0,
+            r.1,
+            friction,
+            empty.try_into().expect("four conditions"),
+            out.try_into().expect("four records"),
+        )
+    }
+    #[inline(always)]
+    fn max_lanes(self) -> f64 {
+        self.to_array().into_iter().fold(0.0, f64::max)
+    }
+}
+
+impl EdgeLanes for F8 {
+    const W: usize = 8;
+    #[inline(always)]
+    fn from_slice(x: &[f64]) -> F8 {
+        F8::new(x.try_into().expect("eight values"))
+    }
+    #[inline(always)]
+    fn mask(b: &[bool]) -> M8 {
+        M8::from_bools(b.try_into().expect("eight conditions"))
+    }
+    #[inline(always)]
+    fn side(p: &[&Prim]) -> Side<F8> {
+        Side::of8([p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7]])
+    }
+    #[inline(always)]
+    fn flux(
+        ph: &Physics,
+        n: [F8; 2],
+        l: (&Side<F8>, (F8, F8)),
+        r: (&Side<F8>, (F8, F8)),
+        friction: (F8, F8),
+        empty: &[bool],
+        out: &mut [EdgeRec],
+    ) -> F8 {
+        edge_flux8(
+            ph,
+            n,
+            l.0,
+            l.1,
+            r.0,
+            r.1,
+            friction,
+            empty.try_into().expect("eight conditions"),
+            out.try_into().expect("eight records"),
+        )
+    }
+    #[inline(always)]
+    fn max_lanes(self) -> f64 {
+        self.to_array().into_iter().fold(0.0, f64::max)
+    }
+}
+
+/// `f(i + j)` in lane j, j < `L::W` (a scalar closure: no lane operation inside it).
+#[inline(always)]
+pub(super) fn lanes_of<L: EdgeLanes>(i: usize, f: impl Fn(usize) -> f64) -> L {
+    let mut v = [0.0; 8];
+    for (j, x) in v.iter_mut().enumerate().take(L::W) {
+        *x = f(i + j);
+    }
+    L::from_slice(&v[..L::W])
+}
+
 /// The sixteen fields of four records as lanes → the records (four 4 × 4 transposes).
 #[inline(always)]
 fn store_records4(f: &[F4; 16], out: &mut [EdgeRec; 4]) {
