@@ -3616,6 +3616,20 @@ mod tests {
     use super::*;
     use crate::bench::{dam_break_mesh, two_phase_dam_break, TwoPhaseLayers};
 
+    /// A xorshift64 generator of uniform numbers in [0, 1) (the random states of the lane
+    /// tests; the same seed, the same sequence).
+    fn uniform(seed: u64) -> impl Fn() -> f64 {
+        let state = std::cell::Cell::new(seed);
+        move || {
+            let mut x = state.get();
+            x ^= x << 13;
+            x ^= x >> 7;
+            x ^= x << 17;
+            state.set(x);
+            (x >> 11) as f64 / (1u64 << 53) as f64
+        }
+    }
+
     /// Every conserved value, diagnostic and counter of a solver, as bits.
     fn bits(s: &TwoPhaseSolver) -> Vec<u64> {
         let st = &s.state;
@@ -3800,15 +3814,7 @@ mod tests {
         if !detect_avx2() {
             return;
         }
-        let seed = std::cell::Cell::new(0x0bad_5eed_1234_9876_u64);
-        let rnd = || {
-            let mut x = seed.get();
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            seed.set(x);
-            (x >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let rnd = uniform(0x0bad_5eed_1234_9876_u64);
         let n = 4096;
         let mut compared = 0;
         for dry in [0.0f64, 1e-6, 1e-3, -1.0] {
@@ -3920,15 +3926,7 @@ mod tests {
         if !detect_avx2() {
             return;
         }
-        let seed = std::cell::Cell::new(0x1234_5678_9abc_def1_u64);
-        let rnd = || {
-            let mut x = seed.get();
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            seed.set(x);
-            (x >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let rnd = uniform(0x1234_5678_9abc_def1_u64);
         // a value of one of a few kinds: exact zero, −0, small, order one
         let pick = |scale: f64, neg: bool| -> f64 {
             let k = rnd();
@@ -4179,15 +4177,7 @@ mod tests {
         if !detect_avx2() {
             return;
         }
-        let seed = std::cell::Cell::new(0x0bad_5eed_1234_5679_u64);
-        let rnd = || {
-            let mut x = seed.get();
-            x ^= x << 13;
-            x ^= x >> 7;
-            x ^= x << 17;
-            seed.set(x);
-            (x >> 11) as f64 / (1u64 << 53) as f64
-        };
+        let rnd = uniform(0x0bad_5eed_1234_5679_u64);
         // a value of one of a few kinds: exact zero, −0, below the dry depth, order `scale`
         let pick = |scale: f64, neg: bool| -> f64 {
             let k = rnd();
