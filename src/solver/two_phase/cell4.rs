@@ -235,7 +235,6 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
     let drho_g = F4::splat(ph.rho_s - ph.rho_f);
     let g_n = F4::splat(ph.g_n);
     let tiny = F4::splat(1e-12);
-    let eta_f = F4::splat(cl.eta_f);
     // β and the (4.15) factor of the mixture ([`material4`])
     let hm = sol + mw;
     let gd = if ctx.dry >= 0.0 && speed0.eq(zero).bits() == 0xf {
@@ -251,20 +250,12 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
     let mut tan_eff = tan_delta;
     let kd = F4::splat(cl.dilatancy_k);
     let phi_c_stat = F4::splat(cl.phi_c_stat);
-    let k2_eta = F4::splat(cl.k2) * eta_f;
     let moving = gd.gt(zero).and(sol.gt(zero));
     // (the divisions of this block, of the exchange below and of the Coulomb step are the
     // bottleneck of the lanes: skipped where no lane needs them)
     if ph.dilatancy == Dilatancy::A && moving.bits() != 0 {
-        // closure (A) at γ̇ ≠ 0 ([`crate::closures::closure_a_bed_state`])
-        let ck = excess * kd * gd;
-        let a = p_hydro + ck * (phi - phi_c_stat);
-        let b = ck * F4::splat(cl.k2) * eta_f * gd;
-        let root = (a * a + F4::splat(4.0) * b).sqrt();
-        let p_s_b = a
-            .ge(zero)
-            .select(half * (a + root), F4::splat(2.0) * b / (root - a));
-        let phi_ceq = phi_c_stat - k2_eta * gd / p_s_b;
+        // closure (A) at γ̇ ≠ 0
+        let (p_s_b, phi_ceq) = closure_a4(cl, excess, gd, p_hydro, phi);
         let tan_psi = kd * (phi - phi_ceq);
         // φ_c^eq.max(min): min where NaN, as `f64::max`
         let phi_c = F4::splat(ctx.params.min_critical_fraction).max_num(phi_ceq);
@@ -565,28 +556,45 @@ struct Friction<'c, 'a> {
     moving: M4,
 }
 
+/// [`crate::closures::closure_a_bed_state`] per lane: the solid pressure at the bed p_s|b and
+/// the critical fraction φ_c^eq of closure (A) at shear rate `gd`, for the (4.15) factor
+/// `excess`, hydrostatic solid pressure `p_hydro` and fraction `phi` (a function, not a
+/// closure: inlined into the AVX2 kernel).
+#[inline(always)]
+fn closure_a4(
+    cl: &crate::closures::ClosureParams,
+    excess: F4,
+    gd: F4,
+    p_hydro: F4,
+    phi: F4,
+) -> (F4, F4) {
+    let (zero, half) = (F4::splat(0.0), F4::splat(0.5));
+    let (kd, phi_c_stat) = (F4::splat(cl.dilatancy_k), F4::splat(cl.phi_c_stat));
+    let k2_eta = F4::splat(cl.k2) * F4::splat(cl.eta_f);
+    let ck = excess * kd * gd;
+    let a = p_hydro + ck * (phi - phi_c_stat);
+    // ((ck k2) η_f) γ̇ and ((k2 η_f) γ̇)/p_s|b: the association of the scalar code
+    let b = ck * F4::splat(cl.k2) * F4::splat(cl.eta_f) * gd;
+    let root = (a * a + F4::splat(4.0) * b).sqrt();
+    let p_s_b = a
+        .ge(zero)
+        .select(half * (a + root), F4::splat(2.0) * b / (root - a));
+    (p_s_b, phi_c_stat - k2_eta * gd / p_s_b)
+}
+
 impl Friction<'_, '_> {
     /// [`super::UpdateCtx::bed_closure`] (closure (A)) at speed s: (p_e|b, tan δ_eff, p_s|b).
     #[inline(always)]
     fn bed_at(&self, s: F4) -> [F4; 3] {
         let cl = &self.ctx.params.closures;
-        let (zero, half) = (F4::splat(0.0), F4::splat(0.5));
+        let zero = F4::splat(0.0);
         let gd = self
             .sheared
             .or_zero(F4::splat(cl.shear_rate_factor) * s.abs() / self.hm);
         let kd = F4::splat(cl.dilatancy_k);
         let phi_c_stat = F4::splat(cl.phi_c_stat);
-        let eta_f = F4::splat(cl.eta_f);
         let (phi, p_hydro) = (self.phi, self.p_hydro);
-        // [`crate::closures::closure_a_bed_state`]
-        let ck = self.excess * kd * gd;
-        let a = p_hydro + ck * (phi - phi_c_stat);
-        let b = ck * F4::splat(cl.k2) * eta_f * gd;
-        let root = (a * a + F4::splat(4.0) * b).sqrt();
-        let p_s_b = a
-            .ge(zero)
-            .select(half * (a + root), F4::splat(2.0) * b / (root - a));
-        let phi_ceq = phi_c_stat - F4::splat(cl.k2) * eta_f * gd / p_s_b;
+        let (p_s_b, phi_ceq) = closure_a4(cl, self.excess, gd, p_hydro, phi);
         let at_rest = gd.eq(zero);
         let tan_psi = kd * (phi - at_rest.select(phi_c_stat, phi_ceq));
         let p_e_b = at_rest.select(zero, p_hydro - p_s_b);
