@@ -647,6 +647,25 @@ impl CellLink {
     }
 }
 
+/// Static per-cell operands of [`TwoPhaseSolver::exchange_limiter`] (40 bytes instead of the
+/// 104 of [`CellLink`]): the three edges and their outward signed lengths.
+#[derive(Debug, Clone, Copy, Default)]
+struct LimLink {
+    /// [`CellLink::edges`]
+    edges: [u32; 3],
+    /// −[`CellLink::s`] (exact): +l where the cell is the first cell of edge k, else −l
+    out_len: [f64; 3],
+}
+
+impl From<&CellLink> for LimLink {
+    fn from(l: &CellLink) -> LimLink {
+        LimLink {
+            edges: l.edges,
+            out_len: l.s.map(|s| -s),
+        }
+    }
+}
+
 /// The parts of an edge flux as the scalar flux functions build them: the pressures of the
 /// edge and the correction each side adds to them. Stored as an [`EdgeRec`].
 #[derive(Debug, Clone, Copy, Default)]
@@ -827,6 +846,8 @@ pub struct TwoPhaseSolver<'m> {
     links: Vec<CellLink>,
     /// static per-cell 1/|T|
     inv_area: Vec<f64>,
+    /// static per-cell operands of the exchange limiter (`links` compacted)
+    lim_links: Vec<LimLink>,
     /// static per-cell cells across the three edges (`links[c].nb`, compact for the
     /// neighbourhood-occupancy pass)
     neighbours: Vec<[u32; 3]>,
@@ -1033,6 +1054,9 @@ impl<'m> TwoPhaseSolver<'m> {
             links: (0..n).map(|c| CellLink::of(mesh, c)).collect(),
             neighbours: (0..n).map(|c| CellLink::of(mesh, c).nb).collect(),
             inv_area: mesh.cell_area.iter().map(|&a| 1.0 / a).collect(),
+            lim_links: (0..n)
+                .map(|c| LimLink::from(&CellLink::of(mesh, c)))
+                .collect(),
             edge_dist: (0..mesh.n_edges())
                 .map(|e| {
                     let a = mesh.edge_cells[e][0] as usize;
@@ -1632,44 +1656,36 @@ impl<'m> TwoPhaseSolver<'m> {
     }
 
     /// Scale factor α ≤ 1 of each cell's outgoing relative flux so that its top layer stays
-    /// non-negative: hf A/dt ≥ out(F_hf) + α out(R).
+    /// non-negative: hf A/dt ≥ out(F_hf) + α out(R) ([`LimiterCtx`]).
     fn exchange_limiter(&mut self, dt: f64) {
-        let m = self.mesh;
-        let (edge_lim, hf) = (&self.edge_lim, &self.q0.hf);
-        let (near, links) = (&self.near, &self.links);
-        let has_fluid = self.phys.has_fluid;
-        // no mixture in the cell or next to it: no relative flux through its edges (without
-        // the fast paths: only an empty neighbourhood is skipped)
-        let skip = if self.phys.fast_paths {
-            OCC_MIXTURE
-        } else {
-            OCC_MATERIAL
-        };
-        let f = |(c, a): (usize, &mut f64)| {
-            *a = 1.0;
-            if !has_fluid || near[c] & skip == 0 {
-                return;
-            }
-            let (mut out_f, mut out_r) = (0.0, 0.0);
-            let lk = &links[c];
-            for (k, &e) in lk.edges.iter().enumerate() {
-                // SAFETY: as in [`UpdateCtx::cell`]
-                let [q_hf, rel] = unsafe { *at(edge_lim, e as usize) };
-                let s = -lk.s[k]; // outward: +l where the cell is first
-                out_f += (s * q_hf).max(0.0);
-                out_r += (s * rel).max(0.0);
-            }
-            if out_r > 0.0 {
-                let avail = hf[c] * m.cell_area[c] / dt - out_f;
-                if out_r > avail {
-                    *a = avail.max(0.0) / out_r;
-                }
-            }
+        if !self.phys.has_fluid {
+            self.alpha.fill(1.0);
+            return;
+        }
+        let ctx = LimiterCtx {
+            edge_lim: &self.edge_lim,
+            hf: &self.q0.hf,
+            area: &self.mesh.cell_area,
+            near: &self.near,
+            links: &self.lim_links,
+            // no mixture in the cell or next to it: no relative flux through its edges
+            // (without the fast paths: only an empty neighbourhood is skipped)
+            skip: if self.phys.fast_paths {
+                OCC_MIXTURE
+            } else {
+                OCC_MATERIAL
+            },
+            dt,
+            avx2: self.avx2,
+            avx512: self.avx512,
         };
         if self.opts.parallel {
-            self.alpha.par_iter_mut().enumerate().for_each(f);
+            self.alpha
+                .par_chunks_mut(CELL_CHUNK)
+                .enumerate()
+                .for_each(|(k, a)| ctx.run(k * CELL_CHUNK, a));
         } else {
-            self.alpha.iter_mut().enumerate().for_each(f);
+            ctx.run(0, &mut self.alpha);
         }
     }
 
@@ -2638,6 +2654,121 @@ impl<'a> EdgeCtx<'a> {
             rate = rate.max(edge_rate(lengths[i], rec.speed, min_area[i]));
         }
         rate
+    }
+}
+
+/// Everything the exchange limiter reads ([`TwoPhaseSolver::exchange_limiter`]).
+#[derive(Clone, Copy)]
+struct LimiterCtx<'a> {
+    edge_lim: &'a [[f64; 2]],
+    /// h_f at the start of the step
+    hf: &'a [f64],
+    area: &'a [f64],
+    near: &'a [u8],
+    links: &'a [LimLink],
+    /// cells whose `near` bits do not meet these keep α = 1
+    skip: u8,
+    dt: f64,
+    avx2: bool,
+    /// [`TwoPhaseSolver::avx512`]
+    avx512: bool,
+}
+
+impl LimiterCtx<'_> {
+    /// α of the cells `base..base + alpha.len()`.
+    fn run(&self, base: usize, alpha: &mut [f64]) {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx512 {
+            // SAFETY: `avx512` is set only where the CPU was detected to support AVX2,
+            // AVX-512F and AVX-512VL.
+            unsafe { self.run_avx512(base, alpha) };
+            return;
+        }
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: `avx2` is set only where the CPU was detected to support AVX2.
+            unsafe { self.run_avx2(base, alpha) };
+            return;
+        }
+        self.run_generic(base, alpha, 0);
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn run_avx2(&self, base: usize, alpha: &mut [f64]) {
+        use crate::solver::lanes::F4;
+        let start = self.run_lanes::<F4>(base, alpha, 0);
+        self.run_generic(base, alpha, start);
+    }
+
+    /// [`Self::run_avx2`] with eight-cell AVX-512 lanes first.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,avx512f,avx512vl")]
+    unsafe fn run_avx512(&self, base: usize, alpha: &mut [f64]) {
+        use crate::solver::lanes::F4;
+        use crate::solver::lanes8::F8;
+        let start8 = self.run_lanes::<F8>(base, alpha, 0);
+        let start = self.run_lanes::<F4>(base, alpha, start8);
+        self.run_generic(base, alpha, start);
+    }
+
+    /// α of cell `c`: outgoing top-fluid flux out(F_hf) and relative flux out(R) over the
+    /// three edges, α = max(avail, 0)/out(R) where out(R) > avail = h_f A/dt − out(F_hf)
+    /// (`max(avail, 0)` as `avail > 0 ? avail : +0`, the semantics of the lanes), else 1.
+    #[inline(always)]
+    fn alpha(&self, c: usize) -> f64 {
+        if self.near[c] & self.skip == 0 {
+            return 1.0;
+        }
+        let (mut out_f, mut out_r) = (0.0, 0.0);
+        let lk = &self.links[c];
+        for (&e, &s) in lk.edges.iter().zip(&lk.out_len) {
+            // SAFETY: the links index edges of the mesh; `edge_lim` has one value per edge
+            let [q_hf, rel] = unsafe { *at(self.edge_lim, e as usize) };
+            out_f += (s * q_hf).max(0.0);
+            out_r += (s * rel).max(0.0);
+        }
+        if out_r > 0.0 {
+            let avail = self.hf[c] * self.area[c] / self.dt - out_f;
+            if out_r > avail {
+                let avail = if avail > 0.0 { avail } else { 0.0 };
+                return avail / out_r;
+            }
+        }
+        1.0
+    }
+
+    #[inline(always)]
+    fn run_generic(&self, base: usize, alpha: &mut [f64], start: usize) {
+        for (i, a) in alpha.iter_mut().enumerate().skip(start) {
+            *a = self.alpha(base + i);
+        }
+    }
+
+    /// [`Self::run_generic`] from cell `from` on, `L::W` cells at a time (every branch of
+    /// [`Self::alpha`] a per-lane select, the same IEEE operations in the same order: bitwise
+    /// the scalar α) while whole groups remain; returns the first cell not done.
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    fn run_lanes<L: edge4::EdgeLanes>(&self, base: usize, alpha: &mut [f64], from: usize) -> usize {
+        let w = L::W;
+        let mut start = from;
+        while start + w <= alpha.len() {
+            let i = start;
+            start += w;
+            let c = base + i;
+            let mut near = [false; 8];
+            for (j, x) in near.iter_mut().enumerate().take(w) {
+                *x = self.near[c + j] & self.skip != 0;
+            }
+            let out = &mut alpha[i..i + w];
+            if !near.iter().any(|&x| x) {
+                out.fill(1.0);
+                continue;
+            }
+            edge4::exchange_alpha::<L>(self, c, &near[..w], out);
+        }
+        start
     }
 }
 
@@ -4457,5 +4588,115 @@ mod tests {
             fast_cells > 100_000,
             "only {fast_cells} cell-steps took a fast path"
         );
+    }
+
+    /// The lane exchange limiter ([`edge4::exchange_alpha`], four lanes and, where the CPU has
+    /// AVX-512, eight) against the scalar [`LimiterCtx::alpha`] on random operands: outgoing
+    /// and incoming fluxes of both signs, exact zeros, −0, NaN and ±∞ among the edge operands,
+    /// top layers empty (+0 and −0), thin and thick (so that α is 1, 0 from a negative or −0
+    /// margin, and in between), skipped and limited cells: every α bitwise equal.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn lane_exchange_limiter_is_bitwise_the_scalar_one() {
+        use crate::solver::lanes::F4;
+        use crate::solver::lanes8::F8;
+        if !detect_avx2() {
+            return;
+        }
+        let rnd = uniform(0x5eed_0e4c_4a16_e001_u64);
+        let (n, n_edges) = (4096, 6000);
+        let pick = |scale: f64| -> f64 {
+            let k = rnd();
+            if k < 0.15 {
+                0.0
+            } else if k < 0.2 {
+                -0.0
+            } else if k < 0.22 {
+                [f64::NAN, f64::INFINITY, f64::NEG_INFINITY][(rnd() * 3.0) as usize]
+            } else {
+                scale * (rnd() - 0.5)
+            }
+        };
+        let edge_lim: Vec<[f64; 2]> = (0..n_edges).map(|_| [pick(2.0), pick(2.0)]).collect();
+        let links: Vec<LimLink> = (0..n)
+            .map(|_| LimLink {
+                edges: std::array::from_fn(|_| (rnd() * n_edges as f64) as u32),
+                out_len: std::array::from_fn(|_| {
+                    let l = 0.5 + rnd();
+                    if rnd() < 0.5 {
+                        -l
+                    } else {
+                        l
+                    }
+                }),
+            })
+            .collect();
+        let hf: Vec<f64> = (0..n)
+            .map(|_| {
+                let k = rnd();
+                if k < 0.15 {
+                    0.0
+                } else if k < 0.3 {
+                    -0.0
+                } else if k < 0.6 {
+                    1e-3 * rnd()
+                } else {
+                    rnd()
+                }
+            })
+            .collect();
+        let area: Vec<f64> = (0..n).map(|_| 0.5 + rnd()).collect();
+        let near: Vec<u8> = (0..n).map(|_| (rnd() * 4.0) as u8).collect();
+        let (mut compared, mut limited, mut zero) = (0, 0, 0);
+        for skip in [OCC_MIXTURE, OCC_MATERIAL] {
+            let ctx = LimiterCtx {
+                edge_lim: &edge_lim,
+                hf: &hf,
+                area: &area,
+                near: &near,
+                links: &links,
+                skip,
+                dt: 0.01,
+                avx2: true,
+                avx512: detect_avx512(),
+            };
+            let want: Vec<f64> = (0..n).map(|c| ctx.alpha(c)).collect();
+            let check = |got: &[f64], c: usize, lanes: &str| {
+                for (j, (g, w)) in got.iter().zip(&want[c..]).enumerate() {
+                    assert_eq!(
+                        g.to_bits(),
+                        w.to_bits(),
+                        "{lanes}, cell {}: lanes {g:e} vs scalar {w:e}",
+                        c + j
+                    );
+                }
+            };
+            for c in (0..n).step_by(4) {
+                let mut got = [f64::NAN; 4];
+                let nr: [bool; 4] = std::array::from_fn(|j| near[c + j] & skip != 0);
+                edge4::exchange_alpha::<F4>(&ctx, c, &nr, &mut got);
+                check(&got, c, "four lanes");
+                compared += 4;
+            }
+            if ctx.avx512 {
+                for c in (0..n).step_by(8) {
+                    let mut got = [f64::NAN; 8];
+                    let nr: [bool; 8] = std::array::from_fn(|j| near[c + j] & skip != 0);
+                    edge4::exchange_alpha::<F8>(&ctx, c, &nr, &mut got);
+                    check(&got, c, "eight lanes");
+                }
+            }
+            limited += want.iter().filter(|&&a| a < 1.0).count();
+            zero += want.iter().filter(|&&a| a == 0.0).count();
+        }
+        assert_eq!(compared, 2 * n);
+        // the operands reach every branch: limited cells, α = 0 among them
+        assert!(
+            limited > 500 && zero > 100,
+            "{limited} limited, {zero} zero"
+        );
+        if !detect_avx512() {
+            eprintln!("no AVX-512 on this CPU: the eight-lane limiter was not compared");
+        }
     }
 }

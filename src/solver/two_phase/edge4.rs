@@ -13,7 +13,9 @@
 //! The lanes are AVX registers ([`crate::solver::lanes`]): this code runs only inside the AVX2
 //! copy of the edge pass ([`super::EdgeCtx`], on CPUs detected to have AVX2).
 
-use super::{EdgeRec, Physics, Prim, PrimFields, TwoPhaseState, OCC_MATERIAL, OCC_MIXTURE};
+use super::{
+    at, EdgeRec, LimiterCtx, Physics, Prim, PrimFields, TwoPhaseState, OCC_MATERIAL, OCC_MIXTURE,
+};
 use crate::solver::lanes::{transpose4, F4, M4};
 use crate::solver::lanes8::{Lane, LaneMask, F8, M8};
 
@@ -386,6 +388,8 @@ pub(super) trait EdgeLanes: Lane {
     ) -> Self;
     /// the largest lane by `f64::max` from +0, lane by lane (as the scalar loop)
     fn max_lanes(self) -> f64;
+    /// the lanes to `out[0..W]`
+    fn store(self, out: &mut [f64]);
 }
 
 impl EdgeLanes for F4 {
@@ -427,6 +431,11 @@ impl EdgeLanes for F4 {
     #[inline(always)]
     fn max_lanes(self) -> f64 {
         self.to_array().into_iter().fold(0.0, f64::max)
+    }
+    #[inline(always)]
+    fn store(self, out: &mut [f64]) {
+        let out: &mut [f64; 4] = out.try_into().expect("four values");
+        *out = self.to_array();
     }
 }
 
@@ -470,6 +479,11 @@ impl EdgeLanes for F8 {
     fn max_lanes(self) -> f64 {
         self.to_array().into_iter().fold(0.0, f64::max)
     }
+    #[inline(always)]
+    fn store(self, out: &mut [f64]) {
+        let out: &mut [f64; 8] = out.try_into().expect("eight values");
+        *out = self.to_array();
+    }
 }
 
 /// `f(i + j)` in lane j, j < `L::W` (a scalar closure: no lane operation inside it).
@@ -480,6 +494,42 @@ pub(super) fn lanes_of<L: EdgeLanes>(i: usize, f: impl Fn(usize) -> f64) -> L {
         *x = f(i + j);
     }
     L::from_slice(&v[..L::W])
+}
+
+/// [`super::LimiterCtx::alpha`] of the cells `c..c + L::W` as lanes (every branch a per-lane
+/// select, the same IEEE operations in the same order: bitwise the scalar α), written to
+/// `out`; `near[j]`: cell `c + j` is not skipped.
+///
+/// # Panics
+/// If `c + L::W` exceeds the cells (never: the limiter runs over the solver's cells).
+#[inline(always)]
+pub(super) fn exchange_alpha<L: EdgeLanes>(
+    ctx: &LimiterCtx<'_>,
+    c: usize,
+    near: &[bool],
+    out: &mut [f64],
+) {
+    let w = L::W;
+    let zero = L::splat(0.0);
+    let (mut out_f, mut out_r) = (zero, zero);
+    let links = &ctx.links[c..c + w];
+    for k in 0..3 {
+        let s = lanes_of::<L>(0, |j| links[j].out_len[k]);
+        // SAFETY: the links index edges of the mesh; `edge_lim` has one value per edge
+        let op = |j: usize| unsafe { *at(ctx.edge_lim, links[j].edges[k] as usize) };
+        let q_hf = lanes_of::<L>(0, |j| op(j)[0]);
+        let rel = lanes_of::<L>(0, |j| op(j)[1]);
+        // `x.max(0.0)`: NaN → +0 either way, a −0 term does not change a sum from +0
+        out_f = out_f + (s * q_hf).max0();
+        out_r = out_r + (s * rel).max0();
+    }
+    let hf = L::from_slice(&ctx.hf[c..c + w]);
+    let area = L::from_slice(&ctx.area[c..c + w]);
+    let avail = hf * area / L::splat(ctx.dt) - out_f;
+    let limited = L::mask(near).and(out_r.gt(zero)).and(out_r.gt(avail));
+    limited
+        .select(avail.max0() / out_r, L::splat(1.0))
+        .store(out);
 }
 
 /// The sixteen fields of four records as lanes → the records (four 4 × 4 transposes).
