@@ -1596,63 +1596,20 @@ impl<'m> TwoPhaseSolver<'m> {
 
     /// Boundary edge records; returns their largest time-step rate (as [`Self::edge_fluxes`]).
     fn boundary_fluxes(&mut self) -> f64 {
-        let m = self.mesh;
-        let ph = self.phys;
-        let mut rate: f64 = 0.0;
-        for e in m.n_interior..m.n_edges() {
-            let c = m.edge_cells[e][0] as usize;
-            let n = m.edge_normal[e];
-            let inside = self.prim[c];
-            if inside.is_empty() {
-                self.edge[e] = EdgeRec::default();
-                self.edge_lim[e] = [0.0; 2];
-                continue;
-            }
-            let (cc, mid) = (m.cell_centroid[c], m.edge_midpoint[e]);
-            let tilt_c = self.tilt[c];
-            let mut tilt_g = tilt_c;
-            let ghost = match self.statics.boundaries[m.boundary_tag_of(e)] {
-                TwoPhaseBoundary::Open => inside,
-                TwoPhaseBoundary::LaterallyUniform => {
-                    // the inside state at the mirror point of the centroid, on the plane, with
-                    // the free surface b + b̃ + h_m + h_f kept level
-                    tilt_g = self.phys.tan_theta * (2.0 * mid[0] - cc[0]);
-                    Prim {
-                        hf: (inside.hf + tilt_c - tilt_g).max(0.0),
-                        ..inside
-                    }
-                }
-                TwoPhaseBoundary::Wall => {
-                    let mirror = |w: [f64; 2]| {
-                        let un = w[0] * n[0] + w[1] * n[1];
-                        [w[0] - 2.0 * un * n[0], w[1] - 2.0 * un * n[1]]
-                    };
-                    Prim {
-                        v: mirror(inside.v),
-                        u: mirror(inside.u),
-                        uf: mirror(inside.uf),
-                        ..inside
-                    }
-                }
-            };
-            let b = self.statics.bed[c];
-            let fr = EdgeFriction {
-                tan_delta: if ph.coulomb {
-                    self.statics.tan_delta[c].max(0.0)
-                } else {
-                    0.0
-                },
-                dist: self.edge_dist[e],
-            };
-            self.edge[e] = edge_flux(&ph, n, &inside, (b, tilt_c), &ghost, (b, tilt_g), fr);
-            self.edge_lim[e] = self.edge[e].limiter_operands();
-            rate = rate.max(edge_rate(
-                m.edge_length[e],
-                self.edge[e].speed,
-                self.edge_min_area[e],
-            ));
-        }
-        rate
+        let ctx = BoundaryCtx {
+            m: self.mesh,
+            prim: &self.prim,
+            tilt: &self.tilt,
+            tan_d: &self.statics.tan_delta,
+            boundaries: &self.statics.boundaries,
+            dist: &self.edge_dist,
+            min_area: &self.edge_min_area,
+            ph: self.phys,
+            avx2: self.avx2,
+            avx512: self.avx512,
+        };
+        let ni = self.mesh.n_interior;
+        ctx.run(&mut self.edge[ni..], &mut self.edge_lim[ni..])
     }
 
     /// Scale factor α ≤ 1 of each cell's outgoing relative flux so that its top layer stays
@@ -2654,6 +2611,226 @@ impl<'a> EdgeCtx<'a> {
             rate = rate.max(edge_rate(lengths[i], rec.speed, min_area[i]));
         }
         rate
+    }
+}
+
+/// Everything the boundary edge pass reads ([`TwoPhaseSolver::boundary_fluxes`]).
+#[derive(Clone, Copy)]
+struct BoundaryCtx<'a> {
+    m: &'a Mesh,
+    prim: &'a [Prim],
+    tilt: &'a [f64],
+    tan_d: &'a [f64],
+    boundaries: &'a [TwoPhaseBoundary],
+    dist: &'a [f64],
+    min_area: &'a [f64],
+    ph: Physics,
+    avx2: bool,
+    /// [`TwoPhaseSolver::avx512`]
+    avx512: bool,
+}
+
+impl BoundaryCtx<'_> {
+    /// The records of all boundary edges (`out[k]`: edge `n_interior + k`); returns their
+    /// largest time-step rate.
+    fn run(&self, out: &mut [EdgeRec], lim: &mut [[f64; 2]]) -> f64 {
+        #[cfg(target_arch = "x86_64")]
+        if self.avx512 {
+            // SAFETY: `avx512` is set only where the CPU was detected to support AVX2,
+            // AVX-512F and AVX-512VL.
+            return unsafe { self.run_avx512(out, lim) };
+        }
+        #[cfg(target_arch = "x86_64")]
+        if self.avx2 {
+            // SAFETY: `avx2` is set only where the CPU was detected to support AVX2.
+            return unsafe { self.run_avx2(out, lim) };
+        }
+        self.run_generic(out, lim, 0)
+    }
+
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2")]
+    unsafe fn run_avx2(&self, out: &mut [EdgeRec], lim: &mut [[f64; 2]]) -> f64 {
+        use crate::solver::lanes::F4;
+        let (start, rate) = self.run_lanes::<F4>(out, lim, 0);
+        rate.max(self.run_generic(out, lim, start))
+    }
+
+    /// [`Self::run_avx2`] with eight-edge AVX-512 lanes first.
+    #[cfg(target_arch = "x86_64")]
+    #[target_feature(enable = "avx2,avx512f,avx512vl")]
+    unsafe fn run_avx512(&self, out: &mut [EdgeRec], lim: &mut [[f64; 2]]) -> f64 {
+        use crate::solver::lanes::F4;
+        use crate::solver::lanes8::F8;
+        let (start8, rate8) = self.run_lanes::<F8>(out, lim, 0);
+        let (start, rate4) = self.run_lanes::<F4>(out, lim, start8);
+        rate8.max(rate4).max(self.run_generic(out, lim, start))
+    }
+
+    /// The cell of boundary edge `e` and its primitives.
+    #[inline(always)]
+    fn inside(&self, e: usize) -> (usize, &Prim) {
+        let c = self.m.edge_cells[e][0] as usize;
+        // SAFETY: a boundary edge's first cell is a cell of the mesh; `prim` has one
+        // record per cell
+        (c, unsafe { at(self.prim, c) })
+    }
+
+    /// The ghost state of boundary edge `e` of cell `c` (inside state `inside`), with its
+    /// tilt b̃ in [`Prim::tilt`] (the ghost's bed is the inside bed).
+    #[inline(always)]
+    fn ghost(&self, e: usize, c: usize, inside: &Prim) -> Prim {
+        let m = self.m;
+        let n = m.edge_normal[e];
+        let (cc, mid) = (m.cell_centroid[c], m.edge_midpoint[e]);
+        let tilt_c = self.tilt[c];
+        match self.boundaries[m.boundary_tag_of(e)] {
+            TwoPhaseBoundary::Open => Prim {
+                tilt: tilt_c,
+                ..*inside
+            },
+            TwoPhaseBoundary::LaterallyUniform => {
+                // the inside state at the mirror point of the centroid, on the plane, with
+                // the free surface b + b̃ + h_m + h_f kept level
+                let tilt_g = self.ph.tan_theta * (2.0 * mid[0] - cc[0]);
+                Prim {
+                    hf: (inside.hf + tilt_c - tilt_g).max(0.0),
+                    tilt: tilt_g,
+                    ..*inside
+                }
+            }
+            TwoPhaseBoundary::Wall => {
+                let mirror = |w: [f64; 2]| {
+                    let un = w[0] * n[0] + w[1] * n[1];
+                    [w[0] - 2.0 * un * n[0], w[1] - 2.0 * un * n[1]]
+                };
+                Prim {
+                    v: mirror(inside.v),
+                    u: mirror(inside.u),
+                    uf: mirror(inside.uf),
+                    tilt: tilt_c,
+                    ..*inside
+                }
+            }
+        }
+    }
+
+    /// The Coulomb data of boundary edge `e` of cell `c`.
+    #[inline(always)]
+    fn friction(&self, e: usize, c: usize) -> EdgeFriction {
+        EdgeFriction {
+            tan_delta: if self.ph.coulomb {
+                self.tan_d[c].max(0.0)
+            } else {
+                0.0
+            },
+            dist: self.dist[e],
+        }
+    }
+
+    /// The scalar records of boundary edges from `out[start]` on; returns their largest
+    /// time-step rate.
+    #[inline(always)]
+    fn run_generic(&self, out: &mut [EdgeRec], lim: &mut [[f64; 2]], start: usize) -> f64 {
+        let m = self.m;
+        let ni = m.n_interior;
+        let mut rate: f64 = 0.0;
+        for (k, (rec, l)) in out.iter_mut().zip(lim.iter_mut()).enumerate().skip(start) {
+            let e = ni + k;
+            let (c, inside) = self.inside(e);
+            if inside.is_empty() {
+                *rec = EdgeRec::default();
+                *l = [0.0; 2];
+                continue;
+            }
+            let ghost = self.ghost(e, c, inside);
+            *rec = edge_flux(
+                &self.ph,
+                m.edge_normal[e],
+                inside,
+                (inside.bed, inside.tilt),
+                &ghost,
+                (ghost.bed, ghost.tilt),
+                self.friction(e, c),
+            );
+            *l = rec.limiter_operands();
+            rate = rate.max(edge_rate(m.edge_length[e], rec.speed, self.min_area[e]));
+        }
+        rate
+    }
+
+    /// [`Self::run_generic`] from `out[from]` on, `L::W` edges at a time: the ghosts built
+    /// by the scalar [`Self::ghost`] into a local array, the records by the lane edge flux
+    /// (bitwise [`edge_flux`]) while whole groups remain; returns the first edge not done and
+    /// the largest rate of those done. Without the fast paths (unit test) no edge is done
+    /// here (as in [`EdgeCtx::run_lanes`]).
+    #[cfg(target_arch = "x86_64")]
+    #[inline(always)]
+    fn run_lanes<L: edge4::EdgeLanes>(
+        &self,
+        out: &mut [EdgeRec],
+        lim: &mut [[f64; 2]],
+        from: usize,
+    ) -> (usize, f64) {
+        use crate::solver::lanes8::LaneMask;
+
+        let w = L::W;
+        let ph = self.ph;
+        let m = self.m;
+        let ni = m.n_interior;
+        let mut rate_lanes = L::splat(0.0);
+        let mut start = from;
+        if !ph.fast_paths {
+            return (start, 0.0);
+        }
+        while start + w <= out.len() {
+            let i = start;
+            start += w;
+            let mut cells = [0usize; 8];
+            let mut inside = [&self.prim[0]; 8];
+            let mut empty = [false; 8];
+            for j in 0..w {
+                (cells[j], inside[j]) = self.inside(ni + i + j);
+                empty[j] = inside[j].is_empty();
+            }
+            let empty = &empty[..w];
+            if empty.iter().all(|&x| x) {
+                out[i..i + w].fill(EdgeRec::default());
+                lim[i..i + w].fill([0.0; 2]);
+                continue;
+            }
+            let mut ghosts = [Prim::default(); 8];
+            for j in 0..w {
+                ghosts[j] = self.ghost(ni + i + j, cells[j], inside[j]);
+            }
+            let ghost_refs: [&Prim; 8] = std::array::from_fn(|j| &ghosts[j]);
+            let (sa, sb) = (L::side(&inside[..w]), L::side(&ghost_refs[..w]));
+            let e0 = ni + i;
+            let normal = [
+                edge4::lanes_of::<L>(e0, |e| m.edge_normal[e][0]),
+                edge4::lanes_of::<L>(e0, |e| m.edge_normal[e][1]),
+            ];
+            let tan_delta = edge4::lanes_of::<L>(0, |j| self.friction(e0 + j, cells[j]).tan_delta);
+            let speed = L::flux(
+                &ph,
+                normal,
+                (&sa, (sa.bed, sa.tilt)),
+                (&sb, (sb.bed, sb.tilt)),
+                (tan_delta, edge4::lanes_of::<L>(e0, |e| self.dist[e])),
+                empty,
+                &mut out[i..i + w],
+            );
+            // [`edge_rate`] per lane, the running maximum per lane (as in
+            // [`EdgeCtx::run_lanes`])
+            let x = L::splat(3.0) * (edge4::lanes_of::<L>(e0, |e| m.edge_length[e]) * speed)
+                / edge4::lanes_of::<L>(e0, |e| self.min_area[e]);
+            let counted = L::mask(empty).not().and(x.eq(x));
+            rate_lanes = counted.select(rate_lanes.max_num(x), rate_lanes);
+            for (l, r) in lim[i..i + w].iter_mut().zip(&out[i..i + w]) {
+                *l = r.limiter_operands();
+            }
+        }
+        (start, rate_lanes.max_lanes())
     }
 }
 
@@ -4697,6 +4874,163 @@ mod tests {
         );
         if !detect_avx512() {
             eprintln!("no AVX-512 on this CPU: the eight-lane limiter was not compared");
+        }
+    }
+
+    /// The lane boundary pass ([`BoundaryCtx::run_lanes`], four lanes and, where the CPU has
+    /// AVX-512, eight) against the scalar [`BoundaryCtx::run_generic`] on random inside states
+    /// of a real mesh (empty cells, empty layers, solids at rest, signed zeros, tan δ of both
+    /// signs), for walls, open and laterally uniform boundaries (one kind per tag, and all
+    /// three at once), with and without pore fluid and Coulomb friction: every field of every
+    /// record, the limiter operands and the largest rate bitwise equal.
+    #[cfg(target_arch = "x86_64")]
+    #[test]
+    fn lane_boundary_fluxes_are_bitwise_the_scalar_ones() {
+        use crate::solver::lanes::F4;
+        use crate::solver::lanes8::F8;
+        if !detect_avx2() {
+            return;
+        }
+        let mesh = dam_break_mesh(1500);
+        let (n, ni) = (mesh.n_cells(), mesh.n_interior);
+        let nb = mesh.n_edges() - ni;
+        let tags = mesh.boundary_tags.len();
+        let rnd = uniform(0x0b0d_a4e5_11fe_0003_u64);
+        let pick = |scale: f64, neg: bool| -> f64 {
+            let k = rnd();
+            let x = if k < 0.2 {
+                0.0
+            } else if k < 0.25 {
+                -0.0
+            } else if k < 0.4 {
+                1e-7 * rnd()
+            } else {
+                scale * rnd()
+            };
+            if neg && rnd() < 0.5 {
+                -x
+            } else {
+                x
+            }
+        };
+        let tilt: Vec<f64> = (0..n).map(|_| 0.05 * (rnd() - 0.5)).collect();
+        let tan_d: Vec<f64> = (0..n).map(|_| pick(0.4, true)).collect();
+        let min_area: Vec<f64> = (0..mesh.n_edges()).map(|_| 0.5 + rnd()).collect();
+        let dist: Vec<f64> = (0..mesh.n_edges()).map(|_| 0.5 + rnd()).collect();
+        let records = |out: &[EdgeRec]| -> Vec<u64> {
+            out.iter()
+                .flat_map(|r| r.rows().concat())
+                .map(f64::to_bits)
+                .collect()
+        };
+        let kinds = [
+            TwoPhaseBoundary::Wall,
+            TwoPhaseBoundary::Open,
+            TwoPhaseBoundary::LaterallyUniform,
+        ];
+        let mut compared = 0;
+        for has_fluid in [true, false] {
+            for coulomb in [true, false] {
+                let ph = Physics {
+                    g_n: 9.7,
+                    g_t: 0.3,
+                    tan_theta: 0.03,
+                    rho_s: 2500.0,
+                    rho_f: if has_fluid { 1100.0 } else { 0.0 },
+                    rho_ratio: if has_fluid { 0.44 } else { 0.0 },
+                    reduced: if has_fluid { 0.56 } else { 1.0 },
+                    has_fluid,
+                    infinite_drag: false,
+                    infinite_ki: false,
+                    drag: true,
+                    dilatancy: Dilatancy::Off,
+                    coulomb,
+                    viscous: false,
+                    fast_paths: true,
+                };
+                for set in 0..4 {
+                    let boundaries: Vec<TwoPhaseBoundary> = (0..tags)
+                        .map(|t| kinds[if set < 3 { set } else { t % 3 }])
+                        .collect();
+                    let prim: Vec<Prim> = (0..n)
+                        .map(|c| {
+                            let rest = rnd() < 0.3;
+                            let mut p = Prim {
+                                hm: pick(1.0, false),
+                                hf: if has_fluid { pick(1.0, false) } else { 0.0 },
+                                bed: if rnd() < 0.5 { 0.0 } else { 0.2 * rnd() },
+                                tilt: tilt[c],
+                                tan_delta: tan_d[c],
+                                ..Default::default()
+                            };
+                            p.phi = if p.hm > 0.0 { 0.3 + 0.4 * rnd() } else { 0.0 };
+                            for k in 0..2 {
+                                p.v[k] = if rest { 0.0 } else { pick(2.0, true) };
+                                p.u[k] = pick(2.0, true);
+                                p.uf[k] = pick(2.0, true);
+                            }
+                            p
+                        })
+                        .collect();
+                    let ctx = BoundaryCtx {
+                        m: &mesh,
+                        prim: &prim,
+                        tilt: &tilt,
+                        tan_d: &tan_d,
+                        boundaries: &boundaries,
+                        dist: &dist,
+                        min_area: &min_area,
+                        ph,
+                        avx2: true,
+                        avx512: detect_avx512(),
+                    };
+                    let nan_rec = EdgeRec {
+                        q: [f64::NAN; 9],
+                        rel: f64::NAN,
+                        p_col_side: [f64::NAN; 2],
+                        p_sol_side: [f64::NAN; 2],
+                        speed: f64::NAN,
+                        pad: f64::NAN,
+                    };
+                    let mut want = vec![nan_rec; nb];
+                    let mut want_lim = vec![[f64::NAN; 2]; nb];
+                    let want_rate = ctx.run_generic(&mut want, &mut want_lim, 0);
+                    let lim_bits = |l: &[[f64; 2]]| -> Vec<u64> {
+                        l.iter().flatten().map(|x| x.to_bits()).collect()
+                    };
+                    let mut check = |eight: bool| {
+                        let mut got = vec![nan_rec; nb];
+                        let mut got_lim = vec![[f64::NAN; 2]; nb];
+                        let (done, rate) = if eight {
+                            ctx.run_lanes::<F8>(&mut got, &mut got_lim, 0)
+                        } else {
+                            ctx.run_lanes::<F4>(&mut got, &mut got_lim, 0)
+                        };
+                        let rate = rate.max(ctx.run_generic(&mut got, &mut got_lim, done));
+                        assert!(done + 8 > nb, "lanes stopped at {done} of {nb}");
+                        for (k, (g, w)) in got.iter().zip(&want).enumerate() {
+                            assert_eq!(
+                                records(&[*g]),
+                                records(&[*w]),
+                                "eight {eight}, fluid {has_fluid}, coulomb {coulomb}, set {set}, \
+                                 boundary edge {k}: {g:?} vs {w:?}"
+                            );
+                        }
+                        assert_eq!(lim_bits(&got_lim), lim_bits(&want_lim));
+                        assert_eq!(rate.to_bits(), want_rate.to_bits(), "{rate} {want_rate}");
+                        compared += nb;
+                    };
+                    check(false);
+                    if detect_avx512() {
+                        check(true);
+                    }
+                    assert!(want_rate > 0.0);
+                }
+            }
+        }
+        assert!(compared >= 16 * nb, "{compared}");
+        if !detect_avx512() {
+            eprintln!("no AVX-512 on this CPU: the eight-lane boundary pass was not compared");
         }
     }
 }
