@@ -52,16 +52,6 @@ impl F4 {
     pub(crate) fn splat(x: f64) -> F4 {
         F4(unsafe { _mm256_set1_pd(x) })
     }
-    /// The lanes of each of `x` (a plain loop: `x.map(F4::to_array)` would call the
-    /// intrinsic out of line from the generic `map`, outside the AVX2 copy of the kernel).
-    #[inline(always)]
-    pub(crate) fn arrays<const N: usize>(x: [F4; N]) -> [[f64; 4]; N] {
-        let mut a = [[0.0; 4]; N];
-        for (a, x) in a.iter_mut().zip(x) {
-            *a = x.to_array();
-        }
-        a
-    }
     /// The lanes as an array.
     #[inline(always)]
     pub(crate) fn to_array(self) -> [f64; 4] {

@@ -22,6 +22,8 @@ pub(crate) trait Lane:
 {
     /// The lane conditions of this width.
     type M: LaneMask<Self>;
+    /// lanes per value
+    const LANES: usize;
     /// Every lane `x`.
     fn splat(x: f64) -> Self;
     /// `x.max(0.0)` per lane.
@@ -46,6 +48,13 @@ pub(crate) trait Lane:
     fn le(self, o: Self) -> Self::M;
     /// self = o per lane
     fn eq(self, o: Self) -> Self::M;
+    /// self ≠ o per lane (true where either is NaN, as the scalar `!=`)
+    fn ne(self, o: Self) -> Self::M;
+    /// the lane is finite (x − x is 0 exactly for finite x, NaN for ±∞ and NaN)
+    #[inline(always)]
+    fn is_finite(self) -> Self::M {
+        (self - self).eq(Self::splat(0.0))
+    }
 }
 
 /// Lane conditions of a [`Lane`] type.
@@ -62,10 +71,20 @@ pub(crate) trait LaneMask<L>: Copy {
     fn select(self, a: L, b: L) -> L;
     /// per lane: the value where the condition holds, else +0
     fn or_zero(self, a: L) -> L;
+    /// bit j: the condition holds in lane j
+    fn bits(self) -> u8;
+    /// the condition holds in some lane
+    #[inline(always)]
+    fn any(self) -> bool {
+        self.bits() != 0
+    }
+    /// the condition holds in every lane
+    fn all(self) -> bool;
 }
 
 impl Lane for F4 {
     type M = M4;
+    const LANES: usize = 4;
     #[inline(always)]
     fn splat(x: f64) -> F4 {
         F4::splat(x)
@@ -114,6 +133,14 @@ impl Lane for F4 {
     fn eq(self, o: F4) -> M4 {
         F4::eq(self, o)
     }
+    #[inline(always)]
+    fn ne(self, o: F4) -> M4 {
+        F4::ne(self, o)
+    }
+    #[inline(always)]
+    fn is_finite(self) -> M4 {
+        F4::is_finite(self)
+    }
 }
 
 impl LaneMask<F4> for M4 {
@@ -140,6 +167,14 @@ impl LaneMask<F4> for M4 {
     #[inline(always)]
     fn or_zero(self, a: F4) -> F4 {
         M4::or_zero(self, a)
+    }
+    #[inline(always)]
+    fn bits(self) -> u8 {
+        M4::bits(self)
+    }
+    #[inline(always)]
+    fn all(self) -> bool {
+        M4::bits(self) == 0xf
     }
 }
 
@@ -203,6 +238,7 @@ impl F8 {
 
 impl Lane for F8 {
     type M = M8;
+    const LANES: usize = 8;
     #[inline(always)]
     fn splat(x: f64) -> F8 {
         F8(unsafe { _mm512_set1_pd(x) })
@@ -261,6 +297,11 @@ impl Lane for F8 {
     fn eq(self, o: F8) -> M8 {
         M8(unsafe { _mm512_cmp_pd_mask::<_CMP_EQ_OQ>(self.0, o.0) })
     }
+    /// unordered not-equal (as [`F4::ne`])
+    #[inline(always)]
+    fn ne(self, o: F8) -> M8 {
+        M8(unsafe { _mm512_cmp_pd_mask::<_CMP_NEQ_UQ>(self.0, o.0) })
+    }
 }
 
 impl M8 {
@@ -301,5 +342,13 @@ impl LaneMask<F8> for M8 {
     #[inline(always)]
     fn or_zero(self, a: F8) -> F8 {
         F8(unsafe { _mm512_maskz_mov_pd(self.0, a.0) })
+    }
+    #[inline(always)]
+    fn bits(self) -> u8 {
+        self.0
+    }
+    #[inline(always)]
+    fn all(self) -> bool {
+        self.0 == 0xff
     }
 }

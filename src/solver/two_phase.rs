@@ -3106,133 +3106,101 @@ impl UpdateCtx<'_> {
             // SAFETY: `avx2` is set only where the CPU was detected to support AVX2.
             return unsafe { self.run_cells_avx2(out) };
         }
-        self.run_cells_generic(out)
+        self.run_cells_body::<0>(out)
     }
 
+    /// [`Self::run_cells_body`] on four lanes, compiled for AVX2.
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2")]
     unsafe fn run_cells_avx2(&self, out: CellsOut<'_>) -> u8 {
-        self.run_cells_body::<true>(out)
+        self.run_cells_body::<4>(out)
     }
 
-    /// [`Self::run_cells_body`] compiled with AVX-512F/VL enabled ([`TwoPhaseSolver::avx512`]).
+    /// [`Self::run_cells_body`] on eight lanes (then four), compiled with AVX-512F/VL enabled
+    /// ([`TwoPhaseSolver::avx512`]).
     #[cfg(target_arch = "x86_64")]
     #[target_feature(enable = "avx2,avx512f,avx512vl")]
     unsafe fn run_cells_avx512(&self, out: CellsOut<'_>) -> u8 {
-        self.run_cells_body::<true>(out)
+        self.run_cells_body::<8>(out)
     }
 
+    /// The cell loop. With `W` = 4 (the AVX2 copy) or 8 (the AVX-512 copy), groups of `W`
+    /// mixture cells take the lane update of [`cell4::cells_lanes`] (bitwise the scalar one;
+    /// lanes that leave its case are redone by the scalar update): eight-cell groups first
+    /// where `W` = 8, four-cell groups where an eight-cell group has a cell without mixture or
+    /// fewer than eight cells remain; the rest (and every cell with `W` = 0) scalar.
     #[inline(always)]
-    fn run_cells_generic(&self, out: CellsOut<'_>) -> u8 {
-        self.run_cells_body::<false>(out)
-    }
-
-    /// The cell loop; with `LANES` (only in the AVX2 copy) chunks of four mixture cells take
-    /// the four-lane update of [`cell4`] (bitwise the scalar one; lanes that leave its case are
-    /// redone by the scalar update).
-    #[inline(always)]
-    fn run_cells_body<const LANES: bool>(&self, out: CellsOut<'_>) -> u8 {
-        let CellsOut {
-            base,
-            x,
-            diag,
-            shear,
-            flag,
-            raw,
-        } = out;
-        let n = diag.len();
-        // every array sliced to the cell count once: no bounds check in the loop
-        let x = x.map(|a| &mut a[..n]);
-        let (diag, shear, flag, raw) = (
-            &mut diag[..n],
-            &mut shear[..n],
-            &mut flag[..n],
-            &mut raw[..n],
-        );
-        let [sol, mw, hf, sv0, sv1, wu0, wu1, fu0, fu1] = x;
+    fn run_cells_body<const W: usize>(&self, mut out: CellsOut<'_>) -> u8 {
+        let n = out.diag.len();
         let mut flags = 0;
         let mut start = 0;
         #[cfg(target_arch = "x86_64")]
-        if LANES && cell4::lanes_apply(self) {
+        if W >= 4 && cell4::lanes_apply(self) {
+            let base = out.base;
             let near = &self.near[base..base + n];
+            let mixture = |i: usize, w: usize| near[i..i + w].iter().all(|&x| x & OCC_MIXTURE != 0);
             while start + 4 <= n {
                 let i = start;
+                if W == 8 && i + 8 <= n && mixture(i, 8) {
+                    start += 8;
+                    // SAFETY: cells base + i .. base + i + 8 exist (i + 8 <= n), the arrays
+                    // have one value per cell or edge ([`TwoPhaseSolver::check_lengths`]), and
+                    // `W` = 8 only in the AVX-512 copy of the loop
+                    let r =
+                        unsafe { cell4::cells_lanes::<crate::solver::lanes8::F8>(self, base + i) };
+                    flags |= self.put_lanes(&mut out, i, 8, &r);
+                    continue;
+                }
                 start += 4;
-                if near[i..i + 4].iter().any(|&x| x & OCC_MIXTURE == 0) {
+                if !mixture(i, 4) {
                     for j in i..i + 4 {
-                        let (o, d, sh, fl) = self.finished_generic(base + j, &mut raw[j]);
-                        sol[j] = o[0];
-                        mw[j] = o[1];
-                        hf[j] = o[2];
-                        sv0[j] = o[3];
-                        sv1[j] = o[4];
-                        wu0[j] = o[5];
-                        wu1[j] = o[6];
-                        fu0[j] = o[7];
-                        fu1[j] = o[8];
-                        diag[j] = d;
-                        shear[j] = sh;
-                        flag[j] = fl;
-                        flags |= fl;
+                        flags |= self.put_scalar(&mut out, j);
                     }
                     continue;
                 }
-                // SAFETY: cells base + i .. base + i + 4 exist (i + 4 <= n), the arrays have
-                // one value per cell or edge ([`TwoPhaseSolver::check_lengths`]), and `LANES`
-                // is set only in the AVX2 copy of the loop
-                let r = unsafe { cell4::cells4(self, base + i) };
-                for (x, v) in [
-                    &mut *sol, &mut *mw, &mut *hf, &mut *sv0, &mut *sv1, &mut *wu0, &mut *wu1,
-                    &mut *fu0, &mut *fu1,
-                ]
-                .into_iter()
-                .zip(&r.o)
-                {
-                    x[i..i + 4].copy_from_slice(v);
-                }
-                shear[i..i + 4].copy_from_slice(&r.shear);
-                for j in 0..4 {
-                    diag[i + j] = r.diag(j);
-                    flag[i + j] = (r.limited >> j & 1) * FINISH_LIMITED;
-                }
-                // the lanes that left the lane case: the scalar update
-                let mut back = r.fallback;
-                while back != 0 {
-                    let j = back.trailing_zeros() as usize;
-                    back &= back - 1;
-                    let k = i + j;
-                    let (o, d, sh, fl) = self.finished_generic(base + k, &mut raw[k]);
-                    sol[k] = o[0];
-                    mw[k] = o[1];
-                    hf[k] = o[2];
-                    sv0[k] = o[3];
-                    sv1[k] = o[4];
-                    wu0[k] = o[5];
-                    wu1[k] = o[6];
-                    fu0[k] = o[7];
-                    fu1[k] = o[8];
-                    diag[k] = d;
-                    shear[k] = sh;
-                    flag[k] = fl;
-                    flags |= fl;
-                }
+                // SAFETY: as above (i + 4 <= n), AVX2 in both lane copies
+                let r = unsafe { cell4::cells_lanes::<crate::solver::lanes::F4>(self, base + i) };
+                flags |= self.put_lanes(&mut out, i, 4, &r);
             }
         }
         for i in start..n {
-            let (o, d, sh, fl) = self.finished_generic(base + i, &mut raw[i]);
-            sol[i] = o[0];
-            mw[i] = o[1];
-            hf[i] = o[2];
-            sv0[i] = o[3];
-            sv1[i] = o[4];
-            wu0[i] = o[5];
-            wu1[i] = o[6];
-            fu0[i] = o[7];
-            fu1[i] = o[8];
-            diag[i] = d;
-            shear[i] = sh;
-            flag[i] = fl;
-            flags |= fl;
+            flags |= self.put_scalar(&mut out, i);
+        }
+        flags
+    }
+
+    /// The scalar update of cell `out.base + i` ([`Self::finished_generic`]) into `out`;
+    /// returns its [`finish_cell`] flags.
+    #[inline(always)]
+    fn put_scalar(&self, out: &mut CellsOut<'_>, i: usize) -> u8 {
+        let (o, d, sh, fl) = self.finished_generic(out.base + i, &mut out.raw[i]);
+        for (x, v) in out.x.iter_mut().zip(o) {
+            x[i] = v;
+        }
+        out.diag[i] = d;
+        out.shear[i] = sh;
+        out.flag[i] = fl;
+        fl
+    }
+
+    /// The lane results `r` of the `w` cells from `out.base + i` into `out`, then the scalar
+    /// update of the lanes that left the lane case; returns the OR of those cells' flags.
+    #[inline(always)]
+    fn put_lanes(&self, out: &mut CellsOut<'_>, i: usize, w: usize, r: &cell4::Cells) -> u8 {
+        for (x, v) in out.x.iter_mut().zip(&r.o) {
+            x[i..i + w].copy_from_slice(&v[..w]);
+        }
+        out.shear[i..i + w].copy_from_slice(&r.shear[..w]);
+        for j in 0..w {
+            out.diag[i + j] = r.diag(j);
+            out.flag[i + j] = (r.limited >> j & 1) * FINISH_LIMITED;
+        }
+        let mut flags = 0;
+        let mut back = r.fallback;
+        while back != 0 {
+            let j = back.trailing_zeros() as usize;
+            back &= back - 1;
+            flags |= self.put_scalar(out, i + j);
         }
         flags
     }
@@ -4467,13 +4435,14 @@ mod tests {
         }
     }
 
-    /// The four-lane cell update ([`cell4`]) against the scalar [`UpdateCtx::finished_generic`]
+    /// The lane cell update ([`cell4`], four lanes and, where the CPU has AVX-512, eight)
+    /// against the scalar [`UpdateCtx::finished_generic`]
     /// on random cell states (random start-of-step volumes, momenta, edge records, limiter
     /// factors and previous diagnostics on a real mesh), under six sets of physics (closure (A)
     /// with Coulomb friction, no dilatancy, no Coulomb friction, the two-velocity member's
     /// infinite k_i, constant k_i with a quadratic k_b, no viscous friction and the
     /// Iverson–George permeability, the two-layer member without drag): every lane that
-    /// [`cell4::cells4`] does not hand back to the scalar code has bitwise the scalar new
+    /// [`cell4::cells_lanes`] does not hand back to the scalar code has bitwise the scalar new
     /// values, diagnostics, shear number and no positivity flag. The lanes cover a solid held
     /// by Coulomb friction, a moving solid (with the speed-dependent friction of closure (A):
     /// the lane regula falsi), the dry-layer cleanup of either layer, the exchange limit of
@@ -4481,7 +4450,7 @@ mod tests {
     /// mixture vanished or that hold no solid.
     #[cfg(target_arch = "x86_64")]
     #[test]
-    fn four_lane_cell_update_is_bitwise_the_scalar_one() {
+    fn lane_cell_update_is_bitwise_the_scalar_one() {
         if !detect_avx2() {
             return;
         }
@@ -4630,15 +4599,26 @@ mod tests {
                     .into();
                 }
                 let ctx = s.update_ctx(dt);
-                for c in (0..n - 3).step_by(4) {
-                    // SAFETY: cells c..c + 4 exist; the CPU has AVX2 (checked above)
-                    let r = unsafe { cell4::cells4(&ctx, c) };
+                let widths: &[usize] = if detect_avx512() { &[4, 8] } else { &[4] };
+                for (&w, c) in widths
+                    .iter()
+                    .flat_map(|w| std::iter::repeat(w).zip((0..n + 1 - w).step_by(*w)))
+                {
+                    // SAFETY: cells c..c + w exist; the CPU has AVX2 (checked above) and, for
+                    // eight lanes, AVX-512F/VL
+                    let r = unsafe {
+                        if w == 4 {
+                            cell4::cells_lanes::<crate::solver::lanes::F4>(&ctx, c)
+                        } else {
+                            cell4::cells_lanes::<crate::solver::lanes8::F8>(&ctx, c)
+                        }
+                    };
                     if r.fallback == 0
-                        && (0..4).all(|j| r.o[3][j] == 0.0 && r.o[4][j] == 0.0 && r.o[0][j] > dry)
+                        && (0..w).all(|j| r.o[3][j] == 0.0 && r.o[4][j] == 0.0 && r.o[0][j] > dry)
                     {
                         count[8] += 1;
                     }
-                    for j in 0..4 {
+                    for j in 0..w {
                         let mut raw = [0.0; 3];
                         let (o, d, sh, fl) = ctx.finished_generic(c + j, &mut raw);
                         if r.fallback & (1 << j) != 0 {
@@ -4685,7 +4665,7 @@ mod tests {
             }
         }
         println!(
-            "four-lane cell update: [compared, handed back, held, moving, dry mixture, \
+            "lane cell update: [compared, handed back, held, moving, dry mixture, \
              dry top, limited, moving with closure (A), held chunks] = {count:?}"
         );
         assert!(count[0] >= 64_000, "{count:?}");

@@ -1,8 +1,9 @@
-//! The cell update of [`super::UpdateCtx::finished_generic`] for four cells at once, as
-//! straight-line code over lanes of four values (every branch of the scalar update is a
-//! per-lane select), so that the four cells' chains of divisions and square roots (φ, κ(φ),
-//! β, the (4.15) factor, p_s|b of closure (A), the Coulomb step, u, u_f, the shear number)
-//! run side by side in the vector units instead of one after the other.
+//! The cell update of [`super::UpdateCtx::finished_generic`] for four or eight cells at
+//! once, as straight-line code over lanes (every branch of the scalar update is a per-lane
+//! select), so that the cells' chains of divisions and square roots (φ, κ(φ), β, the (4.15)
+//! factor, p_s|b of closure (A), the Coulomb step, u, u_f, the shear number) run side by side
+//! in the vector units instead of one after the other. One generic source
+//! ([`cells_lanes`]) for both widths ([`CellLanes`]: [`F4`], AVX2; [`F8`], AVX-512).
 //!
 //! Each lane performs exactly the IEEE operations of the scalar general path of
 //! [`super::UpdateCtx::cell`], [`super::finish_cell`] and [`super::shear_of`], in the same
@@ -14,37 +15,138 @@
 //! values. The Coulomb step is the scalar one lane by lane: held with a margin, `hypot` for
 //! the others (near-ties included), and for a moving solid whose friction depends on its
 //! speed the scalar Illinois regula falsi, each lane frozen where its scalar loop stops
-//! ([`regula_falsi`]). [`cells4`] returns a mask of the lanes that left the lane case (the
+//! ([`regula_falsi`]). [`cells_lanes`] returns a mask of the lanes that left the lane case (the
 //! shallow-water branch of a cell whose mixture vanished, no solid, an infinite drag, a
 //! clipped or non-finite state, a shear rate at rest that is not zero): the caller replaces
 //! those lanes by the scalar update of their cells. Checked against the scalar update on many
-//! random cell states by the unit test `four_lane_cell_update_is_bitwise_the_scalar_one`.
+//! random cell states by the unit test `lane_cell_update_is_bitwise_the_scalar_one`.
 //!
-//! The lanes are AVX registers: this code runs only inside the AVX2 copy of the cell pass
-//! ([`super::UpdateCtx::run_cells`], on CPUs detected to have AVX2).
+//! The lanes are AVX registers: this code runs only inside the AVX2 (four lanes) and
+//! AVX-512 (eight lanes, then four) copies of the cell pass ([`super::UpdateCtx::run_cells`],
+//! on CPUs detected to have them).
 
-use super::edge4::{gather4, Side4};
-use super::{at, CellDiag, Dilatancy, FluidFriction, UpdateCtx, FLUX_HF};
+use super::edge4::{gather4, EdgeLanes, Side};
+use super::{at, CellDiag, Dilatancy, EdgeRec, FluidFriction, Prim, UpdateCtx, FLUX_HF};
 use crate::closures::PermeabilityLaw;
 use crate::solver::lanes::{F4, M4};
+use crate::solver::lanes8::{Lane, LaneMask, F8, M8};
 
-/// The results of [`cells4`] for four consecutive cells, lane j for cell c + j.
-pub(super) struct Cells4 {
+/// A lane width of the cell update ([`F4`]: four cells per group, AVX2; [`F8`]: eight,
+/// AVX-512): what [`cells_lanes`] reads and writes.
+/// Slices have [`Lane::LANES`] values.
+pub(super) trait CellLanes: Lane {
+    /// `x[c..c + LANES]` as lanes: unaligned vector loads.
+    ///
+    /// # Safety
+    /// `c + LANES <= x.len()`; the CPU has the lanes' instruction set.
+    unsafe fn load(x: &[f64], c: usize) -> Self;
+    /// the lanes `x[0..LANES]`
+    fn from_slice(x: &[f64]) -> Self;
+    /// the lane conditions `b[0..LANES]`
+    fn mask(b: &[bool]) -> Self::M;
+    /// the records of `LANES` cells as lanes
+    fn side(p: &[&Prim]) -> Side<Self>;
+    /// The sixteen fields of `LANES` edge records as lanes (field k of [`EdgeRec::rows`] order
+    /// in element k).
+    fn records(r: &[&EdgeRec]) -> [Self; 16];
+    /// The lanes as the first `LANES` values of an array (the rest +0).
+    fn to_lanes(self) -> [f64; 8];
+}
+
+impl CellLanes for F4 {
+    #[inline(always)]
+    unsafe fn load(x: &[f64], c: usize) -> F4 {
+        debug_assert!(c + 4 <= x.len());
+        // SAFETY: the caller's contract
+        unsafe { F4(std::arch::x86_64::_mm256_loadu_pd(x.as_ptr().add(c))) }
+    }
+    #[inline(always)]
+    fn from_slice(x: &[f64]) -> F4 {
+        <F4 as EdgeLanes>::from_slice(x)
+    }
+    #[inline(always)]
+    fn mask(b: &[bool]) -> M4 {
+        <F4 as EdgeLanes>::mask(b)
+    }
+    #[inline(always)]
+    fn side(p: &[&Prim]) -> Side<F4> {
+        <F4 as EdgeLanes>::side(p)
+    }
+    #[inline(always)]
+    fn records(r: &[&EdgeRec]) -> [F4; 16] {
+        gather4([r[0], r[1], r[2], r[3]])
+    }
+    #[inline(always)]
+    fn to_lanes(self) -> [f64; 8] {
+        let [a, b, c, d] = self.to_array();
+        [a, b, c, d, 0.0, 0.0, 0.0, 0.0]
+    }
+}
+
+impl CellLanes for F8 {
+    #[inline(always)]
+    unsafe fn load(x: &[f64], c: usize) -> F8 {
+        debug_assert!(c + 8 <= x.len());
+        // SAFETY: the caller's contract
+        unsafe { F8(std::arch::x86_64::_mm512_loadu_pd(x.as_ptr().add(c))) }
+    }
+    #[inline(always)]
+    fn from_slice(x: &[f64]) -> F8 {
+        <F8 as EdgeLanes>::from_slice(x)
+    }
+    #[inline(always)]
+    fn mask(b: &[bool]) -> M8 {
+        <F8 as EdgeLanes>::mask(b)
+    }
+    #[inline(always)]
+    fn side(p: &[&Prim]) -> Side<F8> {
+        <F8 as EdgeLanes>::side(p)
+    }
+    /// two four-record transposes joined
+    #[inline(always)]
+    fn records(r: &[&EdgeRec]) -> [F8; 16] {
+        let lo = gather4([r[0], r[1], r[2], r[3]]);
+        let hi = gather4([r[4], r[5], r[6], r[7]]);
+        let mut f = [F8::splat(0.0); 16];
+        for k in 0..16 {
+            f[k] = F8::from_halves(lo[k], hi[k]);
+        }
+        f
+    }
+    #[inline(always)]
+    fn to_lanes(self) -> [f64; 8] {
+        self.to_array()
+    }
+}
+
+/// `f(i + j)` in lane j, j < `L::LANES` (a scalar closure: no lane operation inside it).
+#[inline(always)]
+fn lanes_of<L: CellLanes>(i: usize, f: impl Fn(usize) -> f64) -> L {
+    let mut v = [0.0; 8];
+    for (j, x) in v.iter_mut().enumerate().take(L::LANES) {
+        *x = f(i + j);
+    }
+    L::from_slice(&v[..L::LANES])
+}
+
+/// The results of [`cells_lanes`] for `W` consecutive cells, lane j for cell c + j (values
+/// past `W` unused).
+pub(super) struct Cells {
     /// the new conserved values (sol, mw, h_f, sv, wu, fu) after the dry-layer cleanup:
     /// `o[i][j]` is value i of lane j
-    pub(super) o: [[f64; 4]; 9],
+    pub(super) o: [[f64; 8]; 9],
     /// the diagnostics [`CellDiag::p_e_b`], [`CellDiag::p_s_b`], [`CellDiag::tan_delta_eff`],
     /// [`CellDiag::v_f`], [`CellDiag::dilatancy`], [`CellDiag::hm_phi`] per lane
-    pub(super) diag: [[f64; 4]; 6],
+    pub(super) diag: [[f64; 8]; 6],
     /// bit j: [`CellDiag::limited`] of lane j
     pub(super) limited: u8,
     /// the shear number F of the new values
-    pub(super) shear: [f64; 4],
+    pub(super) shear: [f64; 8],
     /// bit j: lane j left the lane case; its results are not valid (take the scalar update)
     pub(super) fallback: u8,
 }
 
-impl Cells4 {
+impl Cells {
     /// The diagnostics of lane `j`.
     #[inline(always)]
     pub(super) fn diag(&self, j: usize) -> CellDiag {
@@ -62,7 +164,7 @@ impl Cells4 {
     }
 }
 
-/// Whether the physics of `ctx` is the lane case of [`cells4`] (the per-cell conditions are
+/// Whether the physics of `ctx` is the lane case of [`cells_lanes`] (the per-cell conditions are
 /// checked inside).
 #[inline(always)]
 pub(super) fn lanes_apply(ctx: &UpdateCtx<'_>) -> bool {
@@ -75,61 +177,38 @@ pub(super) fn lanes_apply(ctx: &UpdateCtx<'_>) -> bool {
 
 /// [`super::FluidFriction::coefficient`] per lane.
 #[inline(always)]
-fn coefficient4(f: FluidFriction, rho_f: f64, slip: F4) -> F4 {
+fn coefficient4<L: Lane>(f: FluidFriction, rho_f: f64, slip: L) -> L {
     match f {
-        FluidFriction::Constant(k) => F4::splat(k),
-        FluidFriction::Quadratic(c) => F4::splat(c * rho_f) * slip,
+        FluidFriction::Constant(k) => L::splat(k),
+        FluidFriction::Quadratic(c) => L::splat(c * rho_f) * slip,
     }
 }
 
-/// The scalar update of cells `c..c + 4` ([`super::UpdateCtx::finished_generic`]) for the
-/// lanes that stay in the lane case; the others are flagged in [`Cells4::fallback`].
+/// The scalar update of cells `c..c + W` ([`super::UpdateCtx::finished_generic`]) for the
+/// lanes that stay in the lane case; the others are flagged in [`Cells::fallback`].
 ///
 /// # Safety
-/// `c + 4` cells exist and every per-cell and per-edge array of `ctx` has one value per cell
-/// or edge ([`super::TwoPhaseSolver::check_lengths`]); the CPU has AVX2.
+/// `c + W` cells exist and every per-cell and per-edge array of `ctx` has one value per cell
+/// or edge ([`super::TwoPhaseSolver::check_lengths`]); the CPU has the lanes' instruction set
+/// (AVX2 for [`F4`], AVX-512F/VL for [`F8`]).
 #[inline(always)]
-pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
+pub(super) unsafe fn cells_lanes<L: CellLanes>(ctx: &UpdateCtx<'_>, c: usize) -> Cells {
+    let w = L::LANES;
     let ph = &ctx.ph;
     let cl = &ctx.params.closures;
-    let dry = F4::splat(ctx.dry);
-    let dt = F4::splat(ctx.dt);
-    let zero = F4::splat(0.0);
-    let one = F4::splat(1.0);
-    let half = F4::splat(0.5);
-    let cells: [usize; 4] = [c, c + 1, c + 2, c + 3];
-    // SAFETY (every `at` below): the caller's contract; the links index the solver's own
-    // per-edge and per-cell arrays
-    let lanes = |x: &[f64]| unsafe { load4(x, c) };
-    let p0 = cells.map(|c| unsafe { at(ctx.prim, c) });
-    let od = cells.map(|c| unsafe { at(ctx.old_diag, c) });
-    let lk = cells.map(|c| unsafe { at(ctx.links, c) });
-    let q0 = ctx.q0;
-    let q: [F4; 9] = [
-        lanes(&q0.sol),
-        lanes(&q0.mw),
-        lanes(&q0.hf),
-        lanes(&q0.sv[0]),
-        lanes(&q0.sv[1]),
-        lanes(&q0.wu[0]),
-        lanes(&q0.wu[1]),
-        lanes(&q0.fu[0]),
-        lanes(&q0.fu[1]),
-    ];
-    let alpha_c = lanes(ctx.alpha);
-    let tan_delta = lanes(&ctx.statics.tan_delta);
-    let perm = lanes(&ctx.statics.permeability_factor);
-    let gb = cells.map(|c| unsafe { *at(ctx.grad_b, c) });
-    let gb = [F4::new(gb.map(|g| g[0])), F4::new(gb.map(|g| g[1]))];
-    let Side4 {
-        hm: p0_hm,
-        phi: p0_phi,
-        v: p0_v,
-        u: p0_u,
-        uf: p0_uf,
-        ..
-    } = Side4::of(p0);
-    let od_p_e_b = F4::new(od.map(|d| d.p_e_b));
+    let dry = L::splat(ctx.dry);
+    let dt = L::splat(ctx.dt);
+    let zero = L::splat(0.0);
+    let one = L::splat(1.0);
+    let half = L::splat(0.5);
+    // SAFETY (every `at` and `load` below): the caller's contract; the links index the
+    // solver's own per-edge and per-cell arrays
+    let (mut p0, mut lk) = ([&ctx.prim[c]; 8], [&ctx.links[c]; 8]);
+    for j in 0..w {
+        (p0[j], lk[j]) = unsafe { (at(ctx.prim, c + j), at(ctx.links, c + j)) };
+    }
+    let (p0, lk) = (&p0[..w], &lk[..w]);
+    let alpha_c = unsafe { L::load(ctx.alpha, c) };
 
     // --- gather of the edge fluxes (as in the scalar code, edge by edge)
     let mut d = [zero; 9];
@@ -138,28 +217,27 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
     let mut div_rel = zero;
     let mut grad_pe = [zero; 2];
     let mut limited = alpha_c.lt(one);
-    let pe_c = lanes(ctx.pe_hm);
+    let pe_c = unsafe { L::load(ctx.pe_hm, c) };
     for k in 0..3 {
-        let r = unsafe {
-            [
-                at(ctx.edge, lk[0].edges[k] as usize),
-                at(ctx.edge, lk[1].edges[k] as usize),
-                at(ctx.edge, lk[2].edges[k] as usize),
-                at(ctx.edge, lk[3].edges[k] as usize),
-            ]
-        };
-        let f = gather4(r);
-        let nb = lk.map(|l| l.nb[k] as usize);
+        let mut r = [&ctx.edge[0]; 8];
+        let (mut first, mut boundary) = ([false; 8], [false; 8]);
+        for j in 0..w {
+            r[j] = unsafe { at(ctx.edge, lk[j].edges[k] as usize) };
+            first[j] = lk[j].is_first(k);
+            boundary[j] = lk[j].boundary & (1 << k) != 0;
+        }
+        let f = L::records(&r[..w]);
         // side 0 of the record where the cell is the first of the edge
-        let first = M4::from_bools(lk.map(|l| l.is_first(k)));
-        let alpha_nb = F4::new(nb.map(|c| unsafe { *at(ctx.alpha, c) }));
-        let pe_nb = F4::new(nb.map(|c| unsafe { *at(ctx.pe_hm, c) }));
+        let first = L::mask(&first[..w]);
+        let nb = |j: usize| lk[j].nb[k] as usize;
+        let alpha_nb = lanes_of::<L>(0, |j| unsafe { *at(ctx.alpha, nb(j)) });
+        let pe_nb = lanes_of::<L>(0, |j| unsafe { *at(ctx.pe_hm, nb(j)) });
         let n = [
-            F4::new(lk.map(|l| l.n[k][0])),
-            F4::new(lk.map(|l| l.n[k][1])),
+            lanes_of::<L>(0, |j| lk[j].n[k][0]),
+            lanes_of::<L>(0, |j| lk[j].n[k][1]),
         ];
-        let s = F4::new(lk.map(|l| l.s[k]));
-        let boundary = M4::from_bools(lk.map(|l| l.boundary & (1 << k) != 0));
+        let s = lanes_of::<L>(0, |j| lk[j].s[k]);
+        let boundary = L::mask(&boundary[..w]);
         let r_rel = f[9];
         // relative flux, limited by its donor (the first cell of the edge if R > 0)
         let positive = r_rel.gt(zero);
@@ -184,8 +262,37 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
         grad_pe[0] = grad_pe[0] - s * pe_e * n[0];
         grad_pe[1] = grad_pe[1] - s * pe_e * n[1];
     }
+    // the cell's own values, loaded after the gather (shorter live ranges)
+    let q0 = ctx.q0;
+    let q: [L; 9] = [
+        unsafe { L::load(&q0.sol, c) },
+        unsafe { L::load(&q0.mw, c) },
+        unsafe { L::load(&q0.hf, c) },
+        unsafe { L::load(&q0.sv[0], c) },
+        unsafe { L::load(&q0.sv[1], c) },
+        unsafe { L::load(&q0.wu[0], c) },
+        unsafe { L::load(&q0.wu[1], c) },
+        unsafe { L::load(&q0.fu[0], c) },
+        unsafe { L::load(&q0.fu[1], c) },
+    ];
+    let tan_delta = unsafe { L::load(&ctx.statics.tan_delta, c) };
+    let perm = unsafe { L::load(&ctx.statics.permeability_factor, c) };
+    let gb = [
+        lanes_of::<L>(c, |i| unsafe { at(ctx.grad_b, i)[0] }),
+        lanes_of::<L>(c, |i| unsafe { at(ctx.grad_b, i)[1] }),
+    ];
+    let Side {
+        hm: p0_hm,
+        phi: p0_phi,
+        v: p0_v,
+        u: p0_u,
+        uf: p0_uf,
+        ..
+    } = L::side(p0);
+    let od_p_e_b = lanes_of::<L>(c, |i| unsafe { at(ctx.old_diag, i).p_e_b });
+
     // 1/|T| (precomputed: the same value as the scalar 1.0 / area)
-    let inv = lanes(ctx.inv_area);
+    let inv = unsafe { L::load(ctx.inv_area, c) };
     let sol = q[0] + dt * (d[0] * inv);
     let mut mw = q[1] + dt * (d[1] * inv);
     let mut hf = q[2] + dt * (d[2] * inv);
@@ -193,7 +300,7 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
     let (s0, w0, h0) = (q[0], q[1], q[2]);
     let col0 = s0 + w0 + h0;
     let col0_pos = col0.gt(zero);
-    let a_s = col0_pos.or_zero(F4::splat(ph.rho_ratio) * s0 / col0);
+    let a_s = col0_pos.or_zero(L::splat(ph.rho_ratio) * s0 / col0);
     let a_w = col0_pos.or_zero(w0 / col0);
     let a_f = col0_pos.or_zero(h0 / col0);
     let mut sv = [zero; 2];
@@ -211,14 +318,14 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
     let mut fallback = hm_new.gt(dry).or(hm0.gt(dry)).not();
 
     // --- explicit sources
-    sv[0] = sv[0] - dt * F4::splat(ph.reduced) * F4::splat(ph.g_t) * sol;
+    sv[0] = sv[0] - dt * L::splat(ph.reduced) * L::splat(ph.g_t) * sol;
     {
         let fluid = one - p0_phi;
-        let (rho_s, rho_f) = (F4::splat(ph.rho_s), F4::splat(ph.rho_f));
+        let (rho_s, rho_f) = (L::splat(ph.rho_s), L::splat(ph.rho_f));
         for k in 0..2 {
             let force = fluid * (grad_pe[k] * inv + od_p_e_b * gb[k]);
             let impulse = dt * force;
-            if impulse.eq(zero).bits() == 0xf {
+            if impulse.eq(zero).all() {
                 // no excess pore pressure around (a cell at rest): ±0/ρ is the same ±0
                 sv[k] = sv[k] + impulse;
                 wu[k] = wu[k] - impulse;
@@ -231,13 +338,13 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
 
     // --- dilatancy (implicit in φ) and the exchange with the top layer
     let speed0 = (p0_v[0] * p0_v[0] + p0_v[1] * p0_v[1]).sqrt();
-    let factor = F4::splat(cl.shear_rate_factor);
-    let drho_g = F4::splat(ph.rho_s - ph.rho_f);
-    let g_n = F4::splat(ph.g_n);
-    let tiny = F4::splat(1e-12);
+    let factor = L::splat(cl.shear_rate_factor);
+    let drho_g = L::splat(ph.rho_s - ph.rho_f);
+    let g_n = L::splat(ph.g_n);
+    let tiny = L::splat(1e-12);
     // β and the (4.15) factor of the mixture ([`material4`])
     let hm = sol + mw;
-    let gd = if ctx.dry >= 0.0 && speed0.eq(zero).bits() == 0xf {
+    let gd = if ctx.dry >= 0.0 && speed0.eq(zero).all() {
         // no lane moved at the start of the step: (+0)/h_m with h_m > dry ≥ 0 is +0
         zero
     } else {
@@ -248,17 +355,17 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
     let mut rate = zero;
     let mut p_e_b = zero;
     let mut tan_eff = tan_delta;
-    let kd = F4::splat(cl.dilatancy_k);
-    let phi_c_stat = F4::splat(cl.phi_c_stat);
+    let kd = L::splat(cl.dilatancy_k);
+    let phi_c_stat = L::splat(cl.phi_c_stat);
     let moving = gd.gt(zero).and(sol.gt(zero));
     // (the divisions of this block, of the exchange below and of the Coulomb step are the
     // bottleneck of the lanes: skipped where no lane needs them)
-    if ph.dilatancy == Dilatancy::A && moving.bits() != 0 {
+    if ph.dilatancy == Dilatancy::A && moving.any() {
         // closure (A) at γ̇ ≠ 0
         let (p_s_b, phi_ceq) = closure_a4(cl, excess, gd, p_hydro, phi);
         let tan_psi = kd * (phi - phi_ceq);
         // φ_c^eq.max(min): min where NaN, as `f64::max`
-        let phi_c = F4::splat(ctx.params.min_critical_fraction).max_num(phi_ceq);
+        let phi_c = L::splat(ctx.params.min_critical_fraction).max_num(phi_ceq);
         // [`super::implicit_fraction`]
         let w = dt * (kd * gd) * phi;
         let phi_c = phi_c.lt(zero).select(zero, phi_c);
@@ -271,7 +378,7 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
     }
     let change = phi_new.ne(phi).and(phi_new.gt(zero));
     let (phi_after, dil_rate, hm_phi, v_f);
-    if change.bits() != 0 || !(ctx.dt > 0.0 && ctx.dt.is_finite()) {
+    if change.any() || !(ctx.dt > 0.0 && ctx.dt.is_finite()) {
         let target = sol / phi_new - sol;
         let dm = target - mw;
         let cap = dm.gt(hf);
@@ -293,7 +400,7 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
         fallback = fallback.or(hm0.gt(zero).and((dt * hm0).gt(zero).not()));
         dil_rate = zero;
         hm_phi = zero;
-        v_f = F4::splat(-0.0) - div_rel;
+        v_f = L::splat(-0.0) - div_rel;
     }
     let (hm, phi) = (sol + mw, phi_after);
     // --- interface momentum transfer −ρ_f V_f (u+u_f)/2, V_f = −h_mΦ − ∇·R
@@ -310,7 +417,7 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
     let has_solid = sol.gt(zero);
     // no solid: the scalar "pore fluid alone" branch, not a lane case
     fallback = fallback.or(has_solid.not());
-    fallback = fallback.or((F4::splat(ph.rho_s) * sol).gt(zero).not());
+    fallback = fallback.or((L::splat(ph.rho_s) * sol).gt(zero).not());
     let (mut bed_p_e_b, mut bed_tan, mut bed_p_s_b, tau);
     if ph.coulomb {
         // the friction's material is that of the volumes after the dilatancy step (the
@@ -342,7 +449,7 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
         tau = zero;
     }
     let velocity_dependent = ph.coulomb && ph.dilatancy != Dilatancy::Off;
-    let (rho_s, rho_f) = (F4::splat(ph.rho_s), F4::splat(ph.rho_f));
+    let (rho_s, rho_f) = (L::splat(ph.rho_s), L::splat(ph.rho_f));
     let (ms, mwm, mf) = (rho_s * sol, rho_f * mw, rho_f * hf);
     let a = dt * beta * hm;
     let slip_i = {
@@ -356,7 +463,7 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
     let kb = dt * coefficient4(ctx.params.k_b, ph.rho_f, speed_u);
     let cv = if ph.viscous {
         hm.gt(dry).or_zero(
-            dt * F4::splat(cl.k1) * F4::splat(cl.eta_f) * F4::splat(cl.shear_rate_factor) / hm,
+            dt * L::splat(cl.k1) * L::splat(cl.eta_f) * L::splat(cl.shear_rate_factor) / hm,
         )
     } else {
         zero
@@ -378,7 +485,7 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
     fallback = fallback.or(ms
         .gt(zero)
         .and(mwm.gt(zero))
-        .and(a.abs().eq(F4::splat(f64::INFINITY))));
+        .and(a.abs().eq(L::splat(f64::INFINITY))));
     let dd = mwm + a + kappa + kb;
     let dd_pos = dd.gt(zero);
     let gain = dd_pos.or_zero(a * (mwm + kappa + kb) / dd);
@@ -390,7 +497,7 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
     let p = [ps_star[0] + pw[0], ps_star[1] + pw[1]];
     let impulse = dt * tau;
     let mm_pos = mm.gt(zero);
-    let v: [F4; 2];
+    let v: [L; 2];
     // the solid stopped in every lane (v = +0 exactly)
     let stopped_all;
     if velocity_dependent {
@@ -398,24 +505,24 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
         let both0 = p[0].eq(zero).and(p[1].eq(zero));
         let n2 = p[0] * p[0] + p[1] * p[1];
         let margin = n2
-            .gt(F4::splat(1e-290))
-            .and(n2.lt(F4::splat(1e290)))
-            .and((n2.sqrt() * F4::splat(1.0 + 1e-12)).lt(impulse));
+            .gt(L::splat(1e-290))
+            .and(n2.lt(L::splat(1e290)))
+            .and((n2.sqrt() * L::splat(1.0 + 1e-12)).lt(impulse));
         let below = both0.and(zero.le(impulse)).or(both0.not().and(margin));
         let held = mm_pos.not().or(below);
         let mut vv = [zero, zero];
-        if held.bits() != 0xf {
+        if held.all() == false {
             // |p| by `hypot` in the other lanes (as the scalar code), then the near-ties
-            let (pa, hb) = (F4::arrays(p), held.bits());
-            let pn = F4::new(std::array::from_fn(|j| {
+            let (pa, pb, hb) = (p[0].to_lanes(), p[1].to_lanes(), held.bits());
+            let pn = lanes_of::<L>(0, |j| {
                 if hb & (1 << j) != 0 {
                     1.0
                 } else {
-                    pa[0][j].hypot(pa[1][j])
+                    pa[j].hypot(pb[j])
                 }
-            }));
+            });
             let moving = held.not().and(pn.le(impulse).not());
-            if moving.bits() != 0 {
+            if moving.any() {
                 let (m_phi, m_hydro, _, m_excess) = material4(ctx, sol, mw, perm);
                 let (bf, s_new) = regula_falsi(&Friction {
                     ctx,
@@ -439,7 +546,7 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
                 ];
             }
         }
-        stopped_all = held.bits() == 0xf;
+        stopped_all = held.all();
         v = vv;
     } else {
         // [`super::coulomb`]
@@ -447,7 +554,7 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
         let stop = mm_pos.not().or(norm.le(impulse));
         let f = (one - impulse / norm) / mm;
         v = [stop.select(zero, p[0] * f), stop.select(zero, p[1] * f)];
-        stopped_all = stop.bits() == 0xf;
+        stopped_all = stop.all();
     }
     let mut u = [zero; 2];
     for k in 0..2 {
@@ -462,7 +569,7 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
         });
     }
     let keep_fu = if ph.infinite_ki {
-        M4::splat(false)
+        <L::M as LaneMask<L>>::splat(false)
     } else {
         ki.eq(zero)
     };
@@ -521,39 +628,47 @@ pub(super) unsafe fn cells4(ctx: &UpdateCtx<'_>, c: usize) -> Cells4 {
         let d2 = dv[0] * dv[0] + dv[1] * dv[1];
         let r = rho_f * hm / m1;
         let denom = g_n * (one - r) * (hm + hf);
-        let f = denom.gt(zero).select(d2 / denom, F4::splat(f64::INFINITY));
+        let f = denom.gt(zero).select(d2 / denom, L::splat(f64::INFINITY));
         absent.or(d2.eq(zero)).select(zero, f)
     };
 
-    Cells4 {
-        o: F4::arrays(o),
-        diag: F4::arrays([bed_p_e_b, bed_p_s_b, bed_tan, v_f, dil, hm_phi]),
+    let mut out = Cells {
+        o: [[0.0; 8]; 9],
+        diag: [[0.0; 8]; 6],
         limited: limited.bits(),
-        shear: shear.to_array(),
+        shear: shear.to_lanes(),
         fallback: fallback.bits(),
+    };
+    for (a, x) in out.o.iter_mut().zip(&o) {
+        *a = x.to_lanes();
     }
+    let diag = [bed_p_e_b, bed_p_s_b, bed_tan, v_f, dil, hm_phi];
+    for (a, x) in out.diag.iter_mut().zip(&diag) {
+        *a = x.to_lanes();
+    }
+    out
 }
 
 /// The moving lanes of the Coulomb step with a speed-dependent friction (closure (A)):
 /// the data of [`regula_falsi`].
-struct Friction<'c, 'a> {
+struct Friction<'c, 'a, L: Lane> {
     ctx: &'c UpdateCtx<'a>,
     /// γ̇ = shear_rate(s, h_m) applies (h_m > dry and solid present), h_m after the dilatancy step
-    sheared: M4,
-    hm: F4,
+    sheared: L::M,
+    hm: L,
     /// the friction's material ([`super::UpdateCtx::bed_material`]): φ, p_hydro, the (4.15)
     /// factor, tan δ
-    phi: F4,
-    p_hydro: F4,
-    excess: F4,
-    tan_delta: F4,
+    phi: L,
+    p_hydro: L,
+    excess: L,
+    tan_delta: L,
     /// the mass and the momentum norm |P| (`hypot`) of the solid's implicit step
-    mm: F4,
-    pn: F4,
+    mm: L,
+    pn: L,
     /// dt τ(0), the friction impulse at rest
-    impulse: F4,
+    impulse: L,
     /// the lanes that move (the others' results are not used)
-    moving: M4,
+    moving: L::M,
 }
 
 /// [`crate::closures::closure_a_bed_state`] per lane: the solid pressure at the bed p_s|b and
@@ -561,38 +676,38 @@ struct Friction<'c, 'a> {
 /// `excess`, hydrostatic solid pressure `p_hydro` and fraction `phi` (a function, not a
 /// closure: inlined into the AVX2 kernel).
 #[inline(always)]
-fn closure_a4(
+fn closure_a4<L: Lane>(
     cl: &crate::closures::ClosureParams,
-    excess: F4,
-    gd: F4,
-    p_hydro: F4,
-    phi: F4,
-) -> (F4, F4) {
-    let (zero, half) = (F4::splat(0.0), F4::splat(0.5));
-    let (kd, phi_c_stat) = (F4::splat(cl.dilatancy_k), F4::splat(cl.phi_c_stat));
-    let k2_eta = F4::splat(cl.k2) * F4::splat(cl.eta_f);
+    excess: L,
+    gd: L,
+    p_hydro: L,
+    phi: L,
+) -> (L, L) {
+    let (zero, half) = (L::splat(0.0), L::splat(0.5));
+    let (kd, phi_c_stat) = (L::splat(cl.dilatancy_k), L::splat(cl.phi_c_stat));
+    let k2_eta = L::splat(cl.k2) * L::splat(cl.eta_f);
     let ck = excess * kd * gd;
     let a = p_hydro + ck * (phi - phi_c_stat);
     // ((ck k2) η_f) γ̇ and ((k2 η_f) γ̇)/p_s|b: the association of the scalar code
-    let b = ck * F4::splat(cl.k2) * F4::splat(cl.eta_f) * gd;
-    let root = (a * a + F4::splat(4.0) * b).sqrt();
+    let b = ck * L::splat(cl.k2) * L::splat(cl.eta_f) * gd;
+    let root = (a * a + L::splat(4.0) * b).sqrt();
     let p_s_b = a
         .ge(zero)
-        .select(half * (a + root), F4::splat(2.0) * b / (root - a));
+        .select(half * (a + root), L::splat(2.0) * b / (root - a));
     (p_s_b, phi_c_stat - k2_eta * gd / p_s_b)
 }
 
-impl Friction<'_, '_> {
+impl<L: Lane> Friction<'_, '_, L> {
     /// [`super::UpdateCtx::bed_closure`] (closure (A)) at speed s: (p_e|b, tan δ_eff, p_s|b).
     #[inline(always)]
-    fn bed_at(&self, s: F4) -> [F4; 3] {
+    fn bed_at(&self, s: L) -> [L; 3] {
         let cl = &self.ctx.params.closures;
-        let zero = F4::splat(0.0);
+        let zero = L::splat(0.0);
         let gd = self
             .sheared
-            .or_zero(F4::splat(cl.shear_rate_factor) * s.abs() / self.hm);
-        let kd = F4::splat(cl.dilatancy_k);
-        let phi_c_stat = F4::splat(cl.phi_c_stat);
+            .or_zero(L::splat(cl.shear_rate_factor) * s.abs() / self.hm);
+        let kd = L::splat(cl.dilatancy_k);
+        let phi_c_stat = L::splat(cl.phi_c_stat);
         let (phi, p_hydro) = (self.phi, self.p_hydro);
         let (p_s_b, phi_ceq) = closure_a4(cl, self.excess, gd, p_hydro, phi);
         let at_rest = gd.eq(zero);
@@ -603,9 +718,9 @@ impl Friction<'_, '_> {
 
     /// The function of the root search: M s + dt τ(s) − |P|, and the closure at s.
     #[inline(always)]
-    fn f(&self, s: F4) -> (F4, [F4; 3]) {
+    fn f(&self, s: L) -> (L, [L; 3]) {
         let b = self.bed_at(s);
-        let dt = F4::splat(self.ctx.dt);
+        let dt = L::splat(self.ctx.dt);
         (self.mm * s + dt * (b[1].max0() * b[2].max0()) - self.pn, b)
     }
 }
@@ -615,23 +730,26 @@ impl Friction<'_, '_> {
 /// iterations, frozen where the scalar loop breaks), and the bed closure (p_e|b, tan δ_eff,
 /// p_s|b) at that speed.
 #[inline(always)]
-fn regula_falsi(fr: &Friction<'_, '_>) -> ([F4; 3], F4) {
-    let (zero, half) = (F4::splat(0.0), F4::splat(0.5));
+fn regula_falsi<L: Lane>(fr: &Friction<'_, '_, L>) -> ([L; 3], L) {
+    let (zero, half) = (L::splat(0.0), L::splat(0.5));
     let pn = fr.pn;
     let (mut lo, mut hi) = (zero, pn / fr.mm);
     let (mut f_lo, mut f_hi) = (fr.impulse - pn, fr.f(hi).0);
     let mut s_new = hi;
     let mut active = fr.moving.and(f_hi.gt(zero));
     // the scalar `side`: −1 and +1
-    let (mut side_lo, mut side_hi) = (M4::splat(false), M4::splat(false));
-    let tol_f = F4::splat(1e-13) * pn;
+    let (mut side_lo, mut side_hi) = (
+        <L::M as LaneMask<L>>::splat(false),
+        <L::M as LaneMask<L>>::splat(false),
+    );
+    let tol_f = L::splat(1e-13) * pn;
     let mut iterations = 0;
-    while active.bits() != 0 && iterations < 100 {
+    while active.any() && iterations < 100 {
         iterations += 1;
         let s_try = (lo * f_hi - hi * f_lo) / (f_hi - f_lo);
         s_new = active.select(s_try, s_new);
         let fs = fr.f(s_try).0;
-        let done = fs.abs().le(tol_f).or((hi - lo).le(F4::splat(1e-14) * hi));
+        let done = fs.abs().le(tol_f).or((hi - lo).le(L::splat(1e-14) * hi));
         let go = active.and(done.not());
         let neg = fs.lt(zero);
         let (go_lo, go_hi) = (go.and(neg), go.and(neg.not()));
@@ -652,11 +770,11 @@ fn regula_falsi(fr: &Friction<'_, '_>) -> ([F4; 3], F4) {
 /// factors `perm`: (φ, p_hydro, β, the (4.15) factor). A function, not a closure, so that it
 /// is inlined into the AVX2 kernel wherever it is used.
 #[inline(always)]
-fn material4(ctx: &UpdateCtx<'_>, sol: F4, mw: F4, perm: F4) -> (F4, F4, F4, F4) {
+fn material4<L: CellLanes>(ctx: &UpdateCtx<'_>, sol: L, mw: L, perm: L) -> (L, L, L, L) {
     let ph = &ctx.ph;
     let cl = &ctx.params.closures;
-    let (zero, one) = (F4::splat(0.0), F4::splat(1.0));
-    let tiny = F4::splat(1e-12);
+    let (zero, one) = (L::splat(0.0), L::splat(1.0));
+    let tiny = L::splat(1e-12);
     let hm = sol + mw;
     let phi = hm.gt(zero).or_zero(sol / hm);
     let fluid = one - phi;
@@ -665,36 +783,24 @@ fn material4(ctx: &UpdateCtx<'_>, sol: F4, mw: F4, perm: F4) -> (F4, F4, F4, F4)
         let kappa = perm
             * match cl.permeability {
                 PermeabilityLaw::KozenyCarman { grain_diameter } => {
-                    let dd = F4::splat(grain_diameter);
+                    let dd = L::splat(grain_diameter);
                     fluid * fluid * fluid * dd * dd
-                        / (F4::splat(crate::closures::KOZENY_CARMAN_CONSTANT) * phi * phi)
+                        / (L::splat(crate::closures::KOZENY_CARMAN_CONSTANT) * phi * phi)
                 }
                 law => {
-                    let p = phi.to_array();
-                    F4::new(std::array::from_fn(|j| law.permeability(p[j])))
+                    let p = phi.to_lanes();
+                    lanes_of::<L>(0, |j| law.permeability(p[j]))
                 }
             };
         // (…).min(f64::MAX): MAX where NaN, as `f64::min`
-        pore.or_zero(F4::splat(f64::MAX).min_num(fluid * fluid * F4::splat(cl.eta_f) / kappa))
+        pore.or_zero(L::splat(f64::MAX).min_num(fluid * fluid * L::splat(cl.eta_f) / kappa))
     } else {
         zero
     };
-    let p_hydro = phi * F4::splat(ph.rho_s - ph.rho_f) * F4::splat(ph.g_n) * hm;
-    let two = F4::splat(2.0);
+    let p_hydro = phi * L::splat(ph.rho_s - ph.rho_f) * L::splat(ph.g_n) * hm;
+    let two = L::splat(2.0);
     let excess = beta
         .gt(zero)
         .or_zero(beta * hm * hm / (two * (one - phi) * (one - phi)));
     (phi, p_hydro, beta, excess)
-}
-
-/// `x[c..c + 4]` as lanes: one unaligned vector load (a function, not a closure: inlined
-/// into the AVX2 kernel).
-///
-/// # Safety
-/// `c + 4 <= x.len()`; the CPU has AVX (the AVX2 kernel).
-#[inline(always)]
-unsafe fn load4(x: &[f64], c: usize) -> F4 {
-    debug_assert!(c + 4 <= x.len());
-    // SAFETY: the caller's contract
-    unsafe { F4(std::arch::x86_64::_mm256_loadu_pd(x.as_ptr().add(c))) }
 }
