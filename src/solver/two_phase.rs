@@ -829,6 +829,12 @@ pub struct TwoPhaseSolver<'m> {
     alpha: Vec<f64>,
     diag: Vec<CellDiag>,
     new_diag: Vec<CellDiag>,
+    /// p_e|b of the last step per cell (the [`CellDiag::p_e_b`] of `diag`, with p̄_e = 2/3 p_e|b):
+    /// the copy the next step's physics reads (the (4.14) force of the cell update, h_m p̄_e of
+    /// the primitives pass), eight bytes per cell instead of the whole diagnostics record
+    pe_bed: Vec<f64>,
+    /// `pe_bed` of the attempt in progress (swapped with it as `new_diag` with `diag`)
+    new_pe_bed: Vec<f64>,
     /// F of the attempt in progress (becomes `shear_number` when the step is accepted)
     new_shear: Vec<f64>,
     /// per cell: [`FINISH_CLIPPED`] / [`FINISH_BAD`] / [`FINISH_LIMITED`] of the attempt in
@@ -1033,6 +1039,8 @@ impl<'m> TwoPhaseSolver<'m> {
             alpha: vec![1.0; n],
             diag: vec![CellDiag::default(); n],
             new_diag: vec![CellDiag::default(); n],
+            pe_bed: vec![0.0; n],
+            new_pe_bed: vec![0.0; n],
             new_shear: vec![0.0; n],
             finish_flag: vec![0; n],
             unclipped: vec![[0.0; 3]; n],
@@ -1414,6 +1422,7 @@ impl<'m> TwoPhaseSolver<'m> {
             }
         }
         std::mem::swap(&mut self.diag, &mut self.new_diag);
+        std::mem::swap(&mut self.pe_bed, &mut self.new_pe_bed);
         // the accepted attempt's cell update flagged the limited cells ([`CellDiag::limited`])
         for (c, f) in self.exchange_limit_count.iter_mut().zip(&self.finish_flag) {
             *c += (f & FINISH_LIMITED != 0) as u32;
@@ -1479,7 +1488,7 @@ impl<'m> TwoPhaseSolver<'m> {
             alpha: &self.alpha,
             prim: &self.prim,
             q0: &self.q0,
-            old_diag: &self.diag,
+            pe_bed: &self.pe_bed,
             pe_hm: &self.pe_hm,
             statics: &self.statics,
             grad_b: &self.grad_b,
@@ -1519,7 +1528,7 @@ impl<'m> TwoPhaseSolver<'m> {
             bed: &self.statics.bed,
             tilt: &self.tilt,
             tan_delta: &self.statics.tan_delta,
-            diag: &self.diag,
+            p_e_b: &self.pe_bed,
         };
         let dry = self.opts.dry_depth;
         let (avx2, avx512) = (self.avx2, self.avx512);
@@ -1658,7 +1667,7 @@ impl<'m> TwoPhaseSolver<'m> {
             alpha: &self.alpha,
             prim: &self.prim,
             q0: &self.q0,
-            old_diag: &self.diag,
+            pe_bed: &self.pe_bed,
             pe_hm: &self.pe_hm,
             statics: &self.statics,
             grad_b: &self.grad_b,
@@ -1693,6 +1702,7 @@ impl<'m> TwoPhaseSolver<'m> {
                     ch(fu1),
                 ),
                 self.new_diag.par_chunks_mut(CELL_CHUNK),
+                self.new_pe_bed.par_chunks_mut(CELL_CHUNK),
                 self.new_shear.par_chunks_mut(CELL_CHUNK),
                 self.finish_flag.par_chunks_mut(CELL_CHUNK),
                 self.unclipped.par_chunks_mut(CELL_CHUNK),
@@ -1700,11 +1710,15 @@ impl<'m> TwoPhaseSolver<'m> {
                 .into_par_iter()
                 .enumerate()
                 .map(
-                    |(k, ((a0, a1, a2, a3, a4, a5, a6, a7, a8), diag, shear, flag, raw))| {
+                    |(
+                        k,
+                        ((a0, a1, a2, a3, a4, a5, a6, a7, a8), diag, pe_bed, shear, flag, raw),
+                    )| {
                         ctx.run_cells(CellsOut {
                             base: k * CELL_CHUNK,
                             x: [a0, a1, a2, a3, a4, a5, a6, a7, a8],
                             diag,
+                            pe_bed,
                             shear,
                             flag,
                             raw,
@@ -1727,6 +1741,7 @@ impl<'m> TwoPhaseSolver<'m> {
                     fu1,
                 ],
                 diag: &mut self.new_diag,
+                pe_bed: &mut self.new_pe_bed,
                 shear: &mut self.new_shear,
                 flag: &mut self.finish_flag,
                 raw: &mut self.unclipped,
@@ -2302,8 +2317,8 @@ fn primitives_generic(
         .iter()
         .zip(&beds.tilt[r.clone()])
         .zip(&beds.tan_delta[r.clone()])
-        .zip(&beds.diag[r]);
-    for (i, (((p, o), pe), (((&bed, &tilt), &tan_delta), d))) in p
+        .zip(&beds.p_e_b[r]);
+    for (i, (((p, o), pe), (((&bed, &tilt), &tan_delta), &p_e_b))) in p
         .iter_mut()
         .zip(o.iter_mut())
         .zip(pe.iter_mut())
@@ -2317,18 +2332,20 @@ fn primitives_generic(
             ..primitive(st, base + i, dry)
         };
         *o = occupancy(p);
-        *pe = d.p_e_mean * p.hm;
+        // p̄_e = 2/3 p_e|b (the value of [`CellDiag::p_e_mean`]) times h_m
+        *pe = 2.0 / 3.0 * p_e_b * p.hm;
     }
 }
 
 /// What the primitives pass reads besides the state: the static per-cell fields it copies
-/// into [`Prim`], and the last step's diagnostics (for [`TwoPhaseSolver::pe_hm`]).
+/// into [`Prim`], and the last step's p_e|b (for [`TwoPhaseSolver::pe_hm`]).
 #[derive(Clone, Copy)]
 struct PrimFields<'a> {
     bed: &'a [f64],
     tilt: &'a [f64],
     tan_delta: &'a [f64],
-    diag: &'a [CellDiag],
+    /// [`TwoPhaseSolver::pe_bed`]
+    p_e_b: &'a [f64],
 }
 
 /// [`primitives_generic`] compiled for AVX2.
@@ -2956,6 +2973,8 @@ struct CellsOut<'s> {
     base: usize,
     x: [&'s mut [f64]; 9],
     diag: &'s mut [CellDiag],
+    /// [`TwoPhaseSolver::new_pe_bed`]
+    pe_bed: &'s mut [f64],
     shear: &'s mut [f64],
     flag: &'s mut [u8],
     raw: &'s mut [[f64; 3]],
@@ -2972,7 +2991,8 @@ struct UpdateCtx<'a> {
     alpha: &'a [f64],
     prim: &'a [Prim],
     q0: &'a TwoPhaseState,
-    old_diag: &'a [CellDiag],
+    /// [`TwoPhaseSolver::pe_bed`] (the last step's)
+    pe_bed: &'a [f64],
     /// [`TwoPhaseSolver::pe_hm`]
     pe_hm: &'a [f64],
     statics: &'a TwoPhaseStatics,
@@ -3177,6 +3197,7 @@ impl UpdateCtx<'_> {
         for (x, v) in out.x.iter_mut().zip(o) {
             x[i] = v;
         }
+        out.pe_bed[i] = d.p_e_b;
         out.diag[i] = d;
         out.shear[i] = sh;
         out.flag[i] = fl;
@@ -3191,6 +3212,7 @@ impl UpdateCtx<'_> {
             x[i..i + w].copy_from_slice(&v[..w]);
         }
         out.shear[i..i + w].copy_from_slice(&r.shear[..w]);
+        out.pe_bed[i..i + w].copy_from_slice(&r.diag[0][..w]);
         for j in 0..w {
             out.diag[i + j] = r.diag(j);
             out.flag[i + j] = (r.limited >> j & 1) * FINISH_LIMITED;
@@ -3314,12 +3336,12 @@ impl UpdateCtx<'_> {
         let dt = self.dt;
         // SAFETY: `c` is a cell of the mesh and every per-cell array has one value per cell
         // ([`TwoPhaseSolver::check_lengths`])
-        let (area, p0, alpha_c, od, lk, q, gb, tan_delta, perm, n_m) = unsafe {
+        let (area, p0, alpha_c, pe_bed_c, lk, q, gb, tan_delta, perm, n_m) = unsafe {
             (
                 *at(&m.cell_area, c),
                 at(self.prim, c),
                 *at(self.alpha, c),
-                at(self.old_diag, c),
+                *at(self.pe_bed, c),
                 at(self.links, c),
                 conserved(self.q0, c),
                 *at(self.grad_b, c),
@@ -3431,7 +3453,7 @@ impl UpdateCtx<'_> {
             let fluid = 1.0 - p0.phi;
             for k in 0..2 {
                 // h_m (1−φ) ∇̄p_e = (1−φ)(∇(h_m p̄_e) + p_e|b ∇b), per unit area (N/m²·m)
-                let force = fluid * (grad_pe[k] * inv + od.p_e_b * gb[k]);
+                let force = fluid * (grad_pe[k] * inv + pe_bed_c * gb[k]);
                 sv[k] += dt * force / ph.rho_s;
                 wu[k] -= dt * force / ph.rho_f;
             }
@@ -3881,6 +3903,9 @@ impl TwoPhaseSolver<'_> {
             d.hm_phi = c[6];
             d.limited = c[7] != 0.0;
         }
+        for (p, d) in self.pe_bed.iter_mut().zip(&self.diag) {
+            *p = d.p_e_b;
+        }
         true
     }
 }
@@ -4134,21 +4159,20 @@ mod tests {
                         (a, b, c)
                     },
                 );
-            let diag: Vec<CellDiag> = (0..n)
-                .map(|_| CellDiag {
-                    p_e_mean: if rnd() < 0.2 {
+            let p_e_b: Vec<f64> = (0..n)
+                .map(|_| {
+                    if rnd() < 0.2 {
                         0.0
                     } else {
-                        300.0 * (rnd() - 0.5)
-                    },
-                    ..Default::default()
+                        450.0 * (rnd() - 0.5)
+                    }
                 })
                 .collect();
             let beds = PrimFields {
                 bed: &bed,
                 tilt: &tilt,
                 tan_delta: &tan_d,
-                diag: &diag,
+                p_e_b: &p_e_b,
             };
             for c in (0..n).step_by(4) {
                 let mut recs = [Prim {
@@ -4182,7 +4206,7 @@ mod tests {
                         want
                     );
                     assert_eq!(occ[j], occupancy(&want), "cell {}, dry {dry}", c + j);
-                    let pe_want = diag[c + j].p_e_mean * want.hm;
+                    let pe_want = 2.0 / 3.0 * p_e_b[c + j] * want.hm;
                     assert_eq!(pe[j].to_bits(), pe_want.to_bits(), "cell {}", c + j);
                     compared += 1;
                 }
@@ -4557,20 +4581,18 @@ mod tests {
                         s.prim[c].hm = 0.01;
                     }
                     s.alpha[c] = if rnd() < 0.7 { 1.0 } else { rnd() };
-                    s.diag[c] = if at_rest {
-                        CellDiag::default()
+                    // the last step's p_e|b, and a p̄_e for h_m p̄_e (independent here)
+                    let (p_e_b, p_e_mean) = if at_rest {
+                        (0.0, 0.0)
                     } else {
-                        CellDiag {
-                            p_e_b: pick(500.0, true),
-                            p_e_mean: pick(300.0, true),
-                            ..Default::default()
-                        }
+                        (pick(500.0, true), pick(300.0, true))
                     };
+                    s.pe_bed[c] = p_e_b;
                     s.statics.tan_delta[c] = if rnd() < 0.9 { 0.3 } else { pick(0.3, true) };
                     s.statics.permeability_factor[c] = if rnd() < 0.8 { 1.0 } else { rnd() };
                     s.near[c] = OCC_MATERIAL | OCC_MIXTURE;
                     // as the primitives pass sets it
-                    s.pe_hm[c] = s.diag[c].p_e_mean * s.prim[c].hm;
+                    s.pe_hm[c] = p_e_mean * s.prim[c].hm;
                 }
                 let scale = [0.002, 0.02, 0.2][(round / 3) % 3];
                 let rest_factor = if round % 4 == 3 { 0.0 } else { 1.0 };

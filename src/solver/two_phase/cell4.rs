@@ -289,7 +289,7 @@ pub(super) unsafe fn cells_lanes<L: CellLanes>(ctx: &UpdateCtx<'_>, c: usize) ->
         uf: p0_uf,
         ..
     } = L::side(p0);
-    let od_p_e_b = lanes_of::<L>(c, |i| unsafe { at(ctx.old_diag, i).p_e_b });
+    let od_p_e_b = unsafe { L::load(ctx.pe_bed, c) };
 
     // 1/|T| (precomputed: the same value as the scalar 1.0 / area)
     let inv = unsafe { L::load(ctx.inv_area, c) };

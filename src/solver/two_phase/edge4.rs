@@ -643,7 +643,6 @@ pub(super) fn primitives4(
         *o = (material >> j & 1) * OCC_MATERIAL | (mixture >> j & 1) * OCC_MIXTURE;
     }
     // [`super::TwoPhaseSolver::pe_hm`]: p̄_e of the last step times h_m
-    let d = &beds.diag[c..c + 4];
-    let p_e_mean = F4::new([d[0].p_e_mean, d[1].p_e_mean, d[2].p_e_mean, d[3].p_e_mean]);
+    let p_e_mean = F4::splat(2.0 / 3.0) * F4::new(load(beds.p_e_b));
     *pe = (p_e_mean * hm).to_array();
 }
