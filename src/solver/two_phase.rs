@@ -666,6 +666,46 @@ impl From<&CellLink> for LimLink {
     }
 }
 
+/// The per-cell connectivity of [`CellLink`] slot by slot (slot k of every cell contiguous),
+/// for the lane cell update: one vector load per value and group of cells. The side of an
+/// edge is the sign of `s` (every edge has a positive length: the mesh rejects degenerate
+/// triangles).
+#[derive(Debug, Clone, Default)]
+struct LaneLinks {
+    /// [`CellLink::edges`]
+    edge: [Vec<u32>; 3],
+    /// [`CellLink::nb`]
+    nb: [Vec<u32>; 3],
+    /// [`CellLink::s`]
+    s: [Vec<f64>; 3],
+    /// [`CellLink::n`], x and y
+    n: [[Vec<f64>; 2]; 3],
+    /// 1.0 where edge k is a boundary edge ([`CellLink::boundary`]), else +0
+    boundary: [Vec<f64>; 3],
+}
+
+impl LaneLinks {
+    fn of(m: &Mesh) -> Self {
+        let mut l = LaneLinks::default();
+        for c in 0..m.n_cells() {
+            let cl = CellLink::of(m, c);
+            for k in 0..3 {
+                l.edge[k].push(cl.edges[k]);
+                l.nb[k].push(cl.nb[k]);
+                l.s[k].push(cl.s[k]);
+                l.n[k][0].push(cl.n[k][0]);
+                l.n[k][1].push(cl.n[k][1]);
+                l.boundary[k].push(if cl.boundary & (1 << k) != 0 {
+                    1.0
+                } else {
+                    0.0
+                });
+            }
+        }
+        l
+    }
+}
+
 /// The parts of an edge flux as the scalar flux functions build them: the pressures of the
 /// edge and the correction each side adds to them. Stored as an [`EdgeRec`].
 #[derive(Debug, Clone, Copy, Default)]
@@ -850,6 +890,8 @@ pub struct TwoPhaseSolver<'m> {
     edge_min_area: Vec<f64>,
     /// static per-cell connectivity of the gathers
     links: Vec<CellLink>,
+    /// `links` slot by slot, for the lane cell update
+    lane_links: LaneLinks,
     /// static per-cell 1/|T|
     inv_area: Vec<f64>,
     /// static per-cell operands of the exchange limiter (`links` compacted)
@@ -1060,6 +1102,7 @@ impl<'m> TwoPhaseSolver<'m> {
                 })
                 .collect(),
             links: (0..n).map(|c| CellLink::of(mesh, c)).collect(),
+            lane_links: LaneLinks::of(mesh),
             neighbours: (0..n).map(|c| CellLink::of(mesh, c).nb).collect(),
             inv_area: mesh.cell_area.iter().map(|&a| 1.0 / a).collect(),
             lim_links: (0..n)
@@ -1483,6 +1526,7 @@ impl<'m> TwoPhaseSolver<'m> {
             m: self.mesh,
             inv_area: &self.inv_area,
             links: &self.links,
+            lane_links: &self.lane_links,
             near: &self.near,
             edge: &self.edge,
             alpha: &self.alpha,
@@ -1662,6 +1706,7 @@ impl<'m> TwoPhaseSolver<'m> {
             m: self.mesh,
             inv_area: &self.inv_area,
             links: &self.links,
+            lane_links: &self.lane_links,
             near: &self.near,
             edge: &self.edge,
             alpha: &self.alpha,
@@ -2986,6 +3031,8 @@ struct UpdateCtx<'a> {
     /// 1/|T| per cell
     inv_area: &'a [f64],
     links: &'a [CellLink],
+    /// [`TwoPhaseSolver::lane_links`]
+    lane_links: &'a LaneLinks,
     near: &'a [u8],
     edge: &'a [EdgeRec],
     alpha: &'a [f64],

@@ -28,8 +28,8 @@
 use super::edge4::{gather4, EdgeLanes, Side};
 use super::{at, CellDiag, Dilatancy, EdgeRec, FluidFriction, Prim, UpdateCtx, FLUX_HF};
 use crate::closures::PermeabilityLaw;
-use crate::solver::lanes::{F4, M4};
-use crate::solver::lanes8::{Lane, LaneMask, F8, M8};
+use crate::solver::lanes::F4;
+use crate::solver::lanes8::{Lane, LaneMask, F8};
 
 /// A lane width of the cell update ([`F4`]: four cells per group, AVX2; [`F8`]: eight,
 /// AVX-512): what [`cells_lanes`] reads and writes.
@@ -42,8 +42,6 @@ pub(super) trait CellLanes: Lane {
     unsafe fn load(x: &[f64], c: usize) -> Self;
     /// the lanes `x[0..LANES]`
     fn from_slice(x: &[f64]) -> Self;
-    /// the lane conditions `b[0..LANES]`
-    fn mask(b: &[bool]) -> Self::M;
     /// the records of `LANES` cells as lanes
     fn side(p: &[&Prim]) -> Side<Self>;
     /// The sixteen fields of `LANES` edge records as lanes (field k of [`EdgeRec::rows`] order
@@ -63,10 +61,6 @@ impl CellLanes for F4 {
     #[inline(always)]
     fn from_slice(x: &[f64]) -> F4 {
         <F4 as EdgeLanes>::from_slice(x)
-    }
-    #[inline(always)]
-    fn mask(b: &[bool]) -> M4 {
-        <F4 as EdgeLanes>::mask(b)
     }
     #[inline(always)]
     fn side(p: &[&Prim]) -> Side<F4> {
@@ -93,10 +87,6 @@ impl CellLanes for F8 {
     #[inline(always)]
     fn from_slice(x: &[f64]) -> F8 {
         <F8 as EdgeLanes>::from_slice(x)
-    }
-    #[inline(always)]
-    fn mask(b: &[bool]) -> M8 {
-        <F8 as EdgeLanes>::mask(b)
     }
     #[inline(always)]
     fn side(p: &[&Prim]) -> Side<F8> {
@@ -203,11 +193,12 @@ pub(super) unsafe fn cells_lanes<L: CellLanes>(ctx: &UpdateCtx<'_>, c: usize) ->
     let half = L::splat(0.5);
     // SAFETY (every `at` and `load` below): the caller's contract; the links index the
     // solver's own per-edge and per-cell arrays
-    let (mut p0, mut lk) = ([&ctx.prim[c]; 8], [&ctx.links[c]; 8]);
-    for j in 0..w {
-        (p0[j], lk[j]) = unsafe { (at(ctx.prim, c + j), at(ctx.links, c + j)) };
+    let mut p0 = [&ctx.prim[c]; 8];
+    for (j, p) in p0.iter_mut().enumerate().take(w) {
+        *p = unsafe { at(ctx.prim, c + j) };
     }
-    let (p0, lk) = (&p0[..w], &lk[..w]);
+    let p0 = &p0[..w];
+    let ll = ctx.lane_links;
     let alpha_c = unsafe { L::load(ctx.alpha, c) };
 
     // --- gather of the edge fluxes (as in the scalar code, edge by edge)
@@ -219,25 +210,20 @@ pub(super) unsafe fn cells_lanes<L: CellLanes>(ctx: &UpdateCtx<'_>, c: usize) ->
     let mut limited = alpha_c.lt(one);
     let pe_c = unsafe { L::load(ctx.pe_hm, c) };
     for k in 0..3 {
+        let (edge, nb) = (&ll.edge[k], &ll.nb[k]);
         let mut r = [&ctx.edge[0]; 8];
-        let (mut first, mut boundary) = ([false; 8], [false; 8]);
-        for j in 0..w {
-            r[j] = unsafe { at(ctx.edge, lk[j].edges[k] as usize) };
-            first[j] = lk[j].is_first(k);
-            boundary[j] = lk[j].boundary & (1 << k) != 0;
+        for (j, r) in r.iter_mut().enumerate().take(w) {
+            *r = unsafe { at(ctx.edge, *at(edge, c + j) as usize) };
         }
         let f = L::records(&r[..w]);
-        // side 0 of the record where the cell is the first of the edge
-        let first = L::mask(&first[..w]);
-        let nb = |j: usize| lk[j].nb[k] as usize;
-        let alpha_nb = lanes_of::<L>(0, |j| unsafe { *at(ctx.alpha, nb(j)) });
-        let pe_nb = lanes_of::<L>(0, |j| unsafe { *at(ctx.pe_hm, nb(j)) });
-        let n = [
-            lanes_of::<L>(0, |j| lk[j].n[k][0]),
-            lanes_of::<L>(0, |j| lk[j].n[k][1]),
-        ];
-        let s = lanes_of::<L>(0, |j| lk[j].s[k]);
-        let boundary = L::mask(&boundary[..w]);
+        let s = unsafe { L::load(&ll.s[k], c) };
+        // side 0 of the record where the cell is the first of the edge (s = −l < 0)
+        let first = s.lt(zero);
+        let nb = |i: usize| unsafe { *at(nb, i) as usize };
+        let alpha_nb = lanes_of::<L>(c, |i| unsafe { *at(ctx.alpha, nb(i)) });
+        let pe_nb = lanes_of::<L>(c, |i| unsafe { *at(ctx.pe_hm, nb(i)) });
+        let n = unsafe { [L::load(&ll.n[k][0], c), L::load(&ll.n[k][1], c)] };
+        let boundary = unsafe { L::load(&ll.boundary[k], c) }.gt(zero);
         let r_rel = f[9];
         // relative flux, limited by its donor (the first cell of the edge if R > 0)
         let positive = r_rel.gt(zero);
