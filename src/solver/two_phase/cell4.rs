@@ -183,31 +183,48 @@ fn coefficient4<L: Lane>(f: FluidFriction, rho_f: f64, slip: L) -> L {
 /// (AVX2 for [`F4`], AVX-512F/VL for [`F8`]).
 #[inline(always)]
 pub(super) unsafe fn cells_lanes<L: CellLanes>(ctx: &UpdateCtx<'_>, c: usize) -> Cells {
-    let w = L::LANES;
-    let ph = &ctx.ph;
-    let cl = &ctx.params.closures;
-    let dry = L::splat(ctx.dry);
-    let dt = L::splat(ctx.dt);
+    // SAFETY: the caller's contract
+    let g = unsafe { gather_lanes::<L>(ctx, c) };
+    unsafe { cells_after_gather(ctx, c, g) }
+}
+
+/// The sums of the gather of the edge fluxes of `W` cells: the first part of
+/// [`cells_lanes`].
+pub(super) struct Gathered<L: Lane> {
+    /// Σ s_k F_k of the nine conserved values (the top-fluid one with the limited R)
+    d: [L; 9],
+    /// Σ s_k P_col n_k and Σ s_k P_sol n_k (the side pressures of the records)
+    f_col: [L; 2],
+    f_sol: [L; 2],
+    /// −Σ s_k R_k (limited)
+    div_rel: L,
+    /// −Σ s_k p̄_e,k n_k
+    grad_pe: [L; 2],
+    /// the exchange was limited (α of the cell < 1)
+    limited: L::M,
+}
+
+/// The gather of the edge fluxes of cells `c..c + W` (the first part of [`cells_lanes`]).
+///
+/// # Safety
+/// As [`cells_lanes`].
+#[inline(always)]
+pub(super) unsafe fn gather_lanes<L: CellLanes>(ctx: &UpdateCtx<'_>, c: usize) -> Gathered<L> {
     let zero = L::splat(0.0);
     let one = L::splat(1.0);
     let half = L::splat(0.5);
     // SAFETY (every `at` and `load` below): the caller's contract; the links index the
     // solver's own per-edge and per-cell arrays
-    let mut p0 = [&ctx.prim[c]; 8];
-    for (j, p) in p0.iter_mut().enumerate().take(w) {
-        *p = unsafe { at(ctx.prim, c + j) };
-    }
-    let p0 = &p0[..w];
     let ll = ctx.lane_links;
     let alpha_c = unsafe { L::load(ctx.alpha, c) };
-
+    let w = L::LANES;
     // --- gather of the edge fluxes (as in the scalar code, edge by edge)
     let mut d = [zero; 9];
     let mut f_col = [zero; 2];
     let mut f_sol = [zero; 2];
     let mut div_rel = zero;
     let mut grad_pe = [zero; 2];
-    let mut limited = alpha_c.lt(one);
+    let limited = alpha_c.lt(one);
     let pe_c = unsafe { L::load(ctx.pe_hm, c) };
     for k in 0..3 {
         let (edge, nb) = (&ll.edge[k], &ll.nb[k]);
@@ -248,6 +265,48 @@ pub(super) unsafe fn cells_lanes<L: CellLanes>(ctx: &UpdateCtx<'_>, c: usize) ->
         grad_pe[0] = grad_pe[0] - s * pe_e * n[0];
         grad_pe[1] = grad_pe[1] - s * pe_e * n[1];
     }
+    Gathered {
+        d,
+        f_col,
+        f_sol,
+        div_rel,
+        grad_pe,
+        limited,
+    }
+}
+
+/// The rest of [`cells_lanes`] after [`gather_lanes`].
+///
+/// # Safety
+/// As [`cells_lanes`].
+#[inline(always)]
+pub(super) unsafe fn cells_after_gather<L: CellLanes>(
+    ctx: &UpdateCtx<'_>,
+    c: usize,
+    g: Gathered<L>,
+) -> Cells {
+    let w = L::LANES;
+    let ph = &ctx.ph;
+    let cl = &ctx.params.closures;
+    let dry = L::splat(ctx.dry);
+    let dt = L::splat(ctx.dt);
+    let zero = L::splat(0.0);
+    let one = L::splat(1.0);
+    let half = L::splat(0.5);
+    let Gathered {
+        d,
+        f_col,
+        f_sol,
+        div_rel,
+        grad_pe,
+        mut limited,
+    } = g;
+    // SAFETY (every `at` and `load` below): the caller's contract
+    let mut p0 = [&ctx.prim[c]; 8];
+    for (j, p) in p0.iter_mut().enumerate().take(w) {
+        *p = unsafe { at(ctx.prim, c + j) };
+    }
+    let p0 = &p0[..w];
     // the cell's own values, loaded after the gather (shorter live ranges)
     let q0 = ctx.q0;
     let q: [L; 9] = [
