@@ -800,6 +800,37 @@ struct CellDiag {
     limited: bool,
 }
 
+/// The per-cell diagnostics of a step field by field: the values of [`CellDiag`] other than
+/// p_e|b ([`TwoPhaseSolver::pe_bed`]), p̄_e (= 2/3 p_e|b) and the limited flag (a bit of
+/// [`TwoPhaseSolver::finish_flag`]).
+#[derive(Debug, Clone, Default)]
+struct DiagFields {
+    p_s_b: Vec<f64>,
+    tan_delta_eff: Vec<f64>,
+    v_f: Vec<f64>,
+    dilatancy: Vec<f64>,
+    hm_phi: Vec<f64>,
+}
+
+impl DiagFields {
+    fn zeros(n: usize) -> Self {
+        let z = || vec![0.0; n];
+        DiagFields {
+            p_s_b: z(),
+            tan_delta_eff: z(),
+            v_f: z(),
+            dilatancy: z(),
+            hm_phi: z(),
+        }
+    }
+
+    /// The stored values of `d`, in field order.
+    #[inline(always)]
+    fn values(d: &CellDiag) -> [f64; 5] {
+        [d.p_s_b, d.tan_delta_eff, d.v_f, d.dilatancy, d.hm_phi]
+    }
+}
+
 /// Effective physics switches derived from the member and the parameters.
 #[derive(Debug, Clone, Copy)]
 struct Physics {
@@ -867,11 +898,12 @@ pub struct TwoPhaseSolver<'m> {
     /// [`Self::exchange_limiter`]
     edge_lim: Vec<[f64; 2]>,
     alpha: Vec<f64>,
-    diag: Vec<CellDiag>,
-    new_diag: Vec<CellDiag>,
-    /// p_e|b of the last step per cell (the [`CellDiag::p_e_b`] of `diag`, with p̄_e = 2/3 p_e|b):
-    /// the copy the next step's physics reads (the (4.14) force of the cell update, h_m p̄_e of
-    /// the primitives pass), eight bytes per cell instead of the whole diagnostics record
+    /// the last step's diagnostics ([`CellDiag`] without p_e|b, p̄_e and the limited flag)
+    diag: DiagFields,
+    /// `diag` of the attempt in progress
+    new_diag: DiagFields,
+    /// p_e|b of the last step per cell ([`CellDiag::p_e_b`]; p̄_e = 2/3 p_e|b): the (4.14) force
+    /// of the next step's cell update and h_m p̄_e of its primitives pass
     pe_bed: Vec<f64>,
     /// `pe_bed` of the attempt in progress (swapped with it as `new_diag` with `diag`)
     new_pe_bed: Vec<f64>,
@@ -1079,8 +1111,8 @@ impl<'m> TwoPhaseSolver<'m> {
             edge: vec![EdgeRec::default(); mesh.n_edges()],
             edge_lim: vec![[0.0; 2]; mesh.n_edges()],
             alpha: vec![1.0; n],
-            diag: vec![CellDiag::default(); n],
-            new_diag: vec![CellDiag::default(); n],
+            diag: DiagFields::zeros(n),
+            new_diag: DiagFields::zeros(n),
             pe_bed: vec![0.0; n],
             new_pe_bed: vec![0.0; n],
             new_shear: vec![0.0; n],
@@ -1225,25 +1257,40 @@ impl<'m> TwoPhaseSolver<'m> {
             })
             .collect()
     }
+    /// The diagnostics of cell `c` of the last step.
+    fn diag_of(&self, c: usize) -> CellDiag {
+        let (d, p_e_b) = (&self.diag, self.pe_bed[c]);
+        CellDiag {
+            p_e_b,
+            p_e_mean: 2.0 / 3.0 * p_e_b,
+            p_s_b: d.p_s_b[c],
+            tan_delta_eff: d.tan_delta_eff[c],
+            v_f: d.v_f[c],
+            dilatancy: d.dilatancy[c],
+            hm_phi: d.hm_phi[c],
+            limited: self.finish_flag[c] & FINISH_LIMITED != 0,
+        }
+    }
+
     /// Basal excess pore pressure (p_fm^e)|b of the last step (Pa).
     pub fn p_e_b(&self) -> Vec<f64> {
-        self.diag.iter().map(|d| d.p_e_b).collect()
+        self.pe_bed.clone()
     }
     /// Basal solid pressure p_s|b of the last step (Pa).
     pub fn p_s_b(&self) -> Vec<f64> {
-        self.diag.iter().map(|d| d.p_s_b).collect()
+        self.diag.p_s_b.clone()
     }
     /// tan δ_eff (4.50) of the last step.
     pub fn tan_delta_eff(&self) -> Vec<f64> {
-        self.diag.iter().map(|d| d.tan_delta_eff).collect()
+        self.diag.tan_delta_eff.clone()
     }
     /// Fluid exchange V_f (4.9) of the last step (m/s; > 0: from the mixture to the top layer).
     pub fn v_f(&self) -> Vec<f64> {
-        self.diag.iter().map(|d| d.v_f).collect()
+        self.diag.v_f.clone()
     }
     /// Dilatancy rate Φ of the last step (s⁻¹).
     pub fn dilatancy_rate(&self) -> Vec<f64> {
-        self.diag.iter().map(|d| d.dilatancy).collect()
+        self.diag.dilatancy.clone()
     }
     /// Domain integral of the right-hand side R of the energy balance (4.41), written without
     /// e_c^eq (the energy of [`Self::energy`]; (4.41) minus (C 7)), from the current state and
@@ -1270,7 +1317,7 @@ impl<'m> TwoPhaseSolver<'m> {
         let mut r = [0.0; 7];
         for c in 0..n {
             let p = &prim[c];
-            let d = &self.diag[c];
+            let d = self.diag_of(c);
             let a = m.cell_area[c];
             if p.hm <= dry {
                 continue;
@@ -1332,7 +1379,10 @@ impl<'m> TwoPhaseSolver<'m> {
 
     /// 1 where the exchange was limited in the last step because the top layer ran dry, else 0.
     pub fn exchange_limited(&self) -> Vec<f64> {
-        self.diag.iter().map(|d| d.limited as u8 as f64).collect()
+        self.finish_flag
+            .iter()
+            .map(|&f| (f & FINISH_LIMITED != 0) as u8 as f64)
+            .collect()
     }
 
     /// F = |U_m − u_f|²/(g'(1−r)(h_m+h_f)) per cell at the end of the last step, before any
@@ -1495,13 +1545,6 @@ impl<'m> TwoPhaseSolver<'m> {
         if flags & FINISH_BAD != 0 {
             self.update_cells_raw(dt);
             let r = self.check_and_clean();
-            if r.is_ok() {
-                // (the serial check accepts what [`finish_cell`] rejected only if the two
-                // checks differed) the limited flags of the diagnostics, as counted
-                for (f, d) in self.finish_flag.iter_mut().zip(&self.new_diag) {
-                    *f = *f & !FINISH_LIMITED | d.limited as u8 * FINISH_LIMITED;
-                }
-            }
             return r;
         }
         if flags & FINISH_CLIPPED != 0 {
@@ -1727,6 +1770,7 @@ impl<'m> TwoPhaseSolver<'m> {
         // shear number F of the cleaned values, written straight into the state: chunks of
         // cells, each one kernel loop (its AVX2 copy where the CPU has AVX2)
         let st = &mut self.state;
+        let nd = &mut self.new_diag;
         let [sv0, sv1] = &mut st.sv;
         let [wu0, wu1] = &mut st.wu;
         let [fu0, fu1] = &mut st.fu;
@@ -1746,30 +1790,32 @@ impl<'m> TwoPhaseSolver<'m> {
                     ch(fu0),
                     ch(fu1),
                 ),
-                self.new_diag.par_chunks_mut(CELL_CHUNK),
-                self.new_pe_bed.par_chunks_mut(CELL_CHUNK),
+                (
+                    ch(&mut nd.p_s_b),
+                    ch(&mut nd.tan_delta_eff),
+                    ch(&mut nd.v_f),
+                    ch(&mut nd.dilatancy),
+                    ch(&mut nd.hm_phi),
+                ),
+                ch(&mut self.new_pe_bed),
                 self.new_shear.par_chunks_mut(CELL_CHUNK),
                 self.finish_flag.par_chunks_mut(CELL_CHUNK),
                 self.unclipped.par_chunks_mut(CELL_CHUNK),
             )
                 .into_par_iter()
                 .enumerate()
-                .map(
-                    |(
-                        k,
-                        ((a0, a1, a2, a3, a4, a5, a6, a7, a8), diag, pe_bed, shear, flag, raw),
-                    )| {
-                        ctx.run_cells(CellsOut {
-                            base: k * CELL_CHUNK,
-                            x: [a0, a1, a2, a3, a4, a5, a6, a7, a8],
-                            diag,
-                            pe_bed,
-                            shear,
-                            flag,
-                            raw,
-                        })
-                    },
-                )
+                .map(|(k, (x, (d0, d1, d2, d3, d4), pe_bed, shear, flag, raw))| {
+                    let (a0, a1, a2, a3, a4, a5, a6, a7, a8) = x;
+                    ctx.run_cells(CellsOut {
+                        base: k * CELL_CHUNK,
+                        x: [a0, a1, a2, a3, a4, a5, a6, a7, a8],
+                        diag: [d0, d1, d2, d3, d4],
+                        pe_bed,
+                        shear,
+                        flag,
+                        raw,
+                    })
+                })
                 .reduce(|| 0, |a, b| a | b)
         } else {
             ctx.run_cells(CellsOut {
@@ -1785,7 +1831,13 @@ impl<'m> TwoPhaseSolver<'m> {
                     fu0,
                     fu1,
                 ],
-                diag: &mut self.new_diag,
+                diag: [
+                    &mut nd.p_s_b,
+                    &mut nd.tan_delta_eff,
+                    &mut nd.v_f,
+                    &mut nd.dilatancy,
+                    &mut nd.hm_phi,
+                ],
                 pe_bed: &mut self.new_pe_bed,
                 shear: &mut self.new_shear,
                 flag: &mut self.finish_flag,
@@ -3017,7 +3069,8 @@ impl LimiterCtx<'_> {
 struct CellsOut<'s> {
     base: usize,
     x: [&'s mut [f64]; 9],
-    diag: &'s mut [CellDiag],
+    /// the fields of [`DiagFields`] in its order
+    diag: [&'s mut [f64]; 5],
     /// [`TwoPhaseSolver::new_pe_bed`]
     pe_bed: &'s mut [f64],
     shear: &'s mut [f64],
@@ -3198,7 +3251,7 @@ impl UpdateCtx<'_> {
     /// fewer than eight cells remain; the rest (and every cell with `W` = 0) scalar.
     #[inline(always)]
     fn run_cells_body<const W: usize>(&self, mut out: CellsOut<'_>) -> u8 {
-        let n = out.diag.len();
+        let n = out.shear.len();
         let mut flags = 0;
         let mut start = 0;
         #[cfg(target_arch = "x86_64")]
@@ -3245,7 +3298,9 @@ impl UpdateCtx<'_> {
             x[i] = v;
         }
         out.pe_bed[i] = d.p_e_b;
-        out.diag[i] = d;
+        for (x, v) in out.diag.iter_mut().zip(DiagFields::values(&d)) {
+            x[i] = v;
+        }
         out.shear[i] = sh;
         out.flag[i] = fl;
         fl
@@ -3260,8 +3315,10 @@ impl UpdateCtx<'_> {
         }
         out.shear[i..i + w].copy_from_slice(&r.shear[..w]);
         out.pe_bed[i..i + w].copy_from_slice(&r.diag[0][..w]);
+        for (x, v) in out.diag.iter_mut().zip(&r.diag[1..]) {
+            x[i..i + w].copy_from_slice(&v[..w]);
+        }
         for j in 0..w {
-            out.diag[i + j] = r.diag(j);
             out.flag[i + j] = (r.limited >> j & 1) * FINISH_LIMITED;
         }
         let mut flags = 0;
@@ -3914,8 +3971,10 @@ impl TwoPhaseSolver<'_> {
     /// The last step's diagnostics, flattened cell by cell: p_e|b, p̄_e, p_s|b, tan δ_eff, V_f,
     /// Φ, h_mΦ, exchange-limited (0/1).
     pub fn diagnostics_for_checkpoint(&self) -> Vec<f64> {
-        let mut v = Vec::with_capacity(self.diag.len() * Self::DIAGNOSTICS_PER_CELL);
-        for d in &self.diag {
+        let n = self.pe_bed.len();
+        let mut v = Vec::with_capacity(n * Self::DIAGNOSTICS_PER_CELL);
+        for c in 0..n {
+            let d = self.diag_of(c);
             v.extend_from_slice(&[
                 d.p_e_b,
                 d.p_e_mean,
@@ -3933,25 +3992,17 @@ impl TwoPhaseSolver<'_> {
     /// Restore what [`Self::diagnostics_for_checkpoint`] gave; `false` (nothing changed) when
     /// the length does not match the mesh.
     pub fn restore_diagnostics(&mut self, v: &[f64]) -> bool {
-        if v.len() != self.diag.len() * Self::DIAGNOSTICS_PER_CELL {
+        if v.len() != self.pe_bed.len() * Self::DIAGNOSTICS_PER_CELL {
             return false;
         }
-        for (d, c) in self
-            .diag
-            .iter_mut()
-            .zip(v.chunks_exact(Self::DIAGNOSTICS_PER_CELL))
-        {
-            d.p_e_b = c[0];
-            d.p_e_mean = c[1];
-            d.p_s_b = c[2];
-            d.tan_delta_eff = c[3];
-            d.v_f = c[4];
-            d.dilatancy = c[5];
-            d.hm_phi = c[6];
-            d.limited = c[7] != 0.0;
-        }
-        for (p, d) in self.pe_bed.iter_mut().zip(&self.diag) {
-            *p = d.p_e_b;
+        // (p̄_e, c[1], is 2/3 p_e|b by construction: not stored apart)
+        for (i, c) in v.chunks_exact(Self::DIAGNOSTICS_PER_CELL).enumerate() {
+            self.pe_bed[i] = c[0];
+            let d = &mut self.diag;
+            (d.p_s_b[i], d.tan_delta_eff[i], d.v_f[i]) = (c[2], c[3], c[4]);
+            (d.dilatancy[i], d.hm_phi[i]) = (c[5], c[6]);
+            let f = &mut self.finish_flag[i];
+            *f = *f & !FINISH_LIMITED | (c[7] != 0.0) as u8 * FINISH_LIMITED;
         }
         true
     }

@@ -137,8 +137,8 @@ pub(super) struct Cells {
 }
 
 impl Cells {
-    /// The diagnostics of lane `j`.
-    #[inline(always)]
+    /// The diagnostics of lane `j` (the unit tests compare them with the scalar ones).
+    #[cfg(test)]
     pub(super) fn diag(&self, j: usize) -> CellDiag {
         let d = &self.diag;
         CellDiag {
