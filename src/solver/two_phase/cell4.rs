@@ -26,7 +26,7 @@
 //! on CPUs detected to have them).
 
 use super::edge4::{gather4, EdgeLanes, Side};
-use super::{at, CellDiag, Dilatancy, EdgeRec, FluidFriction, Prim, UpdateCtx, FLUX_HF};
+use super::{at, Dilatancy, EdgeRec, FluidFriction, Prim, UpdateCtx, FLUX_HF};
 use crate::closures::PermeabilityLaw;
 use crate::solver::lanes::F4;
 use crate::solver::lanes8::{Lane, LaneMask, F8};
@@ -139,9 +139,9 @@ pub(super) struct Cells {
 impl Cells {
     /// The diagnostics of lane `j` (the unit tests compare them with the scalar ones).
     #[cfg(test)]
-    pub(super) fn diag(&self, j: usize) -> CellDiag {
+    pub(super) fn diag(&self, j: usize) -> super::CellDiag {
         let d = &self.diag;
-        CellDiag {
+        super::CellDiag {
             p_e_b: d[0][j],
             p_e_mean: 2.0 / 3.0 * d[0][j],
             p_s_b: d[1][j],
