@@ -647,27 +647,9 @@ impl CellLink {
     }
 }
 
-/// Static per-cell operands of [`TwoPhaseSolver::exchange_limiter`] (40 bytes instead of the
-/// 104 of [`CellLink`]): the three edges and their outward signed lengths.
-#[derive(Debug, Clone, Copy, Default)]
-struct LimLink {
-    /// [`CellLink::edges`]
-    edges: [u32; 3],
-    /// −[`CellLink::s`] (exact): +l where the cell is the first cell of edge k, else −l
-    out_len: [f64; 3],
-}
-
-impl From<&CellLink> for LimLink {
-    fn from(l: &CellLink) -> LimLink {
-        LimLink {
-            edges: l.edges,
-            out_len: l.s.map(|s| -s),
-        }
-    }
-}
-
 /// The per-cell connectivity of [`CellLink`] slot by slot (slot k of every cell contiguous),
-/// for the lane cell update: one vector load per value and group of cells. The side of an
+/// for the lane cell update and the exchange limiter: one vector load per value and group of
+/// cells. The side of an
 /// edge is the sign of `s` (every edge has a positive length: the mesh rejects degenerate
 /// triangles).
 #[derive(Debug, Clone, Default)]
@@ -926,8 +908,6 @@ pub struct TwoPhaseSolver<'m> {
     lane_links: LaneLinks,
     /// static per-cell 1/|T|
     inv_area: Vec<f64>,
-    /// static per-cell operands of the exchange limiter (`links` compacted)
-    lim_links: Vec<LimLink>,
     /// static per-cell cells across the three edges (`links[c].nb`, compact for the
     /// neighbourhood-occupancy pass)
     neighbours: Vec<[u32; 3]>,
@@ -1137,9 +1117,6 @@ impl<'m> TwoPhaseSolver<'m> {
             lane_links: LaneLinks::of(mesh),
             neighbours: (0..n).map(|c| CellLink::of(mesh, c).nb).collect(),
             inv_area: mesh.cell_area.iter().map(|&a| 1.0 / a).collect(),
-            lim_links: (0..n)
-                .map(|c| LimLink::from(&CellLink::of(mesh, c)))
-                .collect(),
             edge_dist: (0..mesh.n_edges())
                 .map(|e| {
                     let a = mesh.edge_cells[e][0] as usize;
@@ -1720,7 +1697,7 @@ impl<'m> TwoPhaseSolver<'m> {
             hf: &self.q0.hf,
             area: &self.mesh.cell_area,
             near: &self.near,
-            links: &self.lim_links,
+            links: &self.lane_links,
             // no mixture in the cell or next to it: no relative flux through its edges
             // (without the fast paths: only an empty neighbourhood is skipped)
             skip: if self.phys.fast_paths {
@@ -2956,7 +2933,8 @@ struct LimiterCtx<'a> {
     hf: &'a [f64],
     area: &'a [f64],
     near: &'a [u8],
-    links: &'a [LimLink],
+    /// the edges and the signed lengths ([`LaneLinks::edge`], [`LaneLinks::s`]; outward: −s)
+    links: &'a LaneLinks,
     /// cells whose `near` bits do not meet these keep α = 1
     skip: u8,
     dt: f64,
@@ -3012,8 +2990,10 @@ impl LimiterCtx<'_> {
             return 1.0;
         }
         let (mut out_f, mut out_r) = (0.0, 0.0);
-        let lk = &self.links[c];
-        for (&e, &s) in lk.edges.iter().zip(&lk.out_len) {
+        let ll = self.links;
+        for k in 0..3 {
+            // outward: +l where the cell is the first cell of the edge (−s, exact)
+            let (e, s) = (ll.edge[k][c], -ll.s[k][c]);
             // SAFETY: the links index edges of the mesh; `edge_lim` has one value per edge
             let [q_hf, rel] = unsafe { *at(self.edge_lim, e as usize) };
             out_f += (s * q_hf).max(0.0);
@@ -4895,19 +4875,15 @@ mod tests {
             }
         };
         let edge_lim: Vec<[f64; 2]> = (0..n_edges).map(|_| [pick(2.0), pick(2.0)]).collect();
-        let links: Vec<LimLink> = (0..n)
-            .map(|_| LimLink {
-                edges: std::array::from_fn(|_| (rnd() * n_edges as f64) as u32),
-                out_len: std::array::from_fn(|_| {
-                    let l = 0.5 + rnd();
-                    if rnd() < 0.5 {
-                        -l
-                    } else {
-                        l
-                    }
-                }),
-            })
-            .collect();
+        // only the edges and the signed lengths enter the limiter
+        let mut links = LaneLinks::default();
+        for _ in 0..n {
+            for k in 0..3 {
+                links.edge[k].push((rnd() * n_edges as f64) as u32);
+                let l = 0.5 + rnd();
+                links.s[k].push(if rnd() < 0.5 { -l } else { l });
+            }
+        }
         let hf: Vec<f64> = (0..n)
             .map(|_| {
                 let k = rnd();

@@ -512,11 +512,13 @@ pub(super) fn exchange_alpha<L: EdgeLanes>(
     let w = L::W;
     let zero = L::splat(0.0);
     let (mut out_f, mut out_r) = (zero, zero);
-    let links = &ctx.links[c..c + w];
+    let ll = ctx.links;
     for k in 0..3 {
-        let s = lanes_of::<L>(0, |j| links[j].out_len[k]);
+        // outward signed lengths −s (exact)
+        let s = L::from_slice(&ll.s[k][c..c + w]).neg();
+        let edges = &ll.edge[k][c..c + w];
         // SAFETY: the links index edges of the mesh; `edge_lim` has one value per edge
-        let op = |j: usize| unsafe { *at(ctx.edge_lim, links[j].edges[k] as usize) };
+        let op = |j: usize| unsafe { *at(ctx.edge_lim, edges[j] as usize) };
         let q_hf = lanes_of::<L>(0, |j| op(j)[0]);
         let rel = lanes_of::<L>(0, |j| op(j)[1]);
         // `x.max(0.0)`: NaN → +0 either way, a −0 term does not change a sum from +0
