@@ -212,11 +212,6 @@ impl F8 {
     pub(crate) fn new(x: [f64; 8]) -> F8 {
         F8(unsafe { _mm512_loadu_pd(x.as_ptr()) })
     }
-    /// Lanes 0–3 from `lo`, 4–7 from `hi`.
-    #[inline(always)]
-    pub(crate) fn from_halves(lo: F4, hi: F4) -> F8 {
-        F8(unsafe { _mm512_insertf64x4::<1>(_mm512_castpd256_pd512(lo.0), hi.0) })
-    }
     /// Lanes 0–3 and 4–7.
     #[inline(always)]
     pub(crate) fn halves(self) -> (F4, F4) {

@@ -25,7 +25,7 @@
 //! AVX-512 (eight lanes, then four) copies of the cell pass ([`super::UpdateCtx::run_cells`],
 //! on CPUs detected to have them).
 
-use super::edge4::{gather4, EdgeLanes, Side};
+use super::edge4::{gather4, transpose8x4, EdgeLanes, Side};
 use super::{at, Dilatancy, EdgeRec, FluidFriction, Prim, UpdateCtx, FLUX_HF};
 use crate::closures::PermeabilityLaw;
 use crate::solver::lanes::F4;
@@ -92,14 +92,32 @@ impl CellLanes for F8 {
     fn side(p: &[&Prim]) -> Side<F8> {
         <F8 as EdgeLanes>::side(p)
     }
-    /// two four-record transposes joined
+    /// four 8 × 4 transposes ([`transpose8x4`])
     #[inline(always)]
     fn records(r: &[&EdgeRec]) -> [F8; 16] {
-        let lo = gather4([r[0], r[1], r[2], r[3]]);
-        let hi = gather4([r[4], r[5], r[6], r[7]]);
+        let rows = [
+            r[0].rows(),
+            r[1].rows(),
+            r[2].rows(),
+            r[3].rows(),
+            r[4].rows(),
+            r[5].rows(),
+            r[6].rows(),
+            r[7].rows(),
+        ];
         let mut f = [F8::splat(0.0); 16];
-        for k in 0..16 {
-            f[k] = F8::from_halves(lo[k], hi[k]);
+        for g in 0..4 {
+            let t = transpose8x4([
+                &rows[0][g],
+                &rows[1][g],
+                &rows[2][g],
+                &rows[3][g],
+                &rows[4][g],
+                &rows[5][g],
+                &rows[6][g],
+                &rows[7][g],
+            ]);
+            f[4 * g..4 * g + 4].copy_from_slice(&t);
         }
         f
     }

@@ -105,7 +105,7 @@ fn rows_pair(lo: &[f64; 4], hi: &[f64; 4]) -> std::arch::x86_64::__m512d {
 /// `vshuff64x2` per field joins in order: eight shuffles for thirty-two values (two 4 × 4
 /// transposes and the join take twenty).
 #[inline(always)]
-fn transpose8x4(r: [&[f64; 4]; 8]) -> [F8; 4] {
+pub(super) fn transpose8x4(r: [&[f64; 4]; 8]) -> [F8; 4] {
     use std::arch::x86_64::*;
     let (ac, bd) = (rows_pair(r[0], r[2]), rows_pair(r[1], r[3]));
     let (eg, fh) = (rows_pair(r[4], r[6]), rows_pair(r[5], r[7]));
