@@ -63,23 +63,64 @@ impl Side<F4> {
 }
 
 impl Side<F8> {
-    /// The lanes of eight cells' records: two [`Side4::of`] joined.
+    /// The lanes of eight cells' records: three 8 × 4 transposes ([`transpose8x4`]).
     #[inline(always)]
     pub(super) fn of8(p: [&Prim; 8]) -> Side<F8> {
-        let a = Side4::of([p[0], p[1], p[2], p[3]]);
-        let b = Side4::of([p[4], p[5], p[6], p[7]]);
-        let j = F8::from_halves;
+        let rows = p.map(Prim::rows);
+        let g = |k: usize| transpose8x4(rows.map(|r| &r[k]));
+        let [g0, g1, g2] = [g(0), g(1), g(2)];
         Side {
-            hm: j(a.hm, b.hm),
-            phi: j(a.phi, b.phi),
-            hf: j(a.hf, b.hf),
-            v: [j(a.v[0], b.v[0]), j(a.v[1], b.v[1])],
-            u: [j(a.u[0], b.u[0]), j(a.u[1], b.u[1])],
-            uf: [j(a.uf[0], b.uf[0]), j(a.uf[1], b.uf[1])],
-            bed: j(a.bed, b.bed),
-            tilt: j(a.tilt, b.tilt),
-            tan_delta: j(a.tan_delta, b.tan_delta),
+            hm: g0[0],
+            phi: g0[1],
+            hf: g0[2],
+            v: [g0[3], g1[0]],
+            u: [g1[1], g1[2]],
+            uf: [g1[3], g2[0]],
+            bed: g2[1],
+            tilt: g2[2],
+            tan_delta: g2[3],
         }
+    }
+}
+
+/// Rows `lo` and `hi` (four f64 each) as the low and the high half of one AVX-512 register
+/// (one load and one `vinsertf64x4` from memory).
+#[inline(always)]
+fn rows_pair(lo: &[f64; 4], hi: &[f64; 4]) -> std::arch::x86_64::__m512d {
+    use std::arch::x86_64::*;
+    // SAFETY: AVX-512 code entered only where the CPU has AVX-512F (module doc); the loads
+    // go through references to four f64
+    unsafe {
+        _mm512_insertf64x4::<1>(
+            _mm512_castpd256_pd512(_mm256_loadu_pd(lo.as_ptr())),
+            _mm256_loadu_pd(hi.as_ptr()),
+        )
+    }
+}
+
+/// The 8 × 4 transpose in AVX-512 registers: eight rows of four f64 → four lanes of eight
+/// (lane j of field k: `r[j][k]`). Rows 0 and 2, 1 and 3, 4 and 6, 5 and 7 share a register,
+/// so that the in-lane unpacks put (a_k, b_k) and (c_k, d_k) in the 128-bit blocks that one
+/// `vshuff64x2` per field joins in order: eight shuffles for thirty-two values (two 4 × 4
+/// transposes and the join take twenty).
+#[inline(always)]
+fn transpose8x4(r: [&[f64; 4]; 8]) -> [F8; 4] {
+    use std::arch::x86_64::*;
+    let (ac, bd) = (rows_pair(r[0], r[2]), rows_pair(r[1], r[3]));
+    let (eg, fh) = (rows_pair(r[4], r[6]), rows_pair(r[5], r[7]));
+    // SAFETY: as in [`rows_pair`]
+    unsafe {
+        let t0 = _mm512_unpacklo_pd(ac, bd); // a0 b0 a2 b2 | c0 d0 c2 d2
+        let t1 = _mm512_unpackhi_pd(ac, bd); // a1 b1 a3 b3 | c1 d1 c3 d3
+        let t2 = _mm512_unpacklo_pd(eg, fh); // e0 f0 e2 f2 | g0 h0 g2 h2
+        let t3 = _mm512_unpackhi_pd(eg, fh); // e1 f1 e3 f3 | g1 h1 g3 h3
+                                             // blocks 0 and 2 of the first operand, then of the second (0x88); 1 and 3 (0xdd)
+        [
+            F8(_mm512_shuffle_f64x2::<0x88>(t0, t2)),
+            F8(_mm512_shuffle_f64x2::<0x88>(t1, t3)),
+            F8(_mm512_shuffle_f64x2::<0xdd>(t0, t2)),
+            F8(_mm512_shuffle_f64x2::<0xdd>(t1, t3)),
+        ]
     }
 }
 
