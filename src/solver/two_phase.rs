@@ -2542,6 +2542,7 @@ impl<'a> EdgeCtx<'a> {
                     (tan_delta, edge4::lanes_of::<L>(i, |e| dist[e])),
                     empty,
                     &mut out[i..i + w],
+                    &mut lim[i..i + w],
                 );
                 // [`edge_rate`] per lane; the running maximum per lane (max is exact and the
                 // rates are ≥ +0 or NaN, so the maximum over the lanes at the end is that of
@@ -2550,9 +2551,6 @@ impl<'a> EdgeCtx<'a> {
                     / edge4::lanes_of::<L>(i, |e| min_area[e]);
                 let counted = L::mask(empty).not().and(x.eq(x));
                 rate_lanes = counted.select(rate_lanes.max_num(x), rate_lanes);
-                for (l, r) in lim[i..i + w].iter_mut().zip(&out[i..i + w]) {
-                    *l = r.limiter_operands();
-                }
             }
         }
         (start, rate_lanes.max_lanes())
@@ -2819,6 +2817,7 @@ impl BoundaryCtx<'_> {
                 (tan_delta, edge4::lanes_of::<L>(e0, |e| self.dist[e])),
                 empty,
                 &mut out[i..i + w],
+                &mut lim[i..i + w],
             );
             // [`edge_rate`] per lane, the running maximum per lane (as in
             // [`EdgeCtx::run_lanes`])
@@ -2826,9 +2825,6 @@ impl BoundaryCtx<'_> {
                 / edge4::lanes_of::<L>(e0, |e| self.min_area[e]);
             let counted = L::mask(empty).not().and(x.eq(x));
             rate_lanes = counted.select(rate_lanes.max_num(x), rate_lanes);
-            for (l, r) in lim[i..i + w].iter_mut().zip(&out[i..i + w]) {
-                *l = r.limiter_operands();
-            }
         }
         (start, rate_lanes.max_lanes())
     }
@@ -4394,6 +4390,7 @@ mod tests {
                                 x.speed = f64::NAN;
                                 x.pad = f64::NAN;
                             }
+                            let mut lim8 = [[f64::NAN; 2]; 8];
                             edge4::edge_flux8(
                                 &ph,
                                 [
@@ -4409,7 +4406,7 @@ mod tests {
                                     col(&|j| pf[j].dist, &|j| fr[j].dist),
                                 ),
                                 empty8,
-                                &mut recs8,
+                                (&mut recs8, &mut lim8),
                             );
                             for j in 0..8 {
                                 let four = if j < 4 { &prec[j] } else { &recs[j - 4] };
@@ -4417,6 +4414,11 @@ mod tests {
                                     fields(&recs8[j]),
                                     fields(four),
                                     "eight lanes, lane {j}"
+                                );
+                                assert_eq!(
+                                    lim8[j].map(f64::to_bits),
+                                    four.limiter_operands().map(f64::to_bits),
+                                    "eight lanes, limiter operands of lane {j}"
                                 );
                                 compared8 += 1;
                             }

@@ -14,7 +14,8 @@
 //! copy of the edge pass ([`super::EdgeCtx`], on CPUs detected to have AVX2).
 
 use super::{
-    at, EdgeRec, LimiterCtx, Physics, Prim, PrimFields, TwoPhaseState, OCC_MATERIAL, OCC_MIXTURE,
+    at, EdgeRec, LimiterCtx, Physics, Prim, PrimFields, TwoPhaseState, FLUX_HF, OCC_MATERIAL,
+    OCC_MIXTURE,
 };
 use crate::solver::lanes::{transpose4, F4, M4};
 use crate::solver::lanes8::{Lane, LaneMask, F8, M8};
@@ -376,7 +377,9 @@ pub(super) fn edge_flux4(
     speed
 }
 
-/// [`edge_flux4`] for eight edges (AVX-512 lanes).
+/// [`edge_flux4`] for eight edges (AVX-512 lanes), the records written by 8 × 4 transposes
+/// ([`store_transposed8`]) and their limiter operands ([`EdgeRec::limiter_operands`]) to
+/// `lim` from the lanes.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub(super) fn edge_flux8(
@@ -388,21 +391,70 @@ pub(super) fn edge_flux8(
     b_r: (F8, F8),
     friction: (F8, F8),
     empty: [bool; 8],
-    out: &mut [EdgeRec; 8],
+    (out, lim): (&mut [EdgeRec; 8], &mut [[f64; 2]; 8]),
 ) -> F8 {
-    let (f, speed) = edge_fields(ph, n, l, b_l, r, b_r, friction);
+    let (mut f, speed) = edge_fields(ph, n, l, b_l, r, b_r, friction);
     let filled = LaneMask::not(M8::from_bools(empty));
-    let mut lo = [F4::splat(0.0); 16];
-    let mut hi = [F4::splat(0.0); 16];
-    for k in 0..16 {
-        let (a, b) = filled.or_zero(f[k]).halves();
-        lo[k] = a;
-        hi[k] = b;
+    for x in f.iter_mut() {
+        *x = filled.or_zero(*x);
     }
-    let (o0, o1) = out.split_at_mut(4);
-    store_records4(&lo, o0.try_into().expect("four records"));
-    store_records4(&hi, o1.try_into().expect("four records"));
+    let [r0, r1, r2, r3, r4, r5, r6, r7] = out;
+    let mut rows = [r0, r1, r2, r3, r4, r5, r6, r7].map(EdgeRec::rows_mut);
+    for g in 0..4 {
+        store_transposed8(
+            [f[4 * g], f[4 * g + 1], f[4 * g + 2], f[4 * g + 3]],
+            &mut rows,
+            g,
+        );
+    }
+    store_pairs8(f[FLUX_HF], f[9], lim);
     speed
+}
+
+/// Lane j of `x` and of `y` → `out[j]` (the limiter operands of eight records).
+#[inline(always)]
+fn store_pairs8(x: F8, y: F8, out: &mut [[f64; 2]; 8]) {
+    use std::arch::x86_64::*;
+    // SAFETY: AVX-512 code entered only where the CPU has AVX-512F (module doc); the stores
+    // go through a reference to sixteen f64
+    unsafe {
+        let lo = _mm512_unpacklo_pd(x.0, y.0); // x0 y0 x2 y2 | x4 y4 x6 y6
+        let hi = _mm512_unpackhi_pd(x.0, y.0); // x1 y1 x3 y3 | x5 y5 x7 y7
+        let first = _mm512_set_epi64(11, 10, 3, 2, 9, 8, 1, 0);
+        let second = _mm512_set_epi64(15, 14, 7, 6, 13, 12, 5, 4);
+        let p = out.as_mut_ptr() as *mut f64;
+        _mm512_storeu_pd(p, _mm512_permutex2var_pd(lo, first, hi));
+        _mm512_storeu_pd(p.add(8), _mm512_permutex2var_pd(lo, second, hi));
+    }
+}
+
+/// The inverse of [`transpose8x4`]: lanes of four fields (lane j: record j) → row `g` (those
+/// four fields) of eight records; the records j and j + 4 leave one register as its halves.
+#[inline(always)]
+fn store_transposed8(cols: [F8; 4], rows: &mut [&mut [[f64; 4]; 4]; 8], g: usize) {
+    use std::arch::x86_64::*;
+    // SAFETY: as in [`store_pairs8`]; the stores go through references to four f64
+    unsafe {
+        let [F8(a), F8(b), F8(c), F8(d)] = cols;
+        let t0 = _mm512_unpacklo_pd(a, b); // a0 b0 a2 b2 | a4 b4 a6 b6
+        let t1 = _mm512_unpackhi_pd(a, b); // a1 b1 a3 b3 | a5 b5 a7 b7
+        let t2 = _mm512_unpacklo_pd(c, d); // c0 d0 c2 d2 | c4 d4 c6 d6
+        let t3 = _mm512_unpackhi_pd(c, d); // c1 d1 c3 d3 | c5 d5 c7 d7
+                                           // blocks 0, 0', 2, 2' (records 0 | 4 from t0, t2) and 1, 1', 3, 3' (2 | 6)
+        let even = _mm512_set_epi64(13, 12, 5, 4, 9, 8, 1, 0);
+        let odd = _mm512_set_epi64(15, 14, 7, 6, 11, 10, 3, 2);
+        let w = [
+            _mm512_permutex2var_pd(t0, even, t2), // records 0 | 4
+            _mm512_permutex2var_pd(t1, even, t3), // 1 | 5
+            _mm512_permutex2var_pd(t0, odd, t2),  // 2 | 6
+            _mm512_permutex2var_pd(t1, odd, t3),  // 3 | 7
+        ];
+        for (j, w) in w.into_iter().enumerate() {
+            let (lo, hi) = F8(w).halves();
+            _mm256_storeu_pd(rows[j][g].as_mut_ptr(), lo.0);
+            _mm256_storeu_pd(rows[j + 4][g].as_mut_ptr(), hi.0);
+        }
+    }
 }
 
 /// A lane width of the interior edge pass ([`F4`]: four edges per group, [`F8`]: eight,
@@ -416,8 +468,9 @@ pub(super) trait EdgeLanes: Lane {
     fn mask(b: &[bool]) -> Self::M;
     /// the records of `W` cells as lanes
     fn side(p: &[&Prim]) -> Side<Self>;
-    /// [`edge_flux4`] / [`edge_flux8`]: the records of `W` edges written to `out`, their wave
-    /// speeds returned
+    /// [`edge_flux4`] / [`edge_flux8`]: the records of `W` edges written to `out` and their
+    /// limiter operands to `lim`, their wave speeds returned
+    #[allow(clippy::too_many_arguments)]
     fn flux(
         ph: &Physics,
         n: [Self; 2],
@@ -426,6 +479,7 @@ pub(super) trait EdgeLanes: Lane {
         friction: (Self, Self),
         empty: &[bool],
         out: &mut [EdgeRec],
+        lim: &mut [[f64; 2]],
     ) -> Self;
     /// the largest lane by `f64::max` from +0, lane by lane (as the scalar loop)
     fn max_lanes(self) -> f64;
@@ -456,8 +510,9 @@ impl EdgeLanes for F4 {
         friction: (F4, F4),
         empty: &[bool],
         out: &mut [EdgeRec],
+        lim: &mut [[f64; 2]],
     ) -> F4 {
-        edge_flux4(
+        let speed = edge_flux4(
             ph,
             n,
             l.0,
@@ -467,7 +522,11 @@ impl EdgeLanes for F4 {
             friction,
             empty.try_into().expect("four conditions"),
             out.try_into().expect("four records"),
-        )
+        );
+        for (l, r) in lim.iter_mut().zip(out.iter()) {
+            *l = r.limiter_operands();
+        }
+        speed
     }
     #[inline(always)]
     fn max_lanes(self) -> f64 {
@@ -503,6 +562,7 @@ impl EdgeLanes for F8 {
         friction: (F8, F8),
         empty: &[bool],
         out: &mut [EdgeRec],
+        lim: &mut [[f64; 2]],
     ) -> F8 {
         edge_flux8(
             ph,
@@ -513,7 +573,10 @@ impl EdgeLanes for F8 {
             r.1,
             friction,
             empty.try_into().expect("eight conditions"),
-            out.try_into().expect("eight records"),
+            (
+                out.try_into().expect("eight records"),
+                lim.try_into().expect("eight limiter operands"),
+            ),
         )
     }
     #[inline(always)]
