@@ -202,10 +202,12 @@ fn to_world<L: Lane>(mn: L, mt: L, n: [L; 2]) -> [L; 2] {
 /// The sixteen record fields ([`EdgeRec::rows`] order) of [`super::edge_flux`] (general
 /// path) per lane, for edges with normals `n`, sides `l`, `r`, beds `b*` and tilts `t*`,
 /// Coulomb data `tan_delta`, `dist`, and the wave speeds of the records. Generic over the lane
-/// width ([`Lane`]): every lane performs exactly the scalar operations.
+/// width ([`Lane`]): every lane performs exactly the scalar operations. `FLUID`:
+/// [`Physics::has_fluid`] (a constant, so that each copy is straight-line code: the callers
+/// branch once, outside the kernel).
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
-fn edge_fields<L: Lane>(
+fn edge_fields<L: Lane, const FLUID: bool>(
     ph: &Physics,
     n: [L; 2],
     l: &Side<L>,
@@ -257,7 +259,7 @@ fn edge_fields<L: Lane>(
     let (x, y) = column_wave_speeds4(hcl0, hcr0, cel_l, cel_r, vl.0, vr.0);
     sl = mixture.select(sl.min_num(x), sl);
     sr = mixture.select(sr.max_num(y), sr);
-    if ph.has_fluid {
+    if FLUID {
         let (x, y) = column_wave_speeds4(hcl0, hcr0, cel_l, cel_r, ul.0, ur.0);
         sl = mixture.select(sl.min_num(x), sl);
         sr = mixture.select(sr.max_num(y), sr);
@@ -317,7 +319,7 @@ fn edge_fields<L: Lane>(
             rest.select(rest_l - ps, corr_sol[0]),
             rest.select(rest_r - ps, corr_sol[1]),
         ];
-        if ph.has_fluid {
+        if FLUID {
             let fu = layer_flux4(sl, sr, inv, hml, hmr, ul, ur, held);
             let phi_u = fu[0].ge(zero).select(l.phi, r.phi);
             let w = one - phi_u;
@@ -367,7 +369,11 @@ pub(super) fn edge_flux4(
     empty: [bool; 4],
     out: &mut [EdgeRec; 4],
 ) -> F4 {
-    let (mut f, speed) = edge_fields(ph, n, l, b_l, r, b_r, friction);
+    let (mut f, speed) = if ph.has_fluid {
+        edge_fields::<_, true>(ph, n, l, b_l, r, b_r, friction)
+    } else {
+        edge_fields::<_, false>(ph, n, l, b_l, r, b_r, friction)
+    };
     // empty lanes are +0 everywhere, as `EdgeRec::default()`
     let filled = M4::from_bools(empty).not();
     for x in f.iter_mut() {
@@ -393,7 +399,11 @@ pub(super) fn edge_flux8(
     empty: [bool; 8],
     (out, lim): (&mut [EdgeRec; 8], &mut [[f64; 2]; 8]),
 ) -> F8 {
-    let (mut f, speed) = edge_fields(ph, n, l, b_l, r, b_r, friction);
+    let (mut f, speed) = if ph.has_fluid {
+        edge_fields::<_, true>(ph, n, l, b_l, r, b_r, friction)
+    } else {
+        edge_fields::<_, false>(ph, n, l, b_l, r, b_r, friction)
+    };
     let filled = LaneMask::not(M8::from_bools(empty));
     for x in f.iter_mut() {
         *x = filled.or_zero(*x);
