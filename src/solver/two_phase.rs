@@ -2499,16 +2499,17 @@ impl<'a> EdgeCtx<'a> {
                 let i = start;
                 start += w;
                 let mut ab = [[0usize; 2]; 8];
-                let mut empty = [false; 8];
+                // bit j: edge i + j has no material on either side
+                let mut empty = 0u8;
                 for j in 0..w {
                     let [a, b] = edges[i + j];
                     ab[j] = [a as usize, b as usize];
                     // SAFETY: interior edges join two cells of the mesh, and every per-cell
                     // array has one value per cell ([`TwoPhaseSolver::check_lengths`])
-                    empty[j] = unsafe { at(occ, ab[j][0]) | at(occ, ab[j][1]) } == 0;
+                    let occupied = unsafe { at(occ, ab[j][0]) | at(occ, ab[j][1]) };
+                    empty |= ((occupied == 0) as u8) << j;
                 }
-                let empty = &empty[..w];
-                if empty.iter().all(|&e| e) {
+                if u32::from(empty) == (1 << w) - 1 {
                     for rec in &mut out[i..i + w] {
                         *rec = EdgeRec::default();
                     }
@@ -2530,10 +2531,7 @@ impl<'a> EdgeCtx<'a> {
                 } else {
                     L::splat(0.0)
                 };
-                let normal = [
-                    edge4::lanes_of::<L>(i, |e| normals[e][0]),
-                    edge4::lanes_of::<L>(i, |e| normals[e][1]),
-                ];
+                let normal = L::normals(&normals[i..i + w]);
                 let speed = L::flux(
                     &ph,
                     normal,
@@ -2549,7 +2547,7 @@ impl<'a> EdgeCtx<'a> {
                 // the scalar loop)
                 let x = L::splat(3.0) * (edge4::lanes_of::<L>(i, |e| lengths[e]) * speed)
                     / edge4::lanes_of::<L>(i, |e| min_area[e]);
-                let counted = L::mask(empty).not().and(x.eq(x));
+                let counted = L::mask_bits(empty).not().and(x.eq(x));
                 rate_lanes = counted.select(rate_lanes.max_num(x), rate_lanes);
             }
         }
@@ -2786,13 +2784,13 @@ impl BoundaryCtx<'_> {
             start += w;
             let mut cells = [0usize; 8];
             let mut inside = [&self.prim[0]; 8];
-            let mut empty = [false; 8];
+            // bit j: boundary edge i + j has no material inside
+            let mut empty = 0u8;
             for j in 0..w {
                 (cells[j], inside[j]) = self.inside(ni + i + j);
-                empty[j] = inside[j].is_empty();
+                empty |= (inside[j].is_empty() as u8) << j;
             }
-            let empty = &empty[..w];
-            if empty.iter().all(|&x| x) {
+            if u32::from(empty) == (1 << w) - 1 {
                 out[i..i + w].fill(EdgeRec::default());
                 lim[i..i + w].fill([0.0; 2]);
                 continue;
@@ -2823,7 +2821,7 @@ impl BoundaryCtx<'_> {
             // [`EdgeCtx::run_lanes`])
             let x = L::splat(3.0) * (edge4::lanes_of::<L>(e0, |e| m.edge_length[e]) * speed)
                 / edge4::lanes_of::<L>(e0, |e| self.min_area[e]);
-            let counted = L::mask(empty).not().and(x.eq(x));
+            let counted = L::mask_bits(empty).not().and(x.eq(x));
             rate_lanes = counted.select(rate_lanes.max_num(x), rate_lanes);
         }
         (start, rate_lanes.max_lanes())
@@ -4405,7 +4403,7 @@ mod tests {
                                     col(&|j| pf[j].tan_delta, &|j| fr[j].tan_delta),
                                     col(&|j| pf[j].dist, &|j| fr[j].dist),
                                 ),
-                                empty8,
+                                crate::solver::lanes8::M8::from_bools(empty8).0,
                                 (&mut recs8, &mut lim8),
                             );
                             for j in 0..8 {

@@ -383,9 +383,9 @@ pub(super) fn edge_flux4(
     speed
 }
 
-/// [`edge_flux4`] for eight edges (AVX-512 lanes), the records written by 8 × 4 transposes
-/// ([`store_transposed8`]) and their limiter operands ([`EdgeRec::limiter_operands`]) to
-/// `lim` from the lanes.
+/// [`edge_flux4`] for eight edges (AVX-512 lanes; bit j of `empty`: edge j is empty), the
+/// records written by 8 × 4 transposes ([`store_transposed8`]) and their limiter operands
+/// ([`EdgeRec::limiter_operands`]) to `lim` from the lanes.
 #[inline(always)]
 #[allow(clippy::too_many_arguments)]
 pub(super) fn edge_flux8(
@@ -396,7 +396,7 @@ pub(super) fn edge_flux8(
     r: &Side<F8>,
     b_r: (F8, F8),
     friction: (F8, F8),
-    empty: [bool; 8],
+    empty: u8,
     (out, lim): (&mut [EdgeRec; 8], &mut [[f64; 2]; 8]),
 ) -> F8 {
     let (mut f, speed) = if ph.has_fluid {
@@ -404,7 +404,7 @@ pub(super) fn edge_flux8(
     } else {
         edge_fields::<_, false>(ph, n, l, b_l, r, b_r, friction)
     };
-    let filled = LaneMask::not(M8::from_bools(empty));
+    let filled = LaneMask::not(M8(empty));
     for x in f.iter_mut() {
         *x = filled.or_zero(*x);
     }
@@ -476,10 +476,15 @@ pub(super) trait EdgeLanes: Lane {
     fn from_slice(x: &[f64]) -> Self;
     /// the lane conditions `b[0..W]`
     fn mask(b: &[bool]) -> Self::M;
+    /// the lane conditions of bits 0..W (bit j: lane j)
+    fn mask_bits(bits: u8) -> Self::M;
+    /// the lanes of the normals `n[0..W]` (x, then y)
+    fn normals(n: &[[f64; 2]]) -> [Self; 2];
     /// the records of `W` cells as lanes
     fn side(p: &[&Prim]) -> Side<Self>;
-    /// [`edge_flux4`] / [`edge_flux8`]: the records of `W` edges written to `out` and their
-    /// limiter operands to `lim`, their wave speeds returned
+    /// [`edge_flux4`] / [`edge_flux8`]: the records of `W` edges (bit j of `empty`: edge j is
+    /// empty) written to `out` and their limiter operands to `lim`, their wave speeds
+    /// returned
     #[allow(clippy::too_many_arguments)]
     fn flux(
         ph: &Physics,
@@ -487,7 +492,7 @@ pub(super) trait EdgeLanes: Lane {
         l: (&Side<Self>, (Self, Self)),
         r: (&Side<Self>, (Self, Self)),
         friction: (Self, Self),
-        empty: &[bool],
+        empty: u8,
         out: &mut [EdgeRec],
         lim: &mut [[f64; 2]],
     ) -> Self;
@@ -508,6 +513,18 @@ impl EdgeLanes for F4 {
         M4::from_bools(b.try_into().expect("four conditions"))
     }
     #[inline(always)]
+    fn mask_bits(bits: u8) -> M4 {
+        M4::from_bools(std::array::from_fn(|j| bits >> j & 1 != 0))
+    }
+    #[inline(always)]
+    fn normals(n: &[[f64; 2]]) -> [F4; 2] {
+        let n: &[[f64; 2]; 4] = n.try_into().expect("four normals");
+        [
+            F4::new([n[0][0], n[1][0], n[2][0], n[3][0]]),
+            F4::new([n[0][1], n[1][1], n[2][1], n[3][1]]),
+        ]
+    }
+    #[inline(always)]
     fn side(p: &[&Prim]) -> Side4 {
         Side4::of([p[0], p[1], p[2], p[3]])
     }
@@ -518,7 +535,7 @@ impl EdgeLanes for F4 {
         l: (&Side4, (F4, F4)),
         r: (&Side4, (F4, F4)),
         friction: (F4, F4),
-        empty: &[bool],
+        empty: u8,
         out: &mut [EdgeRec],
         lim: &mut [[f64; 2]],
     ) -> F4 {
@@ -530,7 +547,7 @@ impl EdgeLanes for F4 {
             r.0,
             r.1,
             friction,
-            empty.try_into().expect("four conditions"),
+            std::array::from_fn(|j| empty >> j & 1 != 0),
             out.try_into().expect("four records"),
         );
         for (l, r) in lim.iter_mut().zip(out.iter()) {
@@ -560,6 +577,34 @@ impl EdgeLanes for F8 {
         M8::from_bools(b.try_into().expect("eight conditions"))
     }
     #[inline(always)]
+    fn mask_bits(bits: u8) -> M8 {
+        M8(bits)
+    }
+    /// Two loads of eight interleaved (x, y) pairs and two `vpermt2pd`.
+    #[inline(always)]
+    fn normals(n: &[[f64; 2]]) -> [F8; 2] {
+        use std::arch::x86_64::*;
+        let n: &[[f64; 2]; 8] = n.try_into().expect("eight normals");
+        // SAFETY: AVX-512 code entered only where the CPU has AVX-512F (module doc); the
+        // loads read the sixteen f64 of `n`
+        unsafe {
+            let p = n.as_ptr() as *const f64;
+            let (lo, hi) = (_mm512_loadu_pd(p), _mm512_loadu_pd(p.add(8)));
+            [
+                F8(_mm512_permutex2var_pd(
+                    lo,
+                    _mm512_set_epi64(14, 12, 10, 8, 6, 4, 2, 0),
+                    hi,
+                )),
+                F8(_mm512_permutex2var_pd(
+                    lo,
+                    _mm512_set_epi64(15, 13, 11, 9, 7, 5, 3, 1),
+                    hi,
+                )),
+            ]
+        }
+    }
+    #[inline(always)]
     fn side(p: &[&Prim]) -> Side<F8> {
         Side::of8([p[0], p[1], p[2], p[3], p[4], p[5], p[6], p[7]])
     }
@@ -570,7 +615,7 @@ impl EdgeLanes for F8 {
         l: (&Side<F8>, (F8, F8)),
         r: (&Side<F8>, (F8, F8)),
         friction: (F8, F8),
-        empty: &[bool],
+        empty: u8,
         out: &mut [EdgeRec],
         lim: &mut [[f64; 2]],
     ) -> F8 {
@@ -582,7 +627,7 @@ impl EdgeLanes for F8 {
             r.0,
             r.1,
             friction,
-            empty.try_into().expect("eight conditions"),
+            empty,
             (
                 out.try_into().expect("eight records"),
                 lim.try_into().expect("eight limiter operands"),
