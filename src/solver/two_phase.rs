@@ -2498,6 +2498,20 @@ impl<'a> EdgeCtx<'a> {
             while start + w <= out.len() {
                 let i = start;
                 start += w;
+                // the cells of the group after next into the cache (both lines of each record)
+                if let Some(ahead) = edges.get(i + 2 * w..i + 3 * w) {
+                    for &[a, b] in ahead {
+                        for c in [a, b] {
+                            let p = prim.as_ptr().wrapping_add(c as usize) as *const i8;
+                            // SAFETY: a prefetch does not access memory (nor fault)
+                            unsafe {
+                                use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+                                _mm_prefetch::<_MM_HINT_T0>(p);
+                                _mm_prefetch::<_MM_HINT_T0>(p.wrapping_add(95));
+                            }
+                        }
+                    }
+                }
                 let mut ab = [[0usize; 2]; 8];
                 // bit j: edge i + j has no material on either side
                 let mut empty = 0u8;
