@@ -4017,6 +4017,27 @@ mod tests {
         }
     }
 
+    /// A random value of one of four kinds for the lane tests: +0 below `p[0]`, −0 below
+    /// `p[1]`, a value below 10⁻⁷ below `p[2]`, else `scale` times U(0, 1); negated with
+    /// probability ½ where `neg`.
+    fn pick_kind(rnd: &impl Fn() -> f64, p: [f64; 3], scale: f64, neg: bool) -> f64 {
+        let k = rnd();
+        let x = if k < p[0] {
+            0.0
+        } else if k < p[1] {
+            -0.0
+        } else if k < p[2] {
+            1e-7 * rnd()
+        } else {
+            scale * rnd()
+        };
+        if neg && rnd() < 0.5 {
+            -x
+        } else {
+            x
+        }
+    }
+
     /// Every conserved value, diagnostic and counter of a solver, as bits.
     fn bits(s: &TwoPhaseSolver) -> Vec<u64> {
         let st = &s.state;
@@ -4314,23 +4335,7 @@ mod tests {
         }
         let rnd = uniform(0x1234_5678_9abc_def1_u64);
         // a value of one of a few kinds: exact zero, −0, small, order one
-        let pick = |scale: f64, neg: bool| -> f64 {
-            let k = rnd();
-            let x = if k < 0.2 {
-                0.0
-            } else if k < 0.25 {
-                -0.0
-            } else if k < 0.4 {
-                1e-7 * rnd()
-            } else {
-                scale * rnd()
-            };
-            if neg && rnd() < 0.5 {
-                -x
-            } else {
-                x
-            }
-        };
+        let pick = |scale: f64, neg: bool| pick_kind(&rnd, [0.2, 0.25, 0.4], scale, neg);
         let fields = |r: &EdgeRec| -> Vec<u64> {
             let mut v: Vec<u64> = r.q.iter().map(|x| x.to_bits()).collect();
             v.extend(
@@ -4572,23 +4577,7 @@ mod tests {
         }
         let rnd = uniform(0x0bad_5eed_1234_5679_u64);
         // a value of one of a few kinds: exact zero, −0, below the dry depth, order `scale`
-        let pick = |scale: f64, neg: bool| -> f64 {
-            let k = rnd();
-            let x = if k < 0.1 {
-                0.0
-            } else if k < 0.12 {
-                -0.0
-            } else if k < 0.2 {
-                1e-7 * rnd()
-            } else {
-                scale * rnd()
-            };
-            if neg && rnd() < 0.5 {
-                -x
-            } else {
-                x
-            }
-        };
+        let pick = |scale: f64, neg: bool| pick_kind(&rnd, [0.1, 0.12, 0.2], scale, neg);
         let mesh = dam_break_mesh(1500);
         let n = mesh.n_cells();
         let diag_bits = |d: &CellDiag| -> Vec<u64> {
@@ -4986,23 +4975,7 @@ mod tests {
         let nb = mesh.n_edges() - ni;
         let tags = mesh.boundary_tags.len();
         let rnd = uniform(0x0b0d_a4e5_11fe_0003_u64);
-        let pick = |scale: f64, neg: bool| -> f64 {
-            let k = rnd();
-            let x = if k < 0.2 {
-                0.0
-            } else if k < 0.25 {
-                -0.0
-            } else if k < 0.4 {
-                1e-7 * rnd()
-            } else {
-                scale * rnd()
-            };
-            if neg && rnd() < 0.5 {
-                -x
-            } else {
-                x
-            }
-        };
+        let pick = |scale: f64, neg: bool| pick_kind(&rnd, [0.2, 0.25, 0.4], scale, neg);
         let tilt: Vec<f64> = (0..n).map(|_| 0.05 * (rnd() - 0.5)).collect();
         let tan_d: Vec<f64> = (0..n).map(|_| pick(0.4, true)).collect();
         let min_area: Vec<f64> = (0..mesh.n_edges()).map(|_| 0.5 + rnd()).collect();

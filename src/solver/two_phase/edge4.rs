@@ -49,7 +49,16 @@ impl Side<F4> {
         let g0 = transpose4([&a[0], &b[0], &c[0], &d[0]]);
         let g1 = transpose4([&a[1], &b[1], &c[1], &d[1]]);
         let g2 = transpose4([&a[2], &b[2], &c[2], &d[2]]);
-        Side4 {
+        Side::from_fields([g0, g1, g2])
+    }
+}
+
+impl<L: Copy> Side<L> {
+    /// The side from the lanes of the twelve fields of [`Prim`] in declaration order (three
+    /// groups of four, as [`Prim::rows`]).
+    #[inline(always)]
+    fn from_fields([g0, g1, g2]: [[L; 4]; 3]) -> Side<L> {
+        Side {
             hm: g0[0],
             phi: g0[1],
             hf: g0[2],
@@ -69,18 +78,7 @@ impl Side<F8> {
     pub(super) fn of8(p: [&Prim; 8]) -> Side<F8> {
         let rows = p.map(Prim::rows);
         let g = |k: usize| transpose8x4(rows.map(|r| &r[k]));
-        let [g0, g1, g2] = [g(0), g(1), g(2)];
-        Side {
-            hm: g0[0],
-            phi: g0[1],
-            hf: g0[2],
-            v: [g0[3], g1[0]],
-            u: [g1[1], g1[2]],
-            uf: [g1[3], g2[0]],
-            bed: g2[1],
-            tilt: g2[2],
-            tan_delta: g2[3],
-        }
+        Side::from_fields([g(0), g(1), g(2)])
     }
 }
 
