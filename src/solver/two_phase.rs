@@ -3066,6 +3066,10 @@ struct CellsOut<'s> {
     raw: &'s mut [[f64; 3]],
 }
 
+/// How far ahead of the cell update [`UpdateCtx::prefetch_cells`] reaches (cells; four
+/// groups of eight: 16 to 128 measured the same).
+const PREFETCH_CELLS: usize = 32;
+
 /// Read-only context of the per-cell update.
 struct UpdateCtx<'a> {
     m: &'a Mesh,
@@ -3249,6 +3253,7 @@ impl UpdateCtx<'_> {
             let mixture = |i: usize, w: usize| near[i..i + w].iter().all(|&x| x & OCC_MIXTURE != 0);
             while start + 4 <= n {
                 let i = start;
+                self.prefetch_cells(&out, i + PREFETCH_CELLS);
                 if W == 8 && i + 8 <= n && mixture(i, 8) {
                     start += 8;
                     // SAFETY: cells base + i .. base + i + 8 exist (i + 8 <= n), the arrays
@@ -3275,6 +3280,72 @@ impl UpdateCtx<'_> {
             flags |= self.put_scalar(&mut out, i);
         }
         flags
+    }
+
+    /// Prefetch what the lane update of the eight cells `out.base + i ..` reads: the three
+    /// edge records of each cell (two lines each), one line of each of its input streams
+    /// (the links slot by slot, the start-of-step state, the per-cell operands: eight values
+    /// per line) and the cells' primitive records. The cell update reads about thirty
+    /// streams (and writes seventeen), more than the hardware prefetchers follow: without
+    /// this, on a meshes larger than the last-level cache, every group waited for its lines
+    /// (Zen 5, one thread: 155 → 70–85 ns per cell at 50k cells; see docs/performance.md).
+    /// Prefetching the output lines for writing gave nothing measurable. No-op past the end.
+    #[inline(always)]
+    fn prefetch_cells(&self, out: &CellsOut<'_>, i: usize) {
+        #[cfg(target_arch = "x86_64")]
+        {
+            use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+            if i + 8 > out.shear.len() {
+                return;
+            }
+            let c = out.base + i;
+            // SAFETY: a prefetch does not access memory (nor fault); the addresses are
+            // computed with wrapping arithmetic only
+            let read = |p: *const f64| unsafe { _mm_prefetch::<_MM_HINT_T0>(p as *const i8) };
+            let ll = &self.lane_links;
+            for k in 0..3 {
+                for &e in &ll.edge[k][c..c + 8] {
+                    let p = self.edge.as_ptr().wrapping_add(e as usize) as *const f64;
+                    read(p);
+                    read(p.wrapping_add(8));
+                }
+                read(ll.edge[k].as_ptr().wrapping_add(c) as *const f64);
+                read(ll.nb[k].as_ptr().wrapping_add(c) as *const f64);
+                read(ll.s[k].as_ptr().wrapping_add(c));
+                read(ll.n[k][0].as_ptr().wrapping_add(c));
+                read(ll.n[k][1].as_ptr().wrapping_add(c));
+                read(ll.boundary[k].as_ptr().wrapping_add(c));
+            }
+            let q = &self.q0;
+            let streams = [
+                &q.sol[..],
+                &q.mw,
+                &q.hf,
+                &q.sv[0],
+                &q.sv[1],
+                &q.wu[0],
+                &q.wu[1],
+                &q.fu[0],
+                &q.fu[1],
+                self.alpha,
+                self.pe_hm,
+                self.pe_bed,
+                self.inv_area,
+                &self.statics.tan_delta,
+                &self.statics.permeability_factor,
+            ];
+            for x in streams {
+                read(x.as_ptr().wrapping_add(c));
+            }
+            // twelve lines of primitive records, two of bed gradients
+            let p = self.prim.as_ptr().wrapping_add(c) as *const f64;
+            for l in 0..12 {
+                read(p.wrapping_add(8 * l));
+            }
+            let g = self.grad_b.as_ptr().wrapping_add(c) as *const f64;
+            read(g);
+            read(g.wrapping_add(8));
+        }
     }
 
     /// The scalar update of cell `out.base + i` ([`Self::finished_generic`]) into `out`;
