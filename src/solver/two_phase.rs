@@ -2589,6 +2589,25 @@ impl<'a> EdgeCtx<'a> {
             while start + w <= out.len() {
                 let i = start;
                 start += w;
+                // the per-edge streams four groups ahead (more streams than the hardware
+                // prefetchers follow; measured on a Zen 5 at 50k cells: lengths and areas
+                // missed), one line each per eight edges
+                if i + 4 * w + 8 <= edges.len() {
+                    let j = i + 4 * w;
+                    let read = |p: *const f64| {
+                        // SAFETY: a prefetch does not access memory (nor fault)
+                        unsafe {
+                            use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
+                            _mm_prefetch::<_MM_HINT_T0>(p as *const i8);
+                        }
+                    };
+                    read(edges[j..].as_ptr() as *const f64);
+                    read(normals[j..].as_ptr() as *const f64);
+                    read(normals[j + 4..].as_ptr() as *const f64);
+                    read(lengths[j..].as_ptr());
+                    read(min_area[j..].as_ptr());
+                    read(dist[j..].as_ptr());
+                }
                 // the cells of the group after next into the cache (both lines of each record)
                 if let Some(ahead) = edges.get(i + 2 * w..i + 3 * w) {
                     for &[a, b] in ahead {
