@@ -3085,9 +3085,14 @@ struct CellsOut<'s> {
     raw: &'s mut [[f64; 3]],
 }
 
-/// How far ahead of the cell update [`UpdateCtx::prefetch_cells`] reaches (cells; four
-/// groups of eight: 16 to 128 measured the same).
-const PREFETCH_CELLS: usize = 32;
+/// How far ahead of the cell update [`UpdateCtx::prefetch_cells`] fetches the edge records
+/// (cells: four groups of eight).
+const PREFETCH_RECORDS: usize = 32;
+/// How far ahead [`UpdateCtx::prefetch_cells`] fetches the input streams (twice the record
+/// distance: the record prefetch reads the edge indices fetched here).
+const PREFETCH_STREAMS: usize = 64;
+/// How far ahead [`UpdateCtx::prefetch_cells`] fetches the output lines for writing.
+const PREFETCH_OUTPUTS: usize = 32;
 
 /// Read-only context of the per-cell update.
 struct UpdateCtx<'a> {
@@ -3272,7 +3277,7 @@ impl UpdateCtx<'_> {
             let mixture = |i: usize, w: usize| near[i..i + w].iter().all(|&x| x & OCC_MIXTURE != 0);
             while start + 4 <= n {
                 let i = start;
-                self.prefetch_cells(&out, i + PREFETCH_CELLS);
+                self.prefetch_cells(&out, i);
                 if W == 8 && i + 8 <= n && mixture(i, 8) {
                     start += 8;
                     // SAFETY: cells base + i .. base + i + 8 exist (i + 8 <= n), the arrays
@@ -3301,33 +3306,41 @@ impl UpdateCtx<'_> {
         flags
     }
 
-    /// Prefetch what the lane update of the eight cells `out.base + i ..` reads: the three
-    /// edge records of each cell (two lines each), one line of each of its input streams
-    /// (the links slot by slot, the start-of-step state, the per-cell operands: eight values
-    /// per line) and the cells' primitive records. The cell update reads about thirty
-    /// streams (and writes seventeen), more than the hardware prefetchers follow: without
-    /// this, on a meshes larger than the last-level cache, every group waited for its lines
-    /// (Zen 5, one thread: 155 → 70–85 ns per cell at 50k cells; see docs/performance.md).
-    /// Prefetching the output lines for writing gave nothing measurable. No-op past the end.
+    /// Prefetch for the lane update of the cells from `out.base + i` on: the three edge
+    /// records of each of eight cells [`PREFETCH_RECORDS`] ahead (two lines each), one line of
+    /// each input stream [`PREFETCH_STREAMS`] ahead (the links slot by slot, among them the
+    /// edge indices that the record prefetch reads later, the start-of-step state, the
+    /// per-cell operands; eight values per line) with the cells' primitive records and bed
+    /// gradients, and, for writing, one line of each output stream [`PREFETCH_OUTPUTS`] ahead.
+    /// The cell update reads about thirty streams and writes seventeen, more than the hardware
+    /// prefetchers follow: on meshes larger than the last-level cache every group waited for
+    /// its lines, and the stores of the outputs filled the store buffer (Zen 5, one thread, 50k
+    /// cells: 110 → about 40–50 ns per cell at the quietest step; docs/performance.md §7).
+    /// No-op past the end.
     #[inline(always)]
     fn prefetch_cells(&self, out: &CellsOut<'_>, i: usize) {
         #[cfg(target_arch = "x86_64")]
         {
-            use std::arch::x86_64::{_mm_prefetch, _MM_HINT_T0};
-            if i + 8 > out.shear.len() {
-                return;
-            }
-            let c = out.base + i;
+            use std::arch::x86_64::{_mm_prefetch, _MM_HINT_ET0, _MM_HINT_T0};
             // SAFETY: a prefetch does not access memory (nor fault); the addresses are
             // computed with wrapping arithmetic only
             let read = |p: *const f64| unsafe { _mm_prefetch::<_MM_HINT_T0>(p as *const i8) };
             let ll = &self.lane_links;
-            for k in 0..3 {
-                for &e in &ll.edge[k][c..c + 8] {
-                    let p = self.edge.as_ptr().wrapping_add(e as usize) as *const f64;
-                    read(p);
-                    read(p.wrapping_add(8));
+            if i + PREFETCH_RECORDS + 8 <= out.shear.len() {
+                let c = out.base + i + PREFETCH_RECORDS;
+                for k in 0..3 {
+                    for &e in &ll.edge[k][c..c + 8] {
+                        let p = self.edge.as_ptr().wrapping_add(e as usize) as *const f64;
+                        read(p);
+                        read(p.wrapping_add(8));
+                    }
                 }
+            }
+            if i + PREFETCH_STREAMS + 8 > out.shear.len() {
+                return;
+            }
+            let c = out.base + i + PREFETCH_STREAMS;
+            for k in 0..3 {
                 read(ll.edge[k].as_ptr().wrapping_add(c) as *const f64);
                 read(ll.nb[k].as_ptr().wrapping_add(c) as *const f64);
                 read(ll.s[k].as_ptr().wrapping_add(c));
@@ -3364,6 +3377,19 @@ impl UpdateCtx<'_> {
             let g = self.grad_b.as_ptr().wrapping_add(c) as *const f64;
             read(g);
             read(g.wrapping_add(8));
+            let j = i + PREFETCH_OUTPUTS;
+            let write = |p: *const f64| {
+                // SAFETY: as `read`
+                unsafe { _mm_prefetch::<_MM_HINT_ET0>(p as *const i8) }
+            };
+            for x in out
+                .x
+                .iter()
+                .chain(&out.diag)
+                .chain([&out.pe_bed, &out.shear])
+            {
+                write(x.as_ptr().wrapping_add(j));
+            }
         }
     }
 
