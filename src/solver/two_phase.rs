@@ -2589,11 +2589,12 @@ impl<'a> EdgeCtx<'a> {
             while start + w <= out.len() {
                 let i = start;
                 start += w;
-                // the per-edge streams four groups ahead (more streams than the hardware
+                // the per-edge streams eight groups ahead (more streams than the hardware
                 // prefetchers follow; measured on a Zen 5 at 50k cells: lengths and areas
-                // missed), one line each per eight edges
-                if i + 4 * w + 8 <= edges.len() {
-                    let j = i + 4 * w;
+                // missed), one line each per eight edges; twice the distance of the cell
+                // prefetch below, which reads the cells of the edges fetched here
+                if i + 8 * w + 8 <= edges.len() {
+                    let j = i + 8 * w;
                     let read = |p: *const f64| {
                         // SAFETY: a prefetch does not access memory (nor fault)
                         unsafe {
@@ -2608,8 +2609,28 @@ impl<'a> EdgeCtx<'a> {
                     read(min_area[j..].as_ptr());
                     read(dist[j..].as_ptr());
                 }
-                // the cells of the group after next into the cache (both lines of each record)
-                if let Some(ahead) = edges.get(i + 2 * w..i + 3 * w) {
+                // the output records and limiter operands four groups ahead, for writing
+                // (Zen 5, 50k cells: without it the record stores filled the store buffer;
+                // edge pass 24-28 -> 16-17 ns per cell at the quietest step)
+                if i + 5 * w <= out.len() {
+                    let j = i + 4 * w;
+                    let (o, q) = (
+                        out[j..].as_ptr() as *const i8,
+                        lim[j..].as_ptr() as *const i8,
+                    );
+                    // SAFETY: a prefetch does not access memory (nor fault)
+                    unsafe {
+                        use std::arch::x86_64::{_mm_prefetch, _MM_HINT_ET0};
+                        for l in 0..2 * w {
+                            _mm_prefetch::<_MM_HINT_ET0>(o.wrapping_add(64 * l));
+                        }
+                        for l in 0..w.div_ceil(4) {
+                            _mm_prefetch::<_MM_HINT_ET0>(q.wrapping_add(64 * l));
+                        }
+                    }
+                }
+                // the cells four groups ahead into the cache (both lines of each record)
+                if let Some(ahead) = edges.get(i + 4 * w..i + 5 * w) {
                     for &[a, b] in ahead {
                         for c in [a, b] {
                             let p = prim.as_ptr().wrapping_add(c as usize) as *const i8;
