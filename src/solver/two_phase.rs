@@ -2462,6 +2462,41 @@ fn primitives_lanes(
     let n = p.len();
     let mut i = 0;
     while i + 4 <= n {
+        // every eight cells: one line of each of the thirteen input streams 64 cells ahead,
+        // the output records (twelve lines) and h_m p̄_e 32 ahead for writing (as in
+        // [`UpdateCtx::prefetch_cells`]; Zen 5, 50k cells: 5.5-8.3 -> 4.4-5.8 ns per cell)
+        if i % 8 == 0 {
+            use std::arch::x86_64::{_mm_prefetch, _MM_HINT_ET0, _MM_HINT_T0};
+            let c = base + i + 64;
+            let streams = [
+                &st.sol[..],
+                &st.mw,
+                &st.hf,
+                &st.sv[0],
+                &st.sv[1],
+                &st.wu[0],
+                &st.wu[1],
+                &st.fu[0],
+                &st.fu[1],
+                beds.bed,
+                beds.tilt,
+                beds.tan_delta,
+                beds.p_e_b,
+            ];
+            for x in streams {
+                let x = x.as_ptr().wrapping_add(c) as *const i8;
+                // SAFETY: a prefetch does not access memory (nor fault)
+                unsafe { _mm_prefetch::<_MM_HINT_T0>(x) };
+            }
+            let j = i + 32;
+            let r = p.as_ptr().wrapping_add(j) as *const i8;
+            for l in 0..12 {
+                // SAFETY: as above
+                unsafe { _mm_prefetch::<_MM_HINT_ET0>(r.wrapping_add(64 * l)) };
+            }
+            // SAFETY: as above
+            unsafe { _mm_prefetch::<_MM_HINT_ET0>(pe.as_ptr().wrapping_add(j) as *const i8) };
+        }
         let rec: &mut [Prim; 4] = (&mut p[i..i + 4]).try_into().expect("four records");
         let occ: &mut [u8; 4] = (&mut o[i..i + 4]).try_into().expect("four cells");
         let pe: &mut [f64; 4] = (&mut pe[i..i + 4]).try_into().expect("four cells");
