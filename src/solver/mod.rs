@@ -46,6 +46,39 @@ pub(crate) fn detect_avx512() -> bool {
     }
 }
 
+/// The size of this machine's last-level cache in bytes: the largest `size` under
+/// `/sys/devices/system/cpu/cpu0/cache/index*/` (Linux), read once; 32 MiB where that is not
+/// readable. The solvers switch on their software prefetching where their arrays do not fit
+/// in half of it (the hardware prefetchers serve a cache-resident step; see
+/// docs/performance.md §7).
+pub fn last_level_cache_bytes() -> usize {
+    static LLC: std::sync::OnceLock<usize> = std::sync::OnceLock::new();
+    *LLC.get_or_init(|| read_cache_sizes().into_iter().max().unwrap_or(32 << 20))
+}
+
+/// The `size` files of the cache levels of CPU 0 (e.g. `32768K`), in bytes.
+fn read_cache_sizes() -> Vec<usize> {
+    let mut sizes = Vec::new();
+    for i in 0..8 {
+        let path = format!("/sys/devices/system/cpu/cpu0/cache/index{i}/size");
+        let Ok(text) = std::fs::read_to_string(&path) else {
+            break;
+        };
+        let t = text.trim();
+        let (digits, unit) = match t.strip_suffix('K') {
+            Some(d) => (d, 1 << 10),
+            None => match t.strip_suffix('M') {
+                Some(d) => (d, 1 << 20),
+                None => (t, 1),
+            },
+        };
+        if let Ok(v) = digits.parse::<usize>() {
+            sizes.push(v * unit);
+        }
+    }
+    sizes
+}
+
 /// Wall time spent per named phase of a solver's step pipeline (indexed like the solver's
 /// `PHASES`).
 #[derive(Debug, Clone, Default)]

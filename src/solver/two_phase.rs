@@ -926,7 +926,18 @@ pub struct TwoPhaseSolver<'m> {
     /// AVX-512F/VL enabled (32 vector registers, mask registers), bitwise the same results
     /// ([`crate::solver::detect_avx512`]; only where `avx2` is set)
     avx512: bool,
+    /// Software prefetching in the primitives, edge and cell passes (the lines of the groups
+    /// a few ahead, for reading and for writing). Set at construction where the solver's
+    /// arrays ([`TWO_PHASE_BYTES_PER_CELL`] per cell) exceed half the last-level cache
+    /// ([`crate::solver::last_level_cache_bytes`]): there the passes read and write more
+    /// streams than the hardware prefetchers follow; in cache it costs 3–5 ns per cell
+    /// (docs/performance.md §7). Results are bitwise the same either way.
+    pub prefetch: bool,
 }
+
+/// The bytes of the two-phase solver's arrays per cell: the resident-set growth of a
+/// 200k-cell three-velocity solver after its first step (820 B).
+pub const TWO_PHASE_BYTES_PER_CELL: usize = 820;
 
 impl<'m> TwoPhaseSolver<'m> {
     /// Compose a solver. The member's limits are applied to the state (e.g. the shallow-water
@@ -1135,6 +1146,7 @@ impl<'m> TwoPhaseSolver<'m> {
             pe_hm: vec![0.0; n],
             avx2: detect_avx2(),
             avx512: detect_avx2() && detect_avx512(),
+            prefetch: n * TWO_PHASE_BYTES_PER_CELL > crate::solver::last_level_cache_bytes() / 2,
         })
     }
 
@@ -1562,6 +1574,7 @@ impl<'m> TwoPhaseSolver<'m> {
             dt,
             avx2: self.avx2,
             avx512: self.avx512,
+            prefetch: self.prefetch,
         }
     }
 
@@ -1593,6 +1606,7 @@ impl<'m> TwoPhaseSolver<'m> {
             tilt: &self.tilt,
             tan_delta: &self.statics.tan_delta,
             p_e_b: &self.pe_bed,
+            prefetch: self.prefetch,
         };
         let dry = self.opts.dry_depth;
         let (avx2, avx512) = (self.avx2, self.avx512);
@@ -1653,6 +1667,7 @@ impl<'m> TwoPhaseSolver<'m> {
             ph: self.phys,
             avx2: self.avx2,
             avx512: self.avx512,
+            prefetch: self.prefetch,
         };
         let ni = self.mesh.n_interior;
         if self.opts.parallel {
@@ -1742,6 +1757,7 @@ impl<'m> TwoPhaseSolver<'m> {
             dt,
             avx2: self.avx2,
             avx512: self.avx512,
+            prefetch: self.prefetch,
         };
         // new values, positivity and dry-layer cleanup (as [`Self::check_and_clean`]) and the
         // shear number F of the cleaned values, written straight into the state: chunks of
@@ -2420,6 +2436,8 @@ struct PrimFields<'a> {
     tan_delta: &'a [f64],
     /// [`TwoPhaseSolver::pe_bed`]
     p_e_b: &'a [f64],
+    /// [`TwoPhaseSolver::prefetch`]
+    prefetch: bool,
 }
 
 /// [`primitives_generic`] compiled for AVX2.
@@ -2465,7 +2483,7 @@ fn primitives_lanes(
         // every eight cells: one line of each of the thirteen input streams 64 cells ahead,
         // the output records (twelve lines) and h_m p̄_e 32 ahead for writing (as in
         // [`UpdateCtx::prefetch_cells`]; Zen 5, 50k cells: 5.5-8.3 -> 4.4-5.8 ns per cell)
-        if i % 8 == 0 {
+        if beds.prefetch && i % 8 == 0 {
             use std::arch::x86_64::{_mm_prefetch, _MM_HINT_ET0, _MM_HINT_T0};
             let c = base + i + 64;
             let streams = [
@@ -2539,6 +2557,8 @@ struct EdgeCtx<'a> {
     avx2: bool,
     /// [`TwoPhaseSolver::avx512`]
     avx512: bool,
+    /// [`TwoPhaseSolver::prefetch`]
+    prefetch: bool,
 }
 
 impl<'a> EdgeCtx<'a> {
@@ -2628,7 +2648,7 @@ impl<'a> EdgeCtx<'a> {
                 // prefetchers follow; measured on a Zen 5 at 50k cells: lengths and areas
                 // missed), one line each per eight edges; twice the distance of the cell
                 // prefetch below, which reads the cells of the edges fetched here
-                if i + 8 * w + 8 <= edges.len() {
+                if self.prefetch && i + 8 * w + 8 <= edges.len() {
                     let j = i + 8 * w;
                     let read = |p: *const f64| {
                         // SAFETY: a prefetch does not access memory (nor fault)
@@ -2647,7 +2667,7 @@ impl<'a> EdgeCtx<'a> {
                 // the output records and limiter operands four groups ahead, for writing
                 // (Zen 5, 50k cells: without it the record stores filled the store buffer;
                 // edge pass 24-28 -> 16-17 ns per cell at the quietest step)
-                if i + 5 * w <= out.len() {
+                if self.prefetch && i + 5 * w <= out.len() {
                     let j = i + 4 * w;
                     let (o, q) = (
                         out[j..].as_ptr() as *const i8,
@@ -2664,8 +2684,10 @@ impl<'a> EdgeCtx<'a> {
                         }
                     }
                 }
-                // the cells four groups ahead into the cache (both lines of each record)
-                if let Some(ahead) = edges.get(i + 4 * w..i + 5 * w) {
+                // the cells four groups ahead into the cache (both lines of each record);
+                // two groups ahead where the rest of the prefetching is off (cache-resident)
+                let g = if self.prefetch { 4 } else { 2 };
+                if let Some(ahead) = edges.get(i + g * w..i + (g + 1) * w) {
                     for &[a, b] in ahead {
                         for c in [a, b] {
                             let p = prim.as_ptr().wrapping_add(c as usize) as *const i8;
@@ -3177,6 +3199,8 @@ struct UpdateCtx<'a> {
     avx2: bool,
     /// run the AVX-512 copy ([`TwoPhaseSolver::avx512`])
     avx512: bool,
+    /// [`TwoPhaseSolver::prefetch`]
+    prefetch: bool,
 }
 
 /// The material state of a mixture column entering its basal closure: h_m, φ, tan δ, the
@@ -3333,7 +3357,9 @@ impl UpdateCtx<'_> {
             let mixture = |i: usize, w: usize| near[i..i + w].iter().all(|&x| x & OCC_MIXTURE != 0);
             while start + 4 <= n {
                 let i = start;
-                self.prefetch_cells(&out, i);
+                if self.prefetch {
+                    self.prefetch_cells(&out, i);
+                }
                 if W == 8 && i + 8 <= n && mixture(i, 8) {
                     start += 8;
                     // SAFETY: cells base + i .. base + i + 8 exist (i + 8 <= n), the arrays
@@ -4350,6 +4376,33 @@ mod tests {
         println!("HASH total {:016x} ({} scenes)", hash_bits(&all), all.len());
     }
 
+    /// The software prefetching of the primitives, edge and cell passes
+    /// ([`TwoPhaseSolver::prefetch`], on by default only on meshes larger than the cache)
+    /// forced on and off: bitwise the same run, serial and in parallel chunks (whose ends the
+    /// prefetch distances cross), and no out-of-range access at the ends.
+    #[test]
+    fn prefetching_leaves_the_run_bitwise_unchanged() {
+        let mesh = dam_break_mesh(3000);
+        for layers in [TwoPhaseLayers::Mixture, TwoPhaseLayers::HalfDry] {
+            for parallel in [false, true] {
+                let run = |prefetch: bool| {
+                    let mut s = two_phase_dam_break(&mesh, Member::ThreeVelocity, layers, parallel)
+                        .unwrap();
+                    s.prefetch = prefetch;
+                    for _ in 0..40 {
+                        s.step(1.0).unwrap();
+                    }
+                    bits(&s)
+                };
+                assert!(
+                    run(true) == run(false),
+                    "{}, parallel {parallel}: prefetching changed the run",
+                    layers.name()
+                );
+            }
+        }
+    }
+
     /// The AVX2 kernels and their AVX-512 copies (where the CPU has them) against the
     /// baseline copies of the same source, as a CPU without AVX2 runs them: bitwise the same
     /// run.
@@ -4452,6 +4505,7 @@ mod tests {
                 tilt: &tilt,
                 tan_delta: &tan_d,
                 p_e_b: &p_e_b,
+                prefetch: false,
             };
             for c in (0..n).step_by(4) {
                 let mut recs = [Prim {
