@@ -3164,13 +3164,14 @@ struct CellsOut<'s> {
 }
 
 /// How far ahead of the cell update [`UpdateCtx::prefetch_cells`] fetches the edge records
-/// (cells: four groups of eight).
-const PREFETCH_RECORDS: usize = 32;
+/// (cells: six groups of eight; Zen 5, 50k cells, against four: 40–44 vs 41–61 ns per cell
+/// at the quietest step).
+const PREFETCH_RECORDS: usize = 48;
 /// How far ahead [`UpdateCtx::prefetch_cells`] fetches the input streams (twice the record
 /// distance: the record prefetch reads the edge indices fetched here).
-const PREFETCH_STREAMS: usize = 64;
+const PREFETCH_STREAMS: usize = 96;
 /// How far ahead [`UpdateCtx::prefetch_cells`] fetches the output lines for writing.
-const PREFETCH_OUTPUTS: usize = 32;
+const PREFETCH_OUTPUTS: usize = 48;
 
 /// Read-only context of the per-cell update.
 struct UpdateCtx<'a> {
