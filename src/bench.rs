@@ -29,7 +29,10 @@
 //! kernels `step` and `run` (first order, the two-phase solver's only order) on a dam-break
 //! state chosen with [`TwoPhaseLayers`]; each two-phase row also reports its cost per
 //! cell-update relative to the shallow-water solver at order 1 on the same mesh and thread
-//! count (the reference row is measured alongside), in CPU time and in wall time.
+//! count, in CPU time and in wall time: each timed run of the member follows a timed run of
+//! the reference (one discarded warm-up of each first), and the printed cost is the median
+//! of those pairs' ratios, so that a burst of load from other processes on a shared machine
+//! weighs on both sides of a pair.
 //!
 //! The CPU time of a configuration is the median of the CPU times of its timed runs (the
 //! wall-time columns are the median and range of the wall times); on a shared machine it is
@@ -1014,13 +1017,13 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                     args.t_end,
                     args.repeats,
                 )?;
-                let mut print = |r: BenchRow, label: &str| {
-                    let ratio = [
+                let mut print = |r: BenchRow, label: &str, paired: Option<[f64; 2]>| {
+                    let ratio = paired.unwrap_or([
                         r.cpu_per_cell_update()
                             .zip(reference.cpu_per_cell_update())
                             .map_or(f64::NAN, |(a, b)| a / b),
                         r.wall_per_cell_update() / reference.wall_per_cell_update(),
-                    ];
+                    ]);
                     println!(
                         "| {} | {} | {} | {} | {} | {:.4} | {:.4} – {:.4} | {} | {} | {:.3e} | {} | {} | {:.2} | {:.2} |",
                         r.member.name(),
@@ -1041,7 +1044,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                     );
                     rows.push((r, None, Some(ratio)));
                 };
-                print(reference.clone(), "(SW solver, order 1)");
+                print(reference.clone(), "(SW solver, order 1)", None);
                 for &member in &two_phase {
                     for &layers in &args.layers {
                         let tp = member.two_phase().expect("two-phase member");
@@ -1056,17 +1059,58 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                             );
                             continue;
                         }
-                        let r = measure_two_phase(
-                            member,
-                            layers,
-                            kernel,
-                            mesh,
-                            t,
-                            args.steps,
-                            args.t_end,
-                            args.repeats,
-                        )?;
-                        print(r, layers.name());
+                        // the member's timed runs, each right after a timed run of the
+                        // reference: the cost relative to SW is the median of the pairs'
+                        // ratios (a burst of load from other processes then weighs on both
+                        // sides of a pair); one discarded warm-up of each first
+                        let sw_run = |repeats| {
+                            measure(
+                                Member::ShallowWater,
+                                Case::DamBreak,
+                                kernel,
+                                mesh,
+                                sw_opts(Order::First, Stepping::RungeKutta),
+                                t,
+                                args.steps,
+                                args.t_end,
+                                repeats,
+                            )
+                        };
+                        let tp_run = |repeats| {
+                            measure_two_phase(
+                                member, layers, kernel, mesh, t, args.steps, args.t_end, repeats,
+                            )
+                        };
+                        sw_run(0)?;
+                        tp_run(0)?;
+                        let mut runs = Vec::new();
+                        let (mut cpu_ratios, mut wall_ratios) = (Vec::new(), Vec::new());
+                        for _ in 0..args.repeats.max(1) {
+                            let sw = sw_run(0)?;
+                            let r = tp_run(0)?;
+                            if let (Some(a), Some(b)) =
+                                (r.cpu_per_cell_update(), sw.cpu_per_cell_update())
+                            {
+                                cpu_ratios.push(a / b);
+                            }
+                            wall_ratios.push(r.wall_per_cell_update() / sw.wall_per_cell_update());
+                            runs.push(r);
+                        }
+                        let median = |v: &mut Vec<f64>| {
+                            v.sort_by(f64::total_cmp);
+                            v.get(v.len() / 2).copied().unwrap_or(f64::NAN)
+                        };
+                        let ratio = [median(&mut cpu_ratios), median(&mut wall_ratios)];
+                        // the row of the run with the median wall time, the range of all
+                        runs.sort_by(|a, b| a.seconds[0].total_cmp(&b.seconds[0]));
+                        let mut r = runs[runs.len() / 2].clone();
+                        r.seconds[1] = runs[0].seconds[0];
+                        r.seconds[2] = runs[runs.len() - 1].seconds[0];
+                        let mut cpu: Vec<f64> = runs.iter().filter_map(|x| x.cpu_seconds).collect();
+                        if cpu.len() == runs.len() {
+                            r.cpu_seconds = Some(median(&mut cpu));
+                        }
+                        print(r, layers.name(), Some(ratio));
                     }
                 }
             }
