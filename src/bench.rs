@@ -1006,17 +1006,20 @@ pub fn run(args: &BenchArgs) -> Result<()> {
     for mesh in meshes.iter().filter(|_| !two_phase.is_empty()) {
         for &kernel in &kernels {
             for &t in &threads {
-                let reference = measure(
-                    Member::ShallowWater,
-                    Case::DamBreak,
-                    kernel,
-                    mesh,
-                    sw_opts(Order::First, Stepping::RungeKutta),
-                    t,
-                    args.steps,
-                    args.t_end,
-                    args.repeats,
-                )?;
+                let sw_run = |repeats| {
+                    measure(
+                        Member::ShallowWater,
+                        Case::DamBreak,
+                        kernel,
+                        mesh,
+                        sw_opts(Order::First, Stepping::RungeKutta),
+                        t,
+                        args.steps,
+                        args.t_end,
+                        repeats,
+                    )
+                };
+                let reference = sw_run(args.repeats)?;
                 let mut print = |r: BenchRow, label: &str, paired: Option<[f64; 2]>| {
                     let ratio = paired.unwrap_or([
                         r.cpu_per_cell_update()
@@ -1063,19 +1066,6 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                         // reference: the cost relative to SW is the median of the pairs'
                         // ratios (a burst of load from other processes then weighs on both
                         // sides of a pair); one discarded warm-up of each first
-                        let sw_run = |repeats| {
-                            measure(
-                                Member::ShallowWater,
-                                Case::DamBreak,
-                                kernel,
-                                mesh,
-                                sw_opts(Order::First, Stepping::RungeKutta),
-                                t,
-                                args.steps,
-                                args.t_end,
-                                repeats,
-                            )
-                        };
                         let tp_run = |repeats| {
                             measure_two_phase(
                                 member, layers, kernel, mesh, t, args.steps, args.t_end, repeats,

@@ -416,6 +416,21 @@ impl TwoPhaseState {
     pub fn is_empty(&self) -> bool {
         self.sol.is_empty()
     }
+    /// The nine conserved fields in state order: sol, mw, h_f, sv (x, y), wu (x, y), fu
+    /// (x, y).
+    pub fn fields(&self) -> [&[f64]; 9] {
+        [
+            &self.sol,
+            &self.mw,
+            &self.hf,
+            &self.sv[0],
+            &self.sv[1],
+            &self.wu[0],
+            &self.wu[1],
+            &self.fu[0],
+            &self.fu[1],
+        ]
+    }
     /// Set cell `i` from primitive values φ, h_m, h_f, v, u, u_f.
     #[allow(clippy::too_many_arguments)]
     pub fn set(
@@ -2487,22 +2502,8 @@ fn primitives_lanes(
         if beds.prefetch && i % 8 == 0 {
             use std::arch::x86_64::{_mm_prefetch, _MM_HINT_ET0, _MM_HINT_T0};
             let c = base + i + 64;
-            let streams = [
-                &st.sol[..],
-                &st.mw,
-                &st.hf,
-                &st.sv[0],
-                &st.sv[1],
-                &st.wu[0],
-                &st.wu[1],
-                &st.fu[0],
-                &st.fu[1],
-                beds.bed,
-                beds.tilt,
-                beds.tan_delta,
-                beds.p_e_b,
-            ];
-            for x in streams {
+            let statics = [beds.bed, beds.tilt, beds.tan_delta, beds.p_e_b];
+            for x in st.fields().into_iter().chain(statics) {
                 let x = x.as_ptr().wrapping_add(c) as *const i8;
                 // SAFETY: a prefetch does not access memory (nor fault)
                 unsafe { _mm_prefetch::<_MM_HINT_T0>(x) };
@@ -3470,17 +3471,7 @@ impl UpdateCtx<'_> {
                 read(ll.n[k][1].as_ptr().wrapping_add(c));
                 read(ll.boundary[k].as_ptr().wrapping_add(c));
             }
-            let q = &self.q0;
-            let streams = [
-                &q.sol[..],
-                &q.mw,
-                &q.hf,
-                &q.sv[0],
-                &q.sv[1],
-                &q.wu[0],
-                &q.wu[1],
-                &q.fu[0],
-                &q.fu[1],
+            let operands = [
                 self.alpha,
                 self.pe_hm,
                 self.pe_bed,
@@ -3488,7 +3479,7 @@ impl UpdateCtx<'_> {
                 &self.statics.tan_delta,
                 &self.statics.permeability_factor,
             ];
-            for x in streams {
+            for x in self.q0.fields().into_iter().chain(operands) {
                 read(x.as_ptr().wrapping_add(c));
             }
             // twelve lines of primitive records, two of bed gradients
