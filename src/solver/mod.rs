@@ -58,25 +58,41 @@ pub fn last_level_cache_bytes() -> usize {
 
 /// The `size` files of the cache levels of CPU 0 (e.g. `32768K`), in bytes.
 fn read_cache_sizes() -> Vec<usize> {
-    let mut sizes = Vec::new();
-    for i in 0..8 {
-        let path = format!("/sys/devices/system/cpu/cpu0/cache/index{i}/size");
-        let Ok(text) = std::fs::read_to_string(&path) else {
-            break;
-        };
-        let t = text.trim();
-        let (digits, unit) = match t.strip_suffix('K') {
-            Some(d) => (d, 1 << 10),
-            None => match t.strip_suffix('M') {
-                Some(d) => (d, 1 << 20),
-                None => (t, 1),
-            },
-        };
-        if let Ok(v) = digits.parse::<usize>() {
-            sizes.push(v * unit);
-        }
+    (0..8)
+        .map_while(|i| {
+            std::fs::read_to_string(format!("/sys/devices/system/cpu/cpu0/cache/index{i}/size"))
+                .ok()
+        })
+        .filter_map(|text| parse_cache_size(&text))
+        .collect()
+}
+
+/// A sysfs cache `size` (`48K`, `32M`, or plain bytes) in bytes; `None` if it is none of these.
+fn parse_cache_size(text: &str) -> Option<usize> {
+    let t = text.trim();
+    let (digits, unit) = if let Some(d) = t.strip_suffix('K') {
+        (d, 1 << 10)
+    } else if let Some(d) = t.strip_suffix('M') {
+        (d, 1 << 20)
+    } else {
+        (t, 1)
+    };
+    digits.parse::<usize>().ok().map(|v| v * unit)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::parse_cache_size;
+
+    #[test]
+    fn cache_sizes_parse_as_sysfs_writes_them() {
+        assert_eq!(parse_cache_size("32768K\n"), Some(32 << 20));
+        assert_eq!(parse_cache_size("48K"), Some(48 << 10));
+        assert_eq!(parse_cache_size("2M"), Some(2 << 20));
+        assert_eq!(parse_cache_size("4096"), Some(4096));
+        assert_eq!(parse_cache_size("large"), None);
+        assert_eq!(parse_cache_size(""), None);
     }
-    sizes
 }
 
 /// Wall time spent per named phase of a solver's step pipeline (indexed like the solver's
