@@ -664,9 +664,11 @@ impl CellLink {
 
 /// The per-cell connectivity of [`CellLink`] slot by slot (slot k of every cell contiguous),
 /// for the lane cell update and the exchange limiter: one vector load per value and group of
-/// cells. The side of an
-/// edge is the sign of `s` (every edge has a positive length: the mesh rejects degenerate
-/// triangles).
+/// cells. The side of an edge is the sign of `s` (every edge has a positive length: the mesh
+/// rejects degenerate triangles); a boundary edge is one with the cell itself across it
+/// (`nb`); the edge normal is read from the edge record ([`EdgeRec::n`]). Fewer streams: the
+/// cell update of a mesh beyond the cache reads 72 bytes per cell less than with the normals
+/// and boundary flags slot by slot here.
 #[derive(Debug, Clone, Default)]
 struct LaneLinks {
     /// [`CellLink::edges`]
@@ -675,10 +677,6 @@ struct LaneLinks {
     nb: [Vec<u32>; 3],
     /// [`CellLink::s`]
     s: [Vec<f64>; 3],
-    /// [`CellLink::n`], x and y
-    n: [[Vec<f64>; 2]; 3],
-    /// 1.0 where edge k is a boundary edge ([`CellLink::boundary`]), else +0
-    boundary: [Vec<f64>; 3],
 }
 
 impl LaneLinks {
@@ -690,13 +688,6 @@ impl LaneLinks {
                 l.edge[k].push(cl.edges[k]);
                 l.nb[k].push(cl.nb[k]);
                 l.s[k].push(cl.s[k]);
-                l.n[k][0].push(cl.n[k][0]);
-                l.n[k][1].push(cl.n[k][1]);
-                l.boundary[k].push(if cl.boundary & (1 << k) != 0 {
-                    1.0
-                } else {
-                    0.0
-                });
             }
         }
         l
@@ -717,13 +708,16 @@ struct EdgeParts {
     /// reduced solid pressure r'g'φh_m*²/2 and side corrections
     p_sol: f64,
     corr_sol: [f64; 2],
-    /// [`EdgeRec::speed`]
+    /// the fastest wave of the edge (the time-step rate; not stored in the record)
     speed: f64,
+    /// [`EdgeRec::n`]
+    n: [f64; 2],
 }
 
 /// Per-edge record (each flux computed once). Scalars along the edge normal; momentum
-/// fluxes in world axes. Sixteen f64 on one 128-byte boundary (two cache lines), so that the
-/// lane kernels move four records as four 4 × 4 transposes ([`EdgeRec::rows`]).
+/// fluxes in world axes; the edge normal itself (which the cell update reads from here rather
+/// than from a per-cell copy). Sixteen f64 on one 128-byte boundary (two cache lines), so
+/// that the lane kernels move four records as four 4 × 4 transposes ([`EdgeRec::rows`]).
 #[derive(Debug, Clone, Copy, Default)]
 #[repr(C, align(64))]
 struct EdgeRec {
@@ -738,9 +732,9 @@ struct EdgeRec {
     p_col_side: [f64; 2],
     /// reduced solid pressure r'g'φh_m*²/2 plus the correction of side 0 and side 1
     p_sol_side: [f64; 2],
-    speed: f64,
-    /// (padding to sixteen values; always +0)
-    pad: f64,
+    /// the unit normal of the edge (`Mesh::edge_normal`, from its first cell to its second),
+    /// also in an empty record
+    n: [f64; 2],
 }
 
 impl From<EdgeParts> for EdgeRec {
@@ -751,8 +745,7 @@ impl From<EdgeParts> for EdgeRec {
             rel: p.rel,
             p_col_side: [p.p_col + p.corr_col[0], p.p_col + p.corr_col[1]],
             p_sol_side: [p.p_sol + p.corr_sol[0], p.p_sol + p.corr_sol[1]],
-            speed: p.speed,
-            pad: 0.0,
+            n: p.n,
         }
     }
 }
@@ -761,6 +754,15 @@ impl From<EdgeParts> for EdgeRec {
 const FLUX_HF: usize = 2;
 
 impl EdgeRec {
+    /// The record of an edge with no material on either side: every flux +0.
+    #[inline(always)]
+    fn empty(n: [f64; 2]) -> EdgeRec {
+        EdgeRec {
+            n,
+            ..EdgeRec::default()
+        }
+    }
+
     /// The record as four rows of four values (fields in declaration order).
     #[inline(always)]
     fn rows(&self) -> &[[f64; 4]; 4] {
@@ -2198,7 +2200,7 @@ fn edge_flux(
     r: &Prim,
     (br, tr): (f64, f64),
     fr_edge: EdgeFriction,
-) -> EdgeRec {
+) -> EdgeParts {
     if ph.fast_paths && l.hm == 0.0 && r.hm == 0.0 {
         return edge_flux_top(ph, n, l, (bl, tl), r, (br, tr));
     }
@@ -2234,10 +2236,11 @@ fn edge_flux(
             ph.reduced * 0.5 * g * l.phi * (l.hm * l.hm - hml * hml),
             ph.reduced * 0.5 * g * r.phi * (r.hm * r.hm - hmr * hmr),
         ],
+        n,
         ..Default::default()
     };
     if hcl0 <= 0.0 && hcr0 <= 0.0 {
-        return rec.into();
+        return rec;
     }
     let mixture = l.hm > 0.0 || r.hm > 0.0;
     let top = l.hf > 0.0 || r.hf > 0.0;
@@ -2259,7 +2262,7 @@ fn edge_flux(
         }
     }
     if !(sl < sr) {
-        return rec.into();
+        return rec;
     }
     let inv = 1.0 / (sr - sl);
     rec.speed = max_num(sl.abs(), sr.abs());
@@ -2313,7 +2316,7 @@ fn edge_flux(
             [rec.q[5], rec.q[6]] = to_world(w * fu[1], w * fu[2]);
         }
     }
-    rec.into()
+    rec
 }
 
 /// [`crate::flux::wave_speeds`] of columns of depths `hl`, `hr` with celerities
@@ -2345,7 +2348,7 @@ fn edge_flux_top(
     (bl, tl): (f64, f64),
     r: &Prim,
     (br, tr): (f64, f64),
-) -> EdgeRec {
+) -> EdgeParts {
     let g = ph.g_n;
     let bstar = bl.max(br);
     let (col_l, col_r) = (l.hm + l.hf, r.hm + r.hf);
@@ -2365,10 +2368,11 @@ fn edge_flux_top(
             0.5 * g * (col_l * col_l - hcl * hcl),
             0.5 * g * (col_r * col_r - hcr * hcr),
         ],
+        n,
         ..Default::default()
     };
     if hcl0 <= 0.0 && hcr0 <= 0.0 || !(l.hf > 0.0 || r.hf > 0.0) {
-        return rec.into();
+        return rec;
     }
     let (fl, fr) = (rot(l.uf), rot(r.uf));
     let (x, y) = wave_speeds(
@@ -2386,7 +2390,7 @@ fn edge_flux_top(
     );
     let (sl, sr) = (f64::INFINITY.min(x), f64::NEG_INFINITY.max(y));
     if !(sl < sr) {
-        return rec.into();
+        return rec;
     }
     let inv = 1.0 / (sr - sl);
     rec.speed = sl.abs().max(sr.abs());
@@ -2403,7 +2407,7 @@ fn edge_flux_top(
     rec.q[FLUX_HF] = f[0];
     rec.q[7] = f[1] * n[0] - f[2] * n[1];
     rec.q[8] = f[1] * n[1] + f[2] * n[0];
-    rec.into()
+    rec
 }
 
 /// Cells per work unit of the primitives pass (the split does not change any value).
@@ -2666,9 +2670,10 @@ impl<'a> EdgeCtx<'a> {
                     read(min_area[j..].as_ptr());
                     read(dist[j..].as_ptr());
                 }
-                // the output records and limiter operands four groups ahead, for writing
-                // (Zen 5, 50k cells: without it the record stores filled the store buffer;
-                // edge pass 24-28 -> 16-17 ns per cell at the quietest step)
+                // the output records (where they are not streamed) and limiter operands four
+                // groups ahead, for writing (Zen 5, 50k cells: without it the record stores
+                // filled the store buffer; edge pass 24-28 -> 16-17 ns per cell at the
+                // quietest step)
                 if self.prefetch && i + 5 * w <= out.len() {
                     let j = i + 4 * w;
                     let (o, q) = (
@@ -2678,8 +2683,10 @@ impl<'a> EdgeCtx<'a> {
                     // SAFETY: a prefetch does not access memory (nor fault)
                     unsafe {
                         use std::arch::x86_64::{_mm_prefetch, _MM_HINT_ET0};
-                        for l in 0..2 * w {
-                            _mm_prefetch::<_MM_HINT_ET0>(o.wrapping_add(64 * l));
+                        if !L::STREAMS_RECORDS {
+                            for l in 0..2 * w {
+                                _mm_prefetch::<_MM_HINT_ET0>(o.wrapping_add(64 * l));
+                            }
                         }
                         for l in 0..w.div_ceil(4) {
                             _mm_prefetch::<_MM_HINT_ET0>(q.wrapping_add(64 * l));
@@ -2714,8 +2721,8 @@ impl<'a> EdgeCtx<'a> {
                     empty |= ((occupied == 0) as u8) << j;
                 }
                 if u32::from(empty) == (1 << w) - 1 {
-                    for rec in &mut out[i..i + w] {
-                        *rec = EdgeRec::default();
+                    for (rec, &n) in out[i..i + w].iter_mut().zip(&normals[i..i + w]) {
+                        *rec = EdgeRec::empty(n);
                     }
                     for l in &mut lim[i..i + w] {
                         *l = [0.0; 2];
@@ -2745,6 +2752,7 @@ impl<'a> EdgeCtx<'a> {
                     empty,
                     &mut out[i..i + w],
                     &mut lim[i..i + w],
+                    self.prefetch,
                 );
                 // [`edge_rate`] per lane; the running maximum per lane (max is exact and the
                 // rates are ≥ +0 or NaN, so the maximum over the lanes at the end is that of
@@ -2753,6 +2761,12 @@ impl<'a> EdgeCtx<'a> {
                     / edge4::lanes_of::<L>(i, |e| min_area[e]);
                 let counted = L::mask_bits(empty).not().and(x.eq(x));
                 rate_lanes = counted.select(rate_lanes.max_num(x), rate_lanes);
+            }
+            if self.prefetch && L::STREAMS_RECORDS {
+                // the streamed records reach memory before any other pass (or thread) reads
+                // them
+                // SAFETY: a store fence has no operands
+                unsafe { std::arch::x86_64::_mm_sfence() };
             }
         }
         (start, rate_lanes.max_lanes())
@@ -2782,7 +2796,7 @@ impl<'a> EdgeCtx<'a> {
             // SAFETY: interior edges join two cells of the mesh, and every per-cell array has
             // one value per cell ([`TwoPhaseSolver::check_lengths`])
             if unsafe { at(occ, a) | at(occ, b) } == 0 {
-                *rec = EdgeRec::default();
+                *rec = EdgeRec::empty(normals[i]);
                 *l = [0.0; 2];
                 continue;
             }
@@ -2806,9 +2820,10 @@ impl<'a> EdgeCtx<'a> {
                 },
                 dist: dist[i],
             };
-            *rec = edge_flux(&ph, normals[i], pa, (ba, ta), pb, (bb, tb), fr);
+            let parts = edge_flux(&ph, normals[i], pa, (ba, ta), pb, (bb, tb), fr);
+            *rec = parts.into();
             *l = rec.limiter_operands();
-            rate = rate.max(edge_rate(lengths[i], rec.speed, min_area[i]));
+            rate = rate.max(edge_rate(lengths[i], parts.speed, min_area[i]));
         }
         rate
     }
@@ -2939,12 +2954,12 @@ impl BoundaryCtx<'_> {
             let e = ni + k;
             let (c, inside) = self.inside(e);
             if inside.is_empty() {
-                *rec = EdgeRec::default();
+                *rec = EdgeRec::empty(m.edge_normal[e]);
                 *l = [0.0; 2];
                 continue;
             }
             let ghost = self.ghost(e, c, inside);
-            *rec = edge_flux(
+            let parts = edge_flux(
                 &self.ph,
                 m.edge_normal[e],
                 inside,
@@ -2953,8 +2968,9 @@ impl BoundaryCtx<'_> {
                 (ghost.bed, ghost.tilt),
                 self.friction(e, c),
             );
+            *rec = parts.into();
             *l = rec.limiter_operands();
-            rate = rate.max(edge_rate(m.edge_length[e], rec.speed, self.min_area[e]));
+            rate = rate.max(edge_rate(m.edge_length[e], parts.speed, self.min_area[e]));
         }
         rate
     }
@@ -2995,7 +3011,9 @@ impl BoundaryCtx<'_> {
                 empty |= (inside[j].is_empty() as u8) << j;
             }
             if u32::from(empty) == (1 << w) - 1 {
-                out[i..i + w].fill(EdgeRec::default());
+                for (j, rec) in out[i..i + w].iter_mut().enumerate() {
+                    *rec = EdgeRec::empty(m.edge_normal[ni + i + j]);
+                }
                 lim[i..i + w].fill([0.0; 2]);
                 continue;
             }
@@ -3020,6 +3038,7 @@ impl BoundaryCtx<'_> {
                 empty,
                 &mut out[i..i + w],
                 &mut lim[i..i + w],
+                false,
             );
             // [`edge_rate`] per lane, the running maximum per lane (as in
             // [`EdgeCtx::run_lanes`])
@@ -3467,9 +3486,6 @@ impl UpdateCtx<'_> {
                 read(ll.edge[k].as_ptr().wrapping_add(c) as *const f64);
                 read(ll.nb[k].as_ptr().wrapping_add(c) as *const f64);
                 read(ll.s[k].as_ptr().wrapping_add(c));
-                read(ll.n[k][0].as_ptr().wrapping_add(c));
-                read(ll.n[k][1].as_ptr().wrapping_add(c));
-                read(ll.boundary[k].as_ptr().wrapping_add(c));
             }
             let operands = [
                 self.alpha,
@@ -4602,8 +4618,8 @@ mod tests {
                     r.p_col_side[1],
                     r.p_sol_side[0],
                     r.p_sol_side[1],
-                    r.speed,
-                    r.pad,
+                    r.n[0],
+                    r.n[1],
                 ]
                 .iter()
                 .map(|x| x.to_bits()),
@@ -4689,8 +4705,7 @@ mod tests {
                         rel: f64::NAN,
                         p_col_side: [f64::NAN; 2],
                         p_sol_side: [f64::NAN; 2],
-                        speed: f64::NAN,
-                        pad: f64::NAN,
+                        n: [f64::NAN; 2],
                     }; 4];
                     edge_flux4(
                         &ph,
@@ -4711,7 +4726,7 @@ mod tests {
                     );
                     for j in 0..4 {
                         let want = if empty[j] {
-                            EdgeRec::default()
+                            EdgeRec::empty(nrm[j])
                         } else {
                             edge_flux(
                                 &ph,
@@ -4722,6 +4737,7 @@ mod tests {
                                 (br[j], tr[j]),
                                 fr[j],
                             )
+                            .into()
                         };
                         assert_eq!(
                             fields(&recs[j]),
@@ -4760,43 +4776,46 @@ mod tests {
                             };
                             let empty8: [bool; 8] =
                                 std::array::from_fn(|j| if j < 4 { pe[j] } else { empty[j - 4] });
-                            let mut recs8 = [recs[0]; 8];
-                            for x in recs8.iter_mut() {
-                                x.q = [f64::NAN; 9];
-                                x.speed = f64::NAN;
-                                x.pad = f64::NAN;
-                            }
-                            let mut lim8 = [[f64::NAN; 2]; 8];
-                            edge4::edge_flux8(
-                                &ph,
-                                [
-                                    col(&|j| pn[j][0], &|j| nrm[j][0]),
-                                    col(&|j| pn[j][1], &|j| nrm[j][1]),
-                                ],
-                                &side(&pl, &l),
-                                (cat(pbl, bl), cat(ptl, tl)),
-                                &side(&pr, &r),
-                                (cat(pbr, br), cat(ptr, tr)),
-                                (
-                                    col(&|j| pf[j].tan_delta, &|j| fr[j].tan_delta),
-                                    col(&|j| pf[j].dist, &|j| fr[j].dist),
-                                ),
-                                crate::solver::lanes8::M8::from_bools(empty8).0,
-                                (&mut recs8, &mut lim8),
-                            );
-                            for j in 0..8 {
-                                let four = if j < 4 { &prec[j] } else { &recs[j - 4] };
-                                assert_eq!(
-                                    fields(&recs8[j]),
-                                    fields(four),
-                                    "eight lanes, lane {j}"
+                            // plain and streaming (non-temporal) record stores
+                            for stream in [false, true] {
+                                let mut recs8 = [recs[0]; 8];
+                                for x in recs8.iter_mut() {
+                                    x.q = [f64::NAN; 9];
+                                    x.n = [f64::NAN; 2];
+                                }
+                                let mut lim8 = [[f64::NAN; 2]; 8];
+                                edge4::edge_flux8(
+                                    &ph,
+                                    [
+                                        col(&|j| pn[j][0], &|j| nrm[j][0]),
+                                        col(&|j| pn[j][1], &|j| nrm[j][1]),
+                                    ],
+                                    &side(&pl, &l),
+                                    (cat(pbl, bl), cat(ptl, tl)),
+                                    &side(&pr, &r),
+                                    (cat(pbr, br), cat(ptr, tr)),
+                                    (
+                                        col(&|j| pf[j].tan_delta, &|j| fr[j].tan_delta),
+                                        col(&|j| pf[j].dist, &|j| fr[j].dist),
+                                    ),
+                                    crate::solver::lanes8::M8::from_bools(empty8).0,
+                                    (&mut recs8, &mut lim8),
+                                    stream,
                                 );
-                                assert_eq!(
-                                    lim8[j].map(f64::to_bits),
-                                    four.limiter_operands().map(f64::to_bits),
-                                    "eight lanes, limiter operands of lane {j}"
-                                );
-                                compared8 += 1;
+                                for j in 0..8 {
+                                    let four = if j < 4 { &prec[j] } else { &recs[j - 4] };
+                                    assert_eq!(
+                                        fields(&recs8[j]),
+                                        fields(four),
+                                        "eight lanes (streamed: {stream}), lane {j}"
+                                    );
+                                    assert_eq!(
+                                        lim8[j].map(f64::to_bits),
+                                        four.limiter_operands().map(f64::to_bits),
+                                        "eight lanes, limiter operands of lane {j}"
+                                    );
+                                    compared8 += 1;
+                                }
                             }
                         }
                     } else {
@@ -4807,7 +4826,7 @@ mod tests {
         }
         assert_eq!(compared, 4 * 4 * 4000);
         if detect_avx512() {
-            assert_eq!(compared8, 4 * 4 * 4000);
+            assert_eq!(compared8, 2 * 4 * 4 * 4000);
         } else {
             eprintln!("no AVX-512 on this CPU: the eight-lane edge kernel was not compared");
         }
@@ -4934,9 +4953,10 @@ mod tests {
                 }
                 let scale = [0.002, 0.02, 0.2][(round / 3) % 3];
                 let rest_factor = if round % 4 == 3 { 0.0 } else { 1.0 };
-                for r in s.edge.iter_mut() {
+                let m = s.mesh;
+                for (e, r) in s.edge.iter_mut().enumerate() {
                     if rnd() < 0.3 {
-                        *r = EdgeRec::default();
+                        *r = EdgeRec::empty(m.edge_normal[e]);
                         continue;
                     }
                     let q: [f64; 9] = std::array::from_fn(|i| {
@@ -4955,6 +4975,7 @@ mod tests {
                         p_sol: pick(5.0 * scale, true) * rest_factor,
                         corr_sol: [pick(scale, true), pick(scale, true)].map(|x| x * rest_factor),
                         speed: 1.0,
+                        n: m.edge_normal[e],
                     }
                     .into();
                 }
@@ -5310,8 +5331,7 @@ mod tests {
                         rel: f64::NAN,
                         p_col_side: [f64::NAN; 2],
                         p_sol_side: [f64::NAN; 2],
-                        speed: f64::NAN,
-                        pad: f64::NAN,
+                        n: [f64::NAN; 2],
                     };
                     let mut want = vec![nan_rec; nb];
                     let mut want_lim = vec![[f64::NAN; 2]; nb];

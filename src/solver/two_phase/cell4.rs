@@ -49,6 +49,8 @@ pub(super) trait CellLanes: Lane {
     fn records(r: &[&EdgeRec]) -> [Self; 16];
     /// The lanes as the first `LANES` values of an array (the rest +0).
     fn to_lanes(self) -> [f64; 8];
+    /// The mask whose lane j is bit j of `bits`.
+    fn mask_bits(bits: u8) -> Self::M;
 }
 
 impl CellLanes for F4 {
@@ -74,6 +76,10 @@ impl CellLanes for F4 {
     fn to_lanes(self) -> [f64; 8] {
         let [a, b, c, d] = self.to_array();
         [a, b, c, d, 0.0, 0.0, 0.0, 0.0]
+    }
+    #[inline(always)]
+    fn mask_bits(bits: u8) -> Self::M {
+        <F4 as EdgeLanes>::mask_bits(bits)
     }
 }
 
@@ -124,6 +130,10 @@ impl CellLanes for F8 {
     #[inline(always)]
     fn to_lanes(self) -> [f64; 8] {
         self.to_array()
+    }
+    #[inline(always)]
+    fn mask_bits(bits: u8) -> Self::M {
+        <F8 as EdgeLanes>::mask_bits(bits)
     }
 }
 
@@ -257,8 +267,14 @@ pub(super) unsafe fn gather_lanes<L: CellLanes>(ctx: &UpdateCtx<'_>, c: usize) -
         let nb = |i: usize| unsafe { *at(nb, i) as usize };
         let alpha_nb = lanes_of::<L>(c, |i| unsafe { *at(ctx.alpha, nb(i)) });
         let pe_nb = lanes_of::<L>(c, |i| unsafe { *at(ctx.pe_hm, nb(i)) });
-        let n = unsafe { [L::load(&ll.n[k][0], c), L::load(&ll.n[k][1], c)] };
-        let boundary = unsafe { L::load(&ll.boundary[k], c) }.gt(zero);
+        // the edge normal from the record ([`EdgeRec::n`]); a boundary edge has the cell
+        // itself across it ([`super::CellLink::nb`])
+        let n = [f[14], f[15]];
+        let mut bits = 0;
+        for j in 0..w {
+            bits |= ((nb(c + j) == c + j) as u8) << j;
+        }
+        let boundary = L::mask_bits(bits);
         let r_rel = f[9];
         // relative flux, limited by its donor (the first cell of the edge if R > 0)
         let positive = r_rel.gt(zero);

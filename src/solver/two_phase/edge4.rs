@@ -343,8 +343,8 @@ fn edge_fields<L: Lane, const FLUID: bool>(
             p_col + corr_col[1],
             p_sol + corr_sol[0],
             p_sol + corr_sol[1],
-            speed,
-            zero,
+            n[0],
+            n[1],
         ],
         speed,
     )
@@ -372,9 +372,9 @@ pub(super) fn edge_flux4(
     } else {
         edge_fields::<_, false>(ph, n, l, b_l, r, b_r, friction)
     };
-    // empty lanes are +0 everywhere, as `EdgeRec::default()`
+    // empty lanes are +0 in every flux, as [`EdgeRec::empty`] (the normal stays)
     let filled = M4::from_bools(empty).not();
-    for x in f.iter_mut() {
+    for x in f[..14].iter_mut() {
         *x = filled.or_zero(*x);
     }
     store_records4(&f, out);
@@ -396,6 +396,7 @@ pub(super) fn edge_flux8(
     friction: (F8, F8),
     empty: u8,
     (out, lim): (&mut [EdgeRec; 8], &mut [[f64; 2]; 8]),
+    stream: bool,
 ) -> F8 {
     let (mut f, speed) = if ph.has_fluid {
         edge_fields::<_, true>(ph, n, l, b_l, r, b_r, friction)
@@ -403,20 +404,61 @@ pub(super) fn edge_flux8(
         edge_fields::<_, false>(ph, n, l, b_l, r, b_r, friction)
     };
     let filled = LaneMask::not(M8(empty));
-    for x in f.iter_mut() {
+    for x in f[..14].iter_mut() {
         *x = filled.or_zero(*x);
     }
-    let [r0, r1, r2, r3, r4, r5, r6, r7] = out;
-    let mut rows = [r0, r1, r2, r3, r4, r5, r6, r7].map(EdgeRec::rows_mut);
-    for g in 0..4 {
-        store_transposed8(
-            [f[4 * g], f[4 * g + 1], f[4 * g + 2], f[4 * g + 3]],
-            &mut rows,
-            g,
-        );
+    if stream {
+        stream_records8(&f, out);
+    } else {
+        let [r0, r1, r2, r3, r4, r5, r6, r7] = out;
+        let mut rows = [r0, r1, r2, r3, r4, r5, r6, r7].map(EdgeRec::rows_mut);
+        for g in 0..4 {
+            store_transposed8(
+                [f[4 * g], f[4 * g + 1], f[4 * g + 2], f[4 * g + 3]],
+                &mut rows,
+                g,
+            );
+        }
     }
     store_pairs8(f[FLUX_HF], f[9], lim);
     speed
+}
+
+/// The sixteen fields of eight records as lanes → the records, written with non-temporal
+/// stores of whole cache lines (`vmovntpd`, one per line: each 128-byte record is two
+/// 64-byte-aligned lines). No read for ownership of the lines: on meshes beyond the cache the
+/// edge pass writes its records without reading them from memory first, and the cell update
+/// reads them back from memory either way (docs/performance.md §7). The caller issues the
+/// store fence before any other pass reads the records.
+#[inline(always)]
+fn stream_records8(f: &[F8; 16], out: &mut [EdgeRec; 8]) {
+    use std::arch::x86_64::*;
+    let w: [[__m512d; 4]; 4] =
+        std::array::from_fn(|g| transposed8([f[4 * g], f[4 * g + 1], f[4 * g + 2], f[4 * g + 3]]));
+    // SAFETY: AVX-512 code entered only where the CPU has AVX-512F (module doc); every store
+    // writes one whole 64-byte-aligned line of a record of `out` (`EdgeRec` is 128 bytes with
+    // 64-byte alignment)
+    unsafe {
+        for j in 0..4 {
+            for (line, (a, b)) in [(w[0][j], w[1][j]), (w[2][j], w[3][j])]
+                .into_iter()
+                .enumerate()
+            {
+                // rows 2·line and 2·line + 1 of record j (low halves) and of record j + 4
+                // (high halves)
+                let lo = _mm512_shuffle_f64x2::<0x44>(a, b);
+                let hi = _mm512_shuffle_f64x2::<0xEE>(a, b);
+                _mm512_stream_pd(
+                    (out[j].rows_mut() as *mut [[f64; 4]; 4] as *mut f64).add(8 * line),
+                    lo,
+                );
+                _mm512_stream_pd(
+                    (out[j + 4].rows_mut() as *mut [[f64; 4]; 4] as *mut f64).add(8 * line),
+                    hi,
+                );
+            }
+        }
+    }
 }
 
 /// Lane j of `x` and of `y` → `out[j]` (the limiter operands of eight records).
@@ -443,6 +485,21 @@ fn store_transposed8(cols: [F8; 4], rows: &mut [&mut [[f64; 4]; 4]; 8], g: usize
     use std::arch::x86_64::*;
     // SAFETY: as in [`store_pairs8`]; the stores go through references to four f64
     unsafe {
+        for (j, w) in transposed8(cols).into_iter().enumerate() {
+            let (lo, hi) = F8(w).halves();
+            _mm256_storeu_pd(rows[j][g].as_mut_ptr(), lo.0);
+            _mm256_storeu_pd(rows[j + 4][g].as_mut_ptr(), hi.0);
+        }
+    }
+}
+
+/// Lanes of four fields (lane j: record j) → element j: those four fields of record j (low
+/// half) and of record j + 4 (high half).
+#[inline(always)]
+fn transposed8(cols: [F8; 4]) -> [std::arch::x86_64::__m512d; 4] {
+    use std::arch::x86_64::*;
+    // SAFETY: as in [`store_pairs8`] (register operations only)
+    unsafe {
         let [F8(a), F8(b), F8(c), F8(d)] = cols;
         let t0 = _mm512_unpacklo_pd(a, b); // a0 b0 a2 b2 | a4 b4 a6 b6
         let t1 = _mm512_unpackhi_pd(a, b); // a1 b1 a3 b3 | a5 b5 a7 b7
@@ -451,23 +508,21 @@ fn store_transposed8(cols: [F8; 4], rows: &mut [&mut [[f64; 4]; 4]; 8], g: usize
                                            // blocks 0, 0', 2, 2' (records 0 | 4 from t0, t2) and 1, 1', 3, 3' (2 | 6)
         let even = _mm512_set_epi64(13, 12, 5, 4, 9, 8, 1, 0);
         let odd = _mm512_set_epi64(15, 14, 7, 6, 11, 10, 3, 2);
-        let w = [
+        [
             _mm512_permutex2var_pd(t0, even, t2), // records 0 | 4
             _mm512_permutex2var_pd(t1, even, t3), // 1 | 5
             _mm512_permutex2var_pd(t0, odd, t2),  // 2 | 6
             _mm512_permutex2var_pd(t1, odd, t3),  // 3 | 7
-        ];
-        for (j, w) in w.into_iter().enumerate() {
-            let (lo, hi) = F8(w).halves();
-            _mm256_storeu_pd(rows[j][g].as_mut_ptr(), lo.0);
-            _mm256_storeu_pd(rows[j + 4][g].as_mut_ptr(), hi.0);
-        }
+        ]
     }
 }
 
 /// A lane width of the interior edge pass ([`F4`]: four edges per group, [`F8`]: eight,
 /// AVX-512), for the one generic loop [`super::EdgeCtx::run_lanes`]. Slices have `W` values.
 pub(super) trait EdgeLanes: Lane {
+    /// [`Self::flux`] writes the records with non-temporal stores where asked to
+    /// ([`edge_flux8`]); the four-lane copy ignores the request (plain stores)
+    const STREAMS_RECORDS: bool;
     /// edges per group
     const W: usize;
     /// the lanes `x[0..W]`
@@ -493,6 +548,7 @@ pub(super) trait EdgeLanes: Lane {
         empty: u8,
         out: &mut [EdgeRec],
         lim: &mut [[f64; 2]],
+        stream: bool,
     ) -> Self;
     /// the largest lane by `f64::max` from +0, lane by lane (as the scalar loop)
     fn max_lanes(self) -> f64;
@@ -502,6 +558,7 @@ pub(super) trait EdgeLanes: Lane {
 
 impl EdgeLanes for F4 {
     const W: usize = 4;
+    const STREAMS_RECORDS: bool = false;
     #[inline(always)]
     fn from_slice(x: &[f64]) -> F4 {
         F4::new(x.try_into().expect("four values"))
@@ -536,6 +593,7 @@ impl EdgeLanes for F4 {
         empty: u8,
         out: &mut [EdgeRec],
         lim: &mut [[f64; 2]],
+        _stream: bool,
     ) -> F4 {
         let speed = edge_flux4(
             ph,
@@ -566,6 +624,7 @@ impl EdgeLanes for F4 {
 
 impl EdgeLanes for F8 {
     const W: usize = 8;
+    const STREAMS_RECORDS: bool = true;
     #[inline(always)]
     fn from_slice(x: &[f64]) -> F8 {
         F8::new(x.try_into().expect("eight values"))
@@ -616,6 +675,7 @@ impl EdgeLanes for F8 {
         empty: u8,
         out: &mut [EdgeRec],
         lim: &mut [[f64; 2]],
+        stream: bool,
     ) -> F8 {
         edge_flux8(
             ph,
@@ -630,6 +690,7 @@ impl EdgeLanes for F8 {
                 out.try_into().expect("eight records"),
                 lim.try_into().expect("eight limiter operands"),
             ),
+            stream,
         )
     }
     #[inline(always)]
