@@ -548,10 +548,11 @@ def main():
     threads = [int(t) for t in a.threads.split(",")]
     orders = [int(o) for o in a.orders.split(",")]
     scratch = os.path.abspath(a.scratch)
-    py = ensure_venv(scratch, codes)
+    # GeoClaw's pip build needs the Fortran compiler: install it before the virtualenv
     if "geoclaw" in codes and not ensure_gfortran():
         print("gfortran not found: GeoClaw skipped", file=sys.stderr)
         codes.remove("geoclaw")
+    py = ensure_venv(scratch, codes)
     load0 = os.getloadavg()
     rows = []
     for n in sizes:

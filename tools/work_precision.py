@@ -86,6 +86,19 @@ LAHAR_OPTIONS = [
 ]
 
 
+def cpu_model():
+    """The CPU's model name and family (/proc/cpuinfo), for the JSON's metadata."""
+    info = {}
+    try:
+        with open("/proc/cpuinfo") as f:
+            for line in f:
+                k, _, v = line.partition(":")
+                info.setdefault(k.strip(), v.strip())
+    except OSError:
+        return "unknown CPU"
+    return f"{info.get('model name', 'unknown CPU')} (family {info.get('cpu family', '?')})"
+
+
 def label(r):
     if r["code"] == "lahar":
         if r["order"] == 1:
@@ -290,9 +303,10 @@ def main():
     if not a.plot_only:
         cc.self_check()
         scratch = os.path.abspath(a.scratch)
-        py = cc.ensure_venv(scratch, codes)
+        # GeoClaw's pip build needs the Fortran compiler: install it before the virtualenv
         if "geoclaw" in codes and not cc.ensure_gfortran():
             codes.remove("geoclaw")
+        py = cc.ensure_venv(scratch, codes)
         options = LAHAR_OPTIONS
         if a.lahar_options:
             options = []
@@ -332,7 +346,7 @@ def main():
                 print(f"thacker {name}: done", flush=True)
         load1 = os.getloadavg()
         os.makedirs(os.path.dirname(a.json), exist_ok=True)
-        meta = dict(machine=f"{os.cpu_count()} cores", load_average=[load0[0], load1[0]],
+        meta = dict(machine=f"{cpu_model()}, {os.cpu_count()} cores", load_average=[load0[0], load1[0]],
                     repeats=REPEATS["count"], repeat_budget_s=REPEATS["budget_s"],
                     date=time.strftime("%Y-%m-%d %H:%M"))
         with open(a.json + ".tmp", "w") as f:
