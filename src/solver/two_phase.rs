@@ -944,17 +944,21 @@ pub struct TwoPhaseSolver<'m> {
     /// ([`crate::solver::detect_avx512`]; only where `avx2` is set)
     avx512: bool,
     /// Software prefetching in the primitives, edge and cell passes (the lines of the groups
-    /// a few ahead, for reading and for writing). Set at construction where the solver's
-    /// arrays ([`TWO_PHASE_BYTES_PER_CELL`] per cell) exceed half the last-level cache
-    /// ([`crate::solver::last_level_cache_bytes`]): there the passes read and write more
-    /// streams than the hardware prefetchers follow; in cache it costs 3–5 ns per cell
-    /// (docs/performance.md §7). Results are bitwise the same either way.
+    /// a few ahead, for reading and for writing), and the edge records of the eight-lane edge
+    /// pass written with non-temporal stores (no read for ownership). Set at construction
+    /// where the solver's arrays ([`TWO_PHASE_BYTES_PER_CELL`] per cell) exceed half the
+    /// last-level cache ([`crate::solver::last_level_cache_bytes`]): there the passes read
+    /// and write more streams than the hardware prefetchers follow, and the records are read
+    /// back from memory either way; in cache it costs 3–5 ns per cell (docs/performance.md
+    /// §7). Results are bitwise the same either way.
     pub prefetch: bool,
 }
 
 /// The bytes of the two-phase solver's arrays per cell: the resident-set growth of a
-/// 200k-cell three-velocity solver after its first step (820 B).
-pub const TWO_PHASE_BYTES_PER_CELL: usize = 820;
+/// 200k-cell three-velocity solver after its first step (786 B on a Zen 5 with glibc; 869 B
+/// measured the same way before the edge normals moved from per-cell copies into the edge
+/// records).
+pub const TWO_PHASE_BYTES_PER_CELL: usize = 786;
 
 impl<'m> TwoPhaseSolver<'m> {
     /// Compose a solver. The member's limits are applied to the state (e.g. the shallow-water
