@@ -78,13 +78,17 @@ def measure(sizes, repeats, steps):
     cost = []
     ref = None
     for r in bench(["--cells", "10000", "--kernels", "step", "--steps", str(steps), "--member",
-                    ",".join(ALL_MEMBERS), "--layers", ",".join(LAYERS), "--repeats", "5"]):
+                    ",".join(ALL_MEMBERS), "--layers", ",".join(LAYERS), "--repeats", "7"]):
         rate = int(r["cells"]) * int(r["steps"]) / (number(r, "cpu_s") or number(r, "median_s"))
         if r["member"] == "shallow-water":
             ref = rate
+        # `lahar bench` pairs every member run with a reference run right before it and gives
+        # the median of the pairs' ratios (a burst of load from other tenants weighs on both
+        # sides of a pair); the ratio of the medians only where that column is empty
+        paired = number(r, "cost_vs_sw_cpu")
         cost.append(dict(member=r["member"], layers=r["layers"] or "(SW solver, order 1)",
                          cells=int(r["cells"]), cpu_s=number(r, "cpu_s"), per_cpu_s=rate,
-                         ratio=ref / rate))
+                         ratio=paired if paired is not None else ref / rate))
     # the SW solver at order 2 on the same 10k mesh, as a second reference line
     for r in bench(["--cells", "10000", "--kernels", "step", "--steps", str(steps), "--orders", "1,2",
                     "--repeats", "5"]):
