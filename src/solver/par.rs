@@ -19,11 +19,14 @@
 //! * [`Team::phase`] returns when every unit of the phase is done: everything the phase
 //!   wrote is visible to the leader and to every later phase (release/acquire on the done
 //!   counter and on the phase words) — the phases are separated as by a barrier;
-//! * the helpers are tasks spawned into the current rayon pool. The leader never waits for a
-//!   helper to *arrive*: a helper that starts late (or only after the step: every worker
-//!   busy) finds the units taken, and the leader does all the work itself. So a step never
-//!   deadlocks whatever else the pool runs, and a team of one runs every job inline in unit
-//!   order, without any atomic operation (the serial path).
+//! * the helpers are tasks spawned into the current rayon pool, and they outlive a run: after
+//!   one, each waits a moment ([`LINGER`]) for the team's next run (the next step) before it
+//!   returns to the pool, so that consecutive steps find their helpers awake instead of
+//!   waking a parked worker for every step. The leader never waits for a helper to *arrive*:
+//!   a helper that starts late (or only after the step: every worker busy) finds the units
+//!   taken, and the leader does all the work itself. So a step never deadlocks whatever else
+//!   the pool runs, and a team of one runs every job inline in unit order, without any atomic
+//!   operation (the serial path).
 //!
 //! Values never depend on which member ran a unit: the jobs write per-unit results that
 //! the leader reduces in unit order.
@@ -33,7 +36,7 @@ use std::marker::PhantomData;
 use std::ops::Range;
 use std::panic::{self, AssertUnwindSafe};
 use std::sync::atomic::{AtomicBool, AtomicPtr, AtomicU64, AtomicUsize, Ordering};
-use std::sync::{Condvar, Mutex};
+use std::sync::{Arc, Condvar, Mutex};
 use std::time::Duration;
 
 /// Bits of the unit index and of the part end in a part word (the top 16 bits tag the phase).
@@ -51,6 +54,12 @@ const SPIN_ROUNDS: u32 = 64;
 const YIELD_ROUNDS: u32 = 64;
 /// Longest park before a helper looks again by itself (a safety net: wake-ups are sent).
 const PARK_TIMEOUT: Duration = Duration::from_millis(1);
+/// How long a helper waits for the team's next [`Team::run`] after one has finished before it
+/// returns to the pool (spinning, then yielding). Between two steps of a run the caller does
+/// serial work (maxima, gauges) for some µs; a helper that returned to the pool there had to
+/// be woken for the next step, and on a KVM guest that took about a whole 10k-cell step in
+/// 25–56 % of the steps (docs/performance.md §7).
+const LINGER: Duration = Duration::from_millis(2);
 
 /// One phase word per part, on its own cache line (the members claim from different parts).
 #[repr(align(128))]
@@ -72,8 +81,13 @@ pub(crate) struct Team {
     done: AtomicUsize,
     /// the current phase's job (dereferenced only after claiming a unit of the phase)
     job: AtomicPtr<JobRef<'static>>,
-    /// the leader has left [`Team::run`]: helpers return
+    /// the leader has left [`Team::run`]: helpers wait [`LINGER`] for the next run, then return
     finished: AtomicBool,
+    /// helpers spawned and not yet returned to the pool (running, lingering or still queued)
+    helpers: AtomicUsize,
+    /// the first panic of a unit run by a helper, stored before the unit counts as done and
+    /// raised by the leader at the end of the phase
+    helper_panic: Mutex<Option<Box<dyn Any + Send>>>,
     /// helpers parked on `wake`
     sleepers: AtomicUsize,
     lock: Mutex<()>,
@@ -91,6 +105,8 @@ impl Team {
             done: AtomicUsize::new(0),
             job: AtomicPtr::new(std::ptr::null_mut()),
             finished: AtomicBool::new(true),
+            helpers: AtomicUsize::new(0),
+            helper_panic: Mutex::new(None),
             sleepers: AtomicUsize::new(0),
             lock: Mutex::new(()),
             wake: Condvar::new(),
@@ -102,29 +118,33 @@ impl Team {
         self.members
     }
 
-    /// Run `leader` on the calling thread with the team's helpers spawned into the current
-    /// rayon pool (a team of one spawns nothing). `leader` publishes phases with
-    /// [`Self::phase`]; the helpers return once it has returned (or panicked).
-    pub(crate) fn run<R>(&self, leader: impl FnOnce(&Team) -> R) -> R {
+    /// Run `leader` on the calling thread with the team's helpers (a team of one has none).
+    /// `leader` publishes phases with [`Self::phase`]. The helpers are tasks spawned into the
+    /// current rayon pool; they outlive the run: each waits [`LINGER`] for the team's next
+    /// run before it returns to the pool, so that consecutive steps find it awake. Only the
+    /// helpers missing (none lingering or queued) are spawned.
+    pub(crate) fn run<R>(self: &Arc<Self>, leader: impl FnOnce(&Team) -> R) -> R {
         if self.members == 1 {
             return leader(self);
         }
         self.finished.store(false, Ordering::SeqCst);
-        rayon::in_place_scope(|s| {
-            for me in 1..self.members {
-                s.spawn(move |_| self.help(me));
+        self.wake_sleepers();
+        let live = self.helpers.load(Ordering::SeqCst);
+        for me in (live + 1)..self.members {
+            self.helpers.fetch_add(1, Ordering::SeqCst);
+            let team = Arc::clone(self);
+            rayon::spawn(move || team.help(me));
+        }
+        /// Sets `finished` and wakes the helpers, also when the leader panics.
+        struct Finish<'a>(&'a Team);
+        impl Drop for Finish<'_> {
+            fn drop(&mut self) {
+                self.0.finished.store(true, Ordering::SeqCst);
+                self.0.wake_sleepers();
             }
-            /// Sets `finished` and wakes the helpers, also when the leader panics.
-            struct Finish<'a>(&'a Team);
-            impl Drop for Finish<'_> {
-                fn drop(&mut self) {
-                    self.0.finished.store(true, Ordering::SeqCst);
-                    self.0.wake_sleepers();
-                }
-            }
-            let _finish = Finish(self);
-            leader(self)
-        })
+        }
+        let _finish = Finish(self);
+        leader(self)
     }
 
     /// Run `job(k)` for every unit `k < units` on the team, and return when all are done.
@@ -173,14 +193,22 @@ impl Team {
         while self.done.load(Ordering::Acquire) != units {
             backoff(&mut round);
         }
-        if let Some(p) = first.or(in_unit) {
+        // a helper's unit panic was stored before its unit counted as done
+        let helper = || {
+            self.helper_panic
+                .lock()
+                .unwrap_or_else(|p| p.into_inner())
+                .take()
+        };
+        if let Some(p) = first.or(in_unit).or_else(helper) {
             panic::resume_unwind(p);
         }
     }
 
     /// Take units of phase `tag`: own part first, then the others'; run them. A unit that
-    /// panics still counts as done (so nobody waits for it forever) and the first panic is
-    /// returned, once no unit is left to take.
+    /// panics still counts as done (so nobody waits for it forever); the leader's (`me` = 0)
+    /// first panic is returned once no unit is left to take, a helper's is stored in
+    /// `helper_panic` before its unit counts as done.
     fn work(&self, me: usize, tag: u64) -> Option<Box<dyn Any + Send>> {
         let mut failure = None;
         for i in 0..self.members {
@@ -191,10 +219,17 @@ impl Team {
                 // claim read with acquire).
                 let job = unsafe { &*self.job.load(Ordering::Acquire) };
                 let r = panic::catch_unwind(AssertUnwindSafe(|| (job.job)(k)));
-                self.done.fetch_add(1, Ordering::Release);
                 if let Err(p) = r {
-                    failure.get_or_insert(p);
+                    if me == 0 {
+                        failure.get_or_insert(p);
+                    } else {
+                        self.helper_panic
+                            .lock()
+                            .unwrap_or_else(|p| p.into_inner())
+                            .get_or_insert(p);
+                    }
                 }
+                self.done.fetch_add(1, Ordering::Release);
             }
         }
         failure
@@ -224,24 +259,41 @@ impl Team {
         }
     }
 
-    /// Helper `me`: work on every phase published until the leader finishes.
+    /// Helper `me` (≥ 1): work on every phase published; between runs wait [`LINGER`] for
+    /// the next one, then return to the pool.
     fn help(&self, me: usize) {
         let mut seen = None;
         loop {
             if self.finished.load(Ordering::Acquire) {
+                if self.linger() {
+                    continue;
+                }
+                self.helpers.fetch_sub(1, Ordering::SeqCst);
                 return;
             }
             let e = self.epoch.load(Ordering::Acquire);
             if seen != Some(e) {
                 seen = Some(e);
-                if let Some(p) = self.work(me, e) {
-                    // the leader re-raises its own; this one reaches the caller through
-                    // the rayon scope
-                    panic::resume_unwind(p);
-                }
+                // a unit panic is stored for the leader inside `work`
+                self.work(me, e);
                 continue;
             }
             self.wait_for_phase(e);
+        }
+    }
+
+    /// Wait up to [`LINGER`] for the team's next run: true if it started.
+    fn linger(&self) -> bool {
+        let t0 = std::time::Instant::now();
+        let mut round = 0u32;
+        loop {
+            if !self.finished.load(Ordering::SeqCst) {
+                return true;
+            }
+            if round >= SPIN_ROUNDS && t0.elapsed() > LINGER {
+                return false;
+            }
+            backoff(&mut round);
         }
     }
 
@@ -380,7 +432,7 @@ mod tests {
                 .num_threads(pool_threads)
                 .build()
                 .unwrap();
-            let team = Team::new(members);
+            let team = Arc::new(Team::new(members));
             let n = 1000;
             let mut a = vec![0u64; n];
             let mut b = vec![0u64; n];
@@ -429,7 +481,7 @@ mod tests {
                 .num_threads(threads)
                 .build()
                 .unwrap();
-            let team = Team::new(threads);
+            let team = Arc::new(Team::new(threads));
             let ran = AtomicU32::new(0);
             let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
                 pool.install(|| {
@@ -455,7 +507,7 @@ mod tests {
             .num_threads(2)
             .build()
             .unwrap();
-        let team = Team::new(2);
+        let team = Arc::new(Team::new(2));
         let r = std::panic::catch_unwind(std::panic::AssertUnwindSafe(|| {
             pool.install(|| {
                 team.run(|team| {

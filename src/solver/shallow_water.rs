@@ -484,7 +484,7 @@ pub struct ShallowWaterSolver<'m> {
     unit_count: Vec<u64>,
     unit_check: Vec<UnitCheck>,
     /// the threads of a step (`None` only while a step runs)
-    team: Option<Team>,
+    team: Option<std::sync::Arc<Team>>,
     avx2: bool,
     /// run the AVX-512 copies of the lane kernels: the same AVX2 source compiled with
     /// AVX-512F/VL enabled, bitwise the same values ([`crate::solver::detect_avx512`];
@@ -758,7 +758,7 @@ impl<'m> ShallowWaterSolver<'m> {
         };
         let team = match self.team.take() {
             Some(t) if t.members() == members => t,
-            _ => Team::new(members),
+            _ => std::sync::Arc::new(Team::new(members)),
         };
         let r = team.run(|t| f(self, t));
         self.team = Some(team);
