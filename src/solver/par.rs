@@ -193,14 +193,14 @@ impl Team {
         while self.done.load(Ordering::Acquire) != units {
             backoff(&mut round);
         }
-        // a helper's unit panic was stored before its unit counted as done
-        let helper = || {
-            self.helper_panic
-                .lock()
-                .unwrap_or_else(|p| p.into_inner())
-                .take()
-        };
-        if let Some(p) = first.or(in_unit).or_else(helper) {
+        // a helper's unit panic was stored before its unit counted as done; taken in any
+        // case, so that none is left over for a later phase
+        let helper = self
+            .helper_panic
+            .lock()
+            .unwrap_or_else(|p| p.into_inner())
+            .take();
+        if let Some(p) = first.or(in_unit).or(helper) {
             panic::resume_unwind(p);
         }
     }
