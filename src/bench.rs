@@ -205,6 +205,11 @@ pub struct BenchArgs {
     /// skip the memory-bandwidth measurement
     #[arg(long)]
     pub no_bandwidth: bool,
+    /// shallow-water member: also measure the parallel efficiency of every thread count
+    /// T > 1 in pairs (a run on 1 thread, then one on T threads, `--repeats` pairs after a
+    /// discarded warm-up pair; the median and range of the pairs' efficiencies)
+    #[arg(long)]
+    pub efficiency: bool,
     /// also write the rows as CSV to this file
     #[arg(long)]
     pub csv: Option<PathBuf>,
@@ -383,7 +388,8 @@ fn run_to(s: &mut ShallowWaterSolver, t_end: f64) -> Result<()> {
     Ok(())
 }
 
-/// Measure one configuration: one warm-up and `repeats` timed runs on `threads` threads.
+/// Measure one configuration: one warm-up and `repeats` timed runs on `threads` threads
+/// (a thread pool of its own).
 #[allow(clippy::too_many_arguments)]
 pub fn measure(
     member: Member,
@@ -396,18 +402,37 @@ pub fn measure(
     t_end: Option<f64>,
     repeats: usize,
 ) -> Result<BenchRow> {
+    let pool = rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .context("thread pool")?;
+    measure_on(
+        &pool, member, case, kernel, mesh, opts, steps, t_end, repeats,
+    )
+}
+
+/// [`measure`] on the threads of `pool` (one warm-up run unless `repeats` is 0).
+#[allow(clippy::too_many_arguments)]
+pub fn measure_on(
+    pool: &rayon::ThreadPool,
+    member: Member,
+    case: Case,
+    kernel: Kernel,
+    mesh: &Mesh,
+    opts: SchemeOptions,
+    steps: u64,
+    t_end: Option<f64>,
+    repeats: usize,
+) -> Result<BenchRow> {
     if member != Member::ShallowWater {
         bail!(
             "measure: {} is a two-phase member (use measure_two_phase)",
             member.name()
         );
     }
+    let threads = pool.current_num_threads();
     let n = mesh.n_cells();
     let sc = scene(case, mesh, opts.g, t_end);
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .context("thread pool")?;
     let opts = SchemeOptions {
         parallel: threads > 1,
         ..opts
@@ -520,6 +545,122 @@ pub fn measure(
         layers: None,
         rejected,
     })
+}
+
+/// The paired parallel efficiency of `lahar bench --efficiency`: for every mesh, scheme,
+/// kernel and thread count T > 1, `repeats` samples (after a discarded warm-up one) of
+/// three timed runs a fraction of a second apart:
+/// * one on 1 thread: rate(1);
+/// * one on T threads: rate(T); the sample's efficiency is rate(T) / (T · rate(1));
+/// * the control: T independent single-thread runs of the same problem at once, each on its
+///   own thread: the host's capacity is Σ rate / (T · rate(1)). Where the host gives the
+///   guest T whole cores this is about 1; where it does not (its vCPUs time-sliced on fewer
+///   physical cores, or slowed by other guests) it is less, and no parallel code on those
+///   threads can do better.
+///
+/// The median and range over the samples of the efficiency, of the capacity and of their
+/// ratio are printed. On a shared machine the load of other guests changes from second to
+/// second: the three runs of a sample see the same host, where the ratio of two medians
+/// measured one after the other mixes two states of it.
+fn efficiency_pairs(
+    args: &BenchArgs,
+    meshes: &[Mesh],
+    schemes: &[(Order, Stepping)],
+    threads: &[usize],
+    sw_opts: &(dyn Fn(Order, Stepping) -> SchemeOptions + Sync),
+) -> Result<()> {
+    let many: Vec<usize> = threads.iter().copied().filter(|&t| t > 1).collect();
+    if many.is_empty() {
+        return Ok(());
+    }
+    println!();
+    println!(
+        "Parallel efficiency in pairs (shallow water): rate(T) / (T · rate(1)), wall clock; median and range of {} pairs, each a run on 1 thread then one on T threads",
+        args.repeats.max(1)
+    );
+    println!("| kernel | cells | order | threads | efficiency (median) | min – max | host capacity (median) | min – max | efficiency / capacity (median) |");
+    println!("|:--|--:|--:|--:|--:|:--|--:|:--|--:|");
+    for mesh in meshes {
+        for &(order, stepping) in schemes {
+            for &kernel in &args.kernels {
+                for &t in &many {
+                    let opts = sw_opts(order, stepping);
+                    // the pools live through all samples (their threads' memory stays
+                    // mapped and warm from sample to sample, as in a long run)
+                    let pool = |threads| {
+                        rayon::ThreadPoolBuilder::new()
+                            .num_threads(threads)
+                            .build()
+                            .context("thread pool")
+                    };
+                    let (one_pool, team_pool) = (pool(1)?, pool(t)?);
+                    let control_pools = (0..t).map(|_| pool(1)).collect::<Result<Vec<_>>>()?;
+                    let run = |pool: &rayon::ThreadPool| {
+                        measure_on(
+                            pool,
+                            Member::ShallowWater,
+                            args.case,
+                            kernel,
+                            mesh,
+                            opts,
+                            args.steps,
+                            args.t_end,
+                            0,
+                        )
+                    };
+                    // T single-thread runs at once, each on its own thread: Σ rate
+                    let control = || -> Result<f64> {
+                        std::thread::scope(|sc| {
+                            let runs: Vec<_> =
+                                control_pools.iter().map(|p| sc.spawn(|| run(p))).collect();
+                            let mut sum = 0.0;
+                            for r in runs {
+                                let r = r
+                                    .join()
+                                    .map_err(|_| anyhow::anyhow!("control run panicked"))??;
+                                sum += r.cell_updates_per_s;
+                            }
+                            Ok(sum)
+                        })
+                    };
+                    run(&one_pool)?;
+                    run(&team_pool)?;
+                    control()?;
+                    let (mut e, mut cap, mut rel) = (Vec::new(), Vec::new(), Vec::new());
+                    let mut shown = None;
+                    for _ in 0..args.repeats.max(1) {
+                        let one = run(&one_pool)?;
+                        let par = run(&team_pool)?;
+                        let both = control()?;
+                        let full = t as f64 * one.cell_updates_per_s;
+                        e.push(par.cell_updates_per_s / full);
+                        cap.push(both / full);
+                        rel.push(par.cell_updates_per_s / both);
+                        shown = Some(par.opts);
+                    }
+                    for v in [&mut e, &mut cap, &mut rel] {
+                        v.sort_by(f64::total_cmp);
+                    }
+                    let pc = |v: &[f64], k: usize| 100.0 * v[k];
+                    let (mid, last) = (e.len() / 2, e.len() - 1);
+                    println!(
+                        "| {} | {} | {} | {t} | {:.0} % | {:.0} – {:.0} % | {:.0} % | {:.0} – {:.0} % | {:.0} % |",
+                        kernel_name(kernel),
+                        mesh.n_cells(),
+                        shown.as_ref().map_or("", order_text),
+                        pc(&e, mid),
+                        pc(&e, 0),
+                        pc(&e, last),
+                        pc(&cap, mid),
+                        pc(&cap, 0),
+                        pc(&cap, last),
+                        pc(&rel, mid),
+                    );
+                }
+            }
+        }
+    }
+    Ok(())
 }
 
 /// Median wall seconds and median CPU seconds of the timed runs; sorts `secs` by wall time.
@@ -922,7 +1063,7 @@ pub fn run(args: &BenchArgs) -> Result<()> {
         );
     }
     let mut rows: Vec<(BenchRow, Option<f64>, Option<[f64; 2]>)> = Vec::new();
-    let sw_opts = |order, stepping| SchemeOptions {
+    let sw_opts = |order: Order, stepping: Stepping| SchemeOptions {
         order,
         flux,
         limiter,
@@ -987,6 +1128,9 @@ pub fn run(args: &BenchArgs) -> Result<()> {
                 }
             }
         }
+    }
+    if sw && args.efficiency {
+        efficiency_pairs(args, &meshes, &schemes, &threads, &sw_opts)?;
     }
     if !two_phase.is_empty() {
         println!();

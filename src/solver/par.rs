@@ -150,19 +150,7 @@ impl Team {
     /// Run `job(k)` for every unit `k < units` on the team, and return when all are done.
     /// Leader only (inside [`Self::run`]).
     pub(crate) fn phase(&self, units: usize, job: &(dyn Fn(usize) + Sync)) {
-        self.phase_with(units, job, || ());
-    }
-
-    /// As [`Self::phase`], the leader first running `leader_first` (serial work of the
-    /// phase, e.g. the boundary edges) while the helpers start on the units.
-    pub(crate) fn phase_with(
-        &self,
-        units: usize,
-        job: &(dyn Fn(usize) + Sync),
-        leader_first: impl FnOnce(),
-    ) {
         if self.members == 1 {
-            leader_first();
             for k in 0..units {
                 job(k);
             }
@@ -185,9 +173,8 @@ impl Team {
         }
         self.epoch.store(tag, Ordering::SeqCst);
         self.wake_sleepers();
-        // a panic (here or in a unit) is raised only once every unit is done: until then
-        // the helpers may still use the job and what it borrows from this stack
-        let first = panic::catch_unwind(AssertUnwindSafe(leader_first)).err();
+        // a unit's panic is raised only once every unit is done: until then the helpers
+        // may still use the job and what it borrows from this stack
         let in_unit = self.work(0, tag);
         let mut round = 0u32;
         while self.done.load(Ordering::Acquire) != units {
@@ -200,7 +187,7 @@ impl Team {
             .lock()
             .unwrap_or_else(|p| p.into_inner())
             .take();
-        if let Some(p) = first.or(in_unit).or(helper) {
+        if let Some(p) = in_unit.or(helper) {
             panic::resume_unwind(p);
         }
     }

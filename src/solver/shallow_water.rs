@@ -76,7 +76,8 @@
 //! reconstruction and edge loops run on fixed chunks, compiled for AVX2 where the CPU has
 //! it (same results bit for bit: no FMA). Cell order: [`crate::mesh_order`].
 
-use std::time::{Duration, Instant};
+use std::ops::Range;
+use std::time::Instant;
 
 #[cfg(target_arch = "x86_64")]
 use super::lanes::{transpose4, F4};
@@ -255,7 +256,10 @@ pub struct StaticFields {
 /// The named phases of one step, timed separately. The state update, friction and
 /// positivity run fused in one pass over the cells (and, in the last stage of SSP-RK2 and of
 /// MUSCL–Hancock, with the gather): that pass is booked under [`Phase::Sources`], so
-/// [`Phase::Friction`] and [`Phase::Positivity`] stay at zero.
+/// [`Phase::Friction`] and [`Phase::Positivity`] stay at zero. The boundary edges of the
+/// global step are computed inside the units of the edge phase, each with its own cells'
+/// interior edges: booked under [`Phase::EdgeFluxes`] ([`Phase::Boundaries`] times the
+/// boundary passes of local time stepping only).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Phase {
     /// gradients and limiters
@@ -463,6 +467,14 @@ pub struct ShallowWaterSolver<'m> {
     cell_links: Vec<CellLinks>,
     edge_geom: Vec<EdgeGeom>,
     edge_min_area: Vec<f64>,
+    /// work units of the interior-edge phases: unit `k` is the edges
+    /// `edge_units[k]..edge_units[k + 1]` ([`edge_units_by_cell`])
+    edge_units: Vec<usize>,
+    /// the boundary edges of the same units: `boundary_units[k]..boundary_units[k + 1]`
+    /// (edge indices ≥ `n_interior`), those of the cells of cell unit `k`
+    boundary_units: Vec<usize>,
+    /// per edge unit and boundary tag: the unit's boundary flux (m³/s)
+    unit_flux: Vec<f64>,
     // work arrays
     prim: Vec<Prim>,
     side: Vec<[SideValue; 3]>,
@@ -522,10 +534,10 @@ impl<'m> ShallowWaterSolver<'m> {
             tag_length[mesh.boundary_tag_of(e)] += mesh.edge_length[e];
         }
         let (cell_geom, cell_links, edge_geom) = precompute_geometry(mesh);
-        // work units of the phases: cells and interior edges
-        let units = n
-            .div_ceil(CELL_CHUNK)
-            .max(mesh.n_interior.div_ceil(EDGE_CHUNK));
+        // work units of the phases: cells, and interior edges by the cells they belong to
+        let edge_units = edge_units_by_cell(&edge_geom[..mesh.n_interior], n);
+        let boundary_units = boundary_units_by_cell(&edge_geom, mesh.n_interior, n);
+        let units = n.div_ceil(CELL_CHUNK);
         assert!(units <= MAX_UNITS, "mesh too large for the work units");
         let edge_min_area = edge_geom[..mesh.n_interior]
             .iter()
@@ -576,6 +588,9 @@ impl<'m> ShallowWaterSolver<'m> {
             cell_links,
             edge_geom,
             edge_min_area,
+            edge_units,
+            boundary_units,
+            unit_flux: vec![0.0; units * nt],
             prim: vec![Prim::default(); n],
             side: vec![[SideValue::default(); 3]; n],
             src: vec![[0.0; 2]; n],
@@ -866,8 +881,8 @@ impl<'m> ShallowWaterSolver<'m> {
         r?;
         self.phase_reconstruct(team, false);
         let t = self.timers.add(Phase::Reconstruct, t);
-        let bdur = self.phase_edges(team, Some(self.time + dt));
-        self.add_edge_time(t, bdur);
+        self.phase_edges(team, Some(self.time + dt));
+        self.timers.add(Phase::EdgeFluxes, t);
         let t = Instant::now();
         // q = (q0 + q1 + dt R(q1)) / 2 with the gather of R(q1), friction, positivity
         let r = self.phase_update::<UPDATE_HEUN>(team, dt, true, false);
@@ -884,21 +899,14 @@ impl<'m> ShallowWaterSolver<'m> {
         let t = Instant::now();
         self.phase_predict(team, dt);
         let t = self.timers.add(Phase::Reconstruct, t);
-        let bdur = self.phase_edges(team, Some(self.time + 0.5 * dt));
-        self.add_edge_time(t, bdur);
+        self.phase_edges(team, Some(self.time + 0.5 * dt));
+        self.timers.add(Phase::EdgeFluxes, t);
         let t = Instant::now();
         // q = q0 + dt R with the gather of R, friction, positivity
         let r = self.phase_update::<UPDATE_HANCOCK>(team, dt, true, false);
         self.step_flux.copy_from_slice(&self.stage_flux);
         self.timers.add(Phase::Sources, t);
         r
-    }
-
-    /// Book an edge phase begun at `t` whose leader spent `boundaries` on the boundary edges.
-    fn add_edge_time(&mut self, t: Instant, boundaries: Duration) {
-        let total = t.elapsed();
-        self.timers.total[usize::from(Phase::Boundaries)] += boundaries;
-        self.timers.total[usize::from(Phase::EdgeFluxes)] += total.saturating_sub(boundaries);
     }
 
     /// Reconstruction, edge fluxes, boundary fluxes and gather of the state whose primitive
@@ -911,8 +919,8 @@ impl<'m> ShallowWaterSolver<'m> {
             self.phase_reconstruct(team, false);
         }
         let t = self.timers.add(Phase::Reconstruct, t);
-        let bdur = self.phase_edges(team, Some(time));
-        self.add_edge_time(t, bdur);
+        self.phase_edges(team, Some(time));
+        self.timers.add(Phase::EdgeFluxes, t);
         let t = Instant::now();
         self.phase_gather(team);
         self.timers.add(Phase::Sources, t);
@@ -973,10 +981,11 @@ impl<'m> ShallowWaterSolver<'m> {
         });
     }
 
-    /// Phase *edges*: the interior edge records (the team) and, with `boundary_time`, the
-    /// boundary edge records and fluxes per tag at that time (the leader, meanwhile).
-    /// Returns the leader's time on the boundary edges.
-    fn phase_edges(&mut self, team: &Team, boundary_time: Option<f64>) -> Duration {
+    /// Phase *edges*: the interior edge records and, with `boundary_time`, the boundary edge
+    /// records and fluxes per tag at that time; each unit computes the edges of its own
+    /// cells ([`edge_units_by_cell`]), boundary edges included, and its boundary fluxes per
+    /// tag, summed over the units in unit order into `stage_flux`.
+    fn phase_edges(&mut self, team: &Team, boundary_time: Option<f64>) {
         let m = self.mesh;
         let ni = m.n_interior;
         let second = self.opts.order == Order::Second;
@@ -998,25 +1007,37 @@ impl<'m> ShallowWaterSolver<'m> {
             tag_length: &self.tag_length,
             g: self.opts.g,
         };
-        let (inner, outer) = self.edge.split_at_mut(ni);
-        let inner = SharedSlice::new(inner);
-        let stage_flux = &mut self.stage_flux;
-        let mut boundary = Duration::ZERO;
-        team.phase_with(
-            ni.div_ceil(EDGE_CHUNK),
-            &|u| {
-                let r = unit_range(u, EDGE_CHUNK, ni);
-                k.run(r.start, unsafe { inner.range_mut(r) });
-            },
-            || {
-                if let Some(time) = boundary_time {
-                    let t = Instant::now();
-                    boundary_records(&bc, &k, time, outer, stage_flux);
-                    boundary = t.elapsed();
+        let records = SharedSlice::new(&mut self.edge);
+        let (units, bunits) = (&self.edge_units, &self.boundary_units);
+        debug_assert_eq!(units.len(), bunits.len());
+        let nu = units.len() - 1;
+        let nt = self.stage_flux.len();
+        let unit_flux = SharedSlice::new(&mut self.unit_flux[..nu * nt]);
+        team.phase(nu, &|u| {
+            let r = units[u]..units[u + 1];
+            k.run(r.start, unsafe { records.range_mut(r) });
+            if let Some(time) = boundary_time {
+                let r = bunits[u]..bunits[u + 1];
+                let fl = unsafe { unit_flux.range_mut(u * nt..(u + 1) * nt) };
+                boundary_records(
+                    &bc,
+                    &k,
+                    time,
+                    r.clone(),
+                    unsafe { records.range_mut(r) },
+                    fl,
+                );
+            }
+        });
+        if boundary_time.is_some() {
+            // per tag, the units' sums in unit order (the same for any thread count)
+            self.stage_flux.fill(0.0);
+            for fl in self.unit_flux[..nu * nt].chunks_exact(nt) {
+                for (s, f) in self.stage_flux.iter_mut().zip(fl) {
+                    *s += f;
                 }
-            },
-        );
-        boundary
+            }
+        }
     }
 
     /// Phase *gather* of a first stage: the residual into `self.res` and the largest cell
@@ -1058,14 +1079,15 @@ impl<'m> ShallowWaterSolver<'m> {
     }
 
     /// Phase *rate* of MUSCL–Hancock: the largest cell rate `3 max_e l_e s_e / |T|` of the
-    /// current (unpredicted) reconstruction, interior edges (the team) and boundary edges at
-    /// `time` (the leader): the signal speeds of the edge-flux loop and of the boundary
+    /// current (unpredicted) reconstruction, interior and boundary edges (at `time`) by the
+    /// units of the edge phase: the signal speeds of the edge-flux loop and of the boundary
     /// fluxes, without the fluxes. Max is exact, so the value does not depend on the split,
     /// and equals the rate the gather of a first Runge–Kutta stage would give.
     fn phase_rate(&mut self, team: &Team, time: f64) -> f64 {
         let m = self.mesh;
         let ni = m.n_interior;
-        let units = ni.div_ceil(EDGE_CHUNK);
+        let edge_units = &self.edge_units;
+        let units = edge_units.len() - 1;
         let k = RateConsts {
             geom: &self.edge_geom[..ni],
             side: self.side.as_flattened(),
@@ -1083,29 +1105,19 @@ impl<'m> ShallowWaterSolver<'m> {
             g: self.opts.g,
         };
         let rates = SharedSlice::new(&mut self.unit_rate[..units]);
-        let mut boundary_rate = 0.0;
-        team.phase_with(
-            units,
-            &|u| {
-                let r = unit_range(u, EDGE_CHUNK, ni);
-                let rate = k.run(r.start, r.end);
-                unsafe { rates.range_mut(u..u + 1)[0] = rate };
-            },
-            || {
-                let side = k.side;
-                let mut rate = 0.0;
-                for e in ni..m.n_edges() {
-                    let eg = &bc.edge_geom[e];
-                    let c = eg.cells[0] as usize;
-                    let (sin, ghost) = boundary_states(&bc, e, side[eg.slots[0] as usize], time);
-                    let r = eg.l * signal_speed(k.flux, sin.h, sin.un, ghost.h, ghost.un, k.g);
-                    rate = fmax(rate, 3.0 * r / m.cell_area[c]);
-                }
-                boundary_rate = rate;
-            },
-        );
-        let rate = self.unit_rate[..units].iter().fold(0.0, |a, &b| fmax(a, b));
-        fmax(rate, boundary_rate)
+        let bunits = &self.boundary_units;
+        team.phase(units, &|u| {
+            let mut rate = k.run(edge_units[u], edge_units[u + 1]);
+            for e in bunits[u]..bunits[u + 1] {
+                let eg = &bc.edge_geom[e];
+                let c = eg.cells[0] as usize;
+                let (sin, ghost) = boundary_states(&bc, e, k.side[eg.slots[0] as usize], time);
+                let r = eg.l * signal_speed(k.flux, sin.h, sin.un, ghost.h, ghost.un, k.g);
+                rate = fmax(rate, 3.0 * r / m.cell_area[c]);
+            }
+            unsafe { rates.range_mut(u..u + 1)[0] = rate };
+        });
+        self.unit_rate[..units].iter().fold(0.0, |a, &b| fmax(a, b))
     }
 
     /// Phase *predict* (MUSCL–Hancock): advance every cell's three midpoint values by dt/2
@@ -1429,22 +1441,23 @@ struct BoundaryCtx<'a> {
     g: f64,
 }
 
-/// Records of the boundary edges (`out[e − n_interior]`) and the boundary fluxes per tag
+/// Records of the boundary edges `edges` (`out[e − edges.start]`) and their fluxes per tag
 /// into `stage_flux` (m³/s, positive into the domain), at `time`, from the values the
 /// interior edge loop `k` reads (side values or primitive values).
 fn boundary_records(
     bc: &BoundaryCtx,
     k: &EdgeConsts,
     time: f64,
+    edges: Range<usize>,
     out: &mut [EdgeFlux],
     stage_flux: &mut [f64],
 ) {
     let m = bc.mesh;
-    let ni = m.n_interior;
     for s in stage_flux.iter_mut() {
         *s = 0.0;
     }
-    for e in ni..m.n_edges() {
+    let base = edges.start;
+    for e in edges {
         let tag = m.boundary_tag_of(e);
         let eg = &bc.edge_geom[e];
         let c = eg.cells[0] as usize;
@@ -1462,7 +1475,7 @@ fn boundary_records(
             l * (fl.mom_n * n[0] - fl.mom_t * n[1]),
             l * (fl.mom_n * n[1] + fl.mom_t * n[0]),
         ];
-        out[e - ni] = EdgeFlux {
+        out[e - base] = EdgeFlux {
             mass: l * fl.mass,
             mom_first: mom,
             mom_second: mom,
@@ -1527,8 +1540,51 @@ const RECONSTRUCT_PREFETCH: usize = 8;
 
 /// Cells per work unit of the cell phases of a step (the split does not change any value).
 const CELL_CHUNK: usize = 512;
-/// Interior edges per work unit of the edge phases (the split does not change any value).
+/// Interior edges per work unit of the edge passes of local time stepping (the split does
+/// not change any value).
 const EDGE_CHUNK: usize = 1024;
+
+/// Work units of the interior-edge phases, one per cell unit ([`CELL_CHUNK`]): unit `k`
+/// holds the edges whose larger cell lies in cell unit `k`, its bounds rounded down to a
+/// multiple of 8 edges (whole lanes). The solver orders the interior edges by their larger
+/// cell ([`interior_edges_by_larger_cell`]), so these are contiguous ranges; and a member of the team takes
+/// the same part of every phase, so it computes the edge records of its own cells and its
+/// gather reads records written by the other member only across the interface between the
+/// two parts. With units of a fixed edge count (the edges per cell vary) the two parts of
+/// the edge phase and of the cell phases did not match: some 500 edges of 15 000 (10⁴
+/// cells) were computed on one core and gathered on the other, lines that cost some 200 ns
+/// each where the two vCPUs of a guest share no cache. Any split gives the same values.
+fn edge_units_by_cell(geom: &[EdgeGeom], cells: usize) -> Vec<usize> {
+    let ni = geom.len();
+    let units = cells.div_ceil(CELL_CHUNK).max(1);
+    let larger = |e: &EdgeGeom| e.cells[0].max(e.cells[1]) as usize;
+    let mut bounds = Vec::with_capacity(units + 1);
+    bounds.push(0);
+    for k in 1..units {
+        // first edge whose larger cell is in unit k or later (edges sorted by larger cell;
+        // were they not, the bounds stay a non-decreasing cover of 0..ni all the same)
+        let e = geom.partition_point(|g| larger(g) < k * CELL_CHUNK) / 8 * 8;
+        bounds.push(e.max(bounds[k - 1]).min(ni));
+    }
+    bounds.push(ni);
+    bounds
+}
+
+/// The boundary edges (`n_interior..`) by cell unit, as [`edge_units_by_cell`]: unit `k`
+/// holds the boundary edges of the cells of cell unit `k` (the mesh numbers them along the
+/// cells; were they not in cell order, the bounds stay a cover all the same).
+fn boundary_units_by_cell(geom: &[EdgeGeom], n_interior: usize, cells: usize) -> Vec<usize> {
+    let outer = &geom[n_interior..];
+    let units = cells.div_ceil(CELL_CHUNK).max(1);
+    let mut bounds = Vec::with_capacity(units + 1);
+    bounds.push(n_interior);
+    for k in 1..units {
+        let e = n_interior + outer.partition_point(|g| (g.cells[0] as usize) < k * CELL_CHUNK);
+        bounds.push(e.max(bounds[k - 1]));
+    }
+    bounds.push(geom.len());
+    bounds
+}
 
 /// Everything the reconstruction of a range of cells reads.
 #[derive(Clone, Copy)]
@@ -2336,6 +2392,86 @@ mod tests {
             (a.max(b), a.min(b))
         });
         assert_eq!(interior_edges_by_larger_cell(&m), want);
+    }
+
+    /// The edge units cover the interior edges once, in order, one per cell unit; each
+    /// holds the edges whose larger cell is in its cell unit, up to the 7 edges its bounds
+    /// were rounded by; one step gives the same state whatever the units.
+    #[test]
+    fn edge_units_follow_the_cell_units() {
+        let src = MeshSource::rectangle(0.0, 0.0, 100.0, 20.0, 100, 20, 0.3);
+        let (m, _) = Mesh::build(&crate::mesh_order::hilbert_order(&src)).unwrap();
+        let n = m.n_cells();
+        assert!(n > 4 * CELL_CHUNK, "{n} cells: several units");
+        let (_, _, geom) = precompute_geometry(&m);
+        let ni = m.n_interior;
+        let units = edge_units_by_cell(&geom[..ni], n);
+        assert_eq!(units.len(), n.div_ceil(CELL_CHUNK) + 1);
+        assert_eq!((units[0], units[units.len() - 1]), (0, ni));
+        let mut outside = 0;
+        for k in 0..units.len() - 1 {
+            assert!(units[k] <= units[k + 1] && units[k] % 8 == 0);
+            let cells = k * CELL_CHUNK..((k + 1) * CELL_CHUNK).min(n);
+            let here = (units[k]..units[k + 1])
+                .filter(|&e| cells.contains(&(geom[e].cells[0].max(geom[e].cells[1]) as usize)))
+                .count();
+            outside += units[k + 1] - units[k] - here;
+        }
+        assert!(
+            outside <= 7 * units.len(),
+            "{outside} edges outside their unit"
+        );
+        // the boundary edges of unit k are those of its cells
+        let bunits = boundary_units_by_cell(&geom, ni, n);
+        assert_eq!(bunits.len(), units.len());
+        assert_eq!((bunits[0], bunits[bunits.len() - 1]), (ni, m.n_edges()));
+        for k in 0..bunits.len() - 1 {
+            let cells = k * CELL_CHUNK..((k + 1) * CELL_CHUNK).min(n);
+            assert!(
+                (bunits[k]..bunits[k + 1]).all(|e| cells.contains(&(geom[e].cells[0] as usize)))
+            );
+        }
+        // the units change no value: three steps of each scheme with the units give the
+        // state of three steps with the whole edge range as one unit
+        let state = SwState {
+            h: (0..n).map(|c| 1.0 + 0.1 * (c % 7) as f64).collect(),
+            hu: (0..n).map(|c| 0.01 * (c % 5) as f64).collect(),
+            hv: vec![0.0; n],
+        };
+        for (order, stepping) in [
+            (Order::First, Stepping::RungeKutta),
+            (Order::Second, Stepping::RungeKutta),
+            (Order::Second, Stepping::Hancock),
+        ] {
+            let opts = SchemeOptions {
+                order,
+                stepping,
+                ..Default::default()
+            };
+            let run = |split: bool| {
+                let statics = StaticFields {
+                    bed: vec![0.0; n],
+                    friction: Friction::None,
+                };
+                let bcs = vec![BoundaryCondition::Wall; m.boundary_tags.len()];
+                let mut s = ShallowWaterSolver::new(&m, statics, bcs, opts, state.clone());
+                if !split {
+                    s.edge_units = vec![0, ni];
+                    s.boundary_units = vec![ni, m.n_edges()];
+                }
+                for _ in 0..3 {
+                    s.step(f64::INFINITY).unwrap();
+                }
+                s.state
+            };
+            let (a, b) = (run(true), run(false));
+            for (x, y) in [(&a.h, &b.h), (&a.hu, &b.hu), (&a.hv, &b.hv)] {
+                assert!(
+                    x.iter().zip(y).all(|(p, q)| p.to_bits() == q.to_bits()),
+                    "{order:?} {stepping:?}"
+                );
+            }
+        }
     }
 
     /// The four-lane HLL edge flux and rate of src/solver/shallow_water/edge4.rs give the

@@ -453,8 +453,8 @@ impl ShallowWaterSolver<'_> {
             let t = Instant::now();
             s.phase_start(team);
             let t = s.timers.add(Phase::Reconstruct, t);
-            let boundaries = s.phase_edges(team, Some(time));
-            s.add_edge_time(t, boundaries);
+            s.phase_edges(team, Some(time));
+            s.timers.add(Phase::EdgeFluxes, t);
         });
     }
 
