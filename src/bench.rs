@@ -64,7 +64,9 @@ pub enum Kernel {
     Flux,
     /// whole time steps
     Step,
-    /// a whole short run with its L1 error
+    /// a whole short run with its L1 error: every step from the initial state to the end
+    /// time (the solver is built before the clock starts, as ANUGA's `Domain` is before
+    /// `evolve` in tools/compare_codes.py)
     Run,
 }
 
@@ -494,9 +496,12 @@ pub fn measure_on(
                     sec
                 }
                 Kernel::Run => {
+                    // the solver is built before the clock starts, as ANUGA's Domain is
+                    // before `evolve` in tools/compare_codes.py: the run is every step
+                    // from the initial state to `t_end`, the first included
+                    let mut s = make();
                     let cpu0 = process_cpu_seconds();
                     let t0 = Instant::now();
-                    let mut s = make();
                     run_to(&mut s, sc.t_end)?;
                     let sec = stop(t0, cpu0);
                     run_steps = s.steps;
@@ -804,9 +809,10 @@ pub fn measure_two_phase(
                     (sec, cpu)
                 }
                 _ => {
+                    // built before the clock starts, as the shallow-water `run`
+                    let mut s = two_phase_dam_break(mesh, tp, layers, threads > 1)?;
                     let cpu0 = process_cpu_seconds();
                     let t0 = Instant::now();
-                    let mut s = two_phase_dam_break(mesh, tp, layers, threads > 1)?;
                     while s.time < t_end {
                         s.step((t_end - s.time).min(TWO_PHASE_DT_MAX))?;
                         if t_end - s.time < 1e-12 * t_end {

@@ -205,6 +205,29 @@ def read_mesh(path):
 
 
 # ---------------------------------------------------------------- lahar
+# lahar's paired parallel efficiency (`lahar bench --efficiency`), one dict per scheme and size
+PAIRED = []
+
+
+def paired_efficiency(text):
+    """The rows of the paired table of `lahar bench --efficiency`: each a median over its
+    samples of the efficiency, of the host's capacity (two independent single-thread runs
+    at once) and of their ratio (see `lahar bench --help`)."""
+    out, inside = [], False
+    for line in text.splitlines():
+        if line.startswith("Parallel efficiency in pairs"):
+            inside = True
+        elif inside and line.startswith("| run |"):
+            c = [x.strip() for x in line.strip().strip("|").split("|")]
+            pc = lambda x: float(x.rstrip(" %")) / 100
+            order = 1 if c[2] == "1" else 2
+            step = None if order == 1 else ("hancock" if "hancock" in c[2] else "runge-kutta")
+            out.append(dict(cells=int(c[1]), order=order, stepping=step, threads=int(c[3]),
+                            efficiency=pc(c[4]), efficiency_range=c[5], capacity=pc(c[6]),
+                            capacity_range=c[7], relative=pc(c[8])))
+    return out
+
+
 def run_lahar(mesh, orders, threads, repeats, stepping="runge-kutta"):
     exe = lahar_binary()
     csv = mesh + ".lahar.csv"
@@ -212,7 +235,10 @@ def run_lahar(mesh, orders, threads, repeats, stepping="runge-kutta"):
            "--t-end", str(T_END), "--orders", ",".join(map(str, orders)),
            "--threads", ",".join(map(str, threads)), "--repeats", str(repeats),
            "--stepping", stepping, "--no-bandwidth", "--csv", csv]
-    subprocess.run(cmd, check=True, stdout=subprocess.DEVNULL)
+    if 1 in threads and any(t > 1 for t in threads):
+        cmd.append("--efficiency")
+    text = subprocess.run(cmd, check=True, capture_output=True, text=True).stdout
+    PAIRED.extend(paired_efficiency(text))
     rows = []
     with open(csv) as f:
         head = f.readline().strip().split(",")
@@ -567,9 +593,26 @@ def main():
     print(f"dam break 100 m x 20 m, 1 m | 0.1 m, {T_END} s, walls; median of {a.repeats} runs; "
           f"load average {load0[0]:.1f} at start, {load1[0]:.1f} at end on {os.cpu_count()} cores")
     print_table(rows)
+    if PAIRED:
+        print()
+        print(f"lahar's parallel efficiency in pairs (`lahar bench --efficiency`, whole runs): medians over "
+              f"{a.repeats} samples, each a 1-thread run, a T-thread run and T independent single-thread "
+              f"runs at once (the host's capacity)")
+        print("| cells | scheme | threads | efficiency | min – max | host capacity | min – max | efficiency / capacity |")
+        print("|--:|:--|--:|--:|:--|--:|:--|--:|")
+        seen = set()
+        for p in PAIRED:
+            key = (p["cells"], p["order"], p["stepping"], p["threads"])
+            if key in seen:
+                continue
+            seen.add(key)
+            scheme = "order 1" if p["order"] == 1 else f"order 2 {p['stepping']}"
+            print(f"| {p['cells']} | {scheme} | {p['threads']} | {100 * p['efficiency']:.0f} % | "
+                  f"{p['efficiency_range']} | {100 * p['capacity']:.0f} % | {p['capacity_range']} | "
+                  f"{100 * p['relative']:.0f} % |")
     if a.json:
         with open(a.json + ".tmp", "w") as f:
-            json.dump(dict(load=[load0, load1], rows=rows), f, indent=1)
+            json.dump(dict(load=[load0, load1], rows=rows, lahar_paired_efficiency=PAIRED), f, indent=1)
         os.replace(a.json + ".tmp", a.json)
 
 
