@@ -1374,6 +1374,69 @@ mod tests {
         assert!(r.bytes > 0.0);
     }
 
+    /// `measure_on` a pool of two threads takes the same steps to the same L1 error as
+    /// `measure` on one thread (the run is bitwise the same whatever the threads), and the
+    /// paired efficiency of `--efficiency` runs through on a small mesh (its figures are
+    /// timings: not checked here).
+    #[test]
+    fn measure_on_a_pool_and_the_efficiency_pairs() {
+        use clap::Parser;
+        let mesh = dam_break_mesh(400);
+        let opts = SchemeOptions::default();
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(2)
+            .build()
+            .unwrap();
+        let (case, kernel) = (Case::DamBreak, Kernel::Run);
+        let one = measure(
+            Member::ShallowWater,
+            case,
+            kernel,
+            &mesh,
+            opts,
+            1,
+            3,
+            Some(0.2),
+            0,
+        );
+        let two = measure_on(
+            &pool,
+            Member::ShallowWater,
+            case,
+            kernel,
+            &mesh,
+            opts,
+            3,
+            Some(0.2),
+            0,
+        );
+        let (one, two) = (one.unwrap(), two.unwrap());
+        assert_eq!((one.threads, two.threads), (1, 2));
+        assert_eq!(one.steps, two.steps);
+        assert_eq!(one.l1.unwrap().to_bits(), two.l1.unwrap().to_bits());
+        #[derive(clap::Parser)]
+        struct Wrap {
+            #[command(flatten)]
+            args: BenchArgs,
+        }
+        let w = Wrap::parse_from([
+            "bench",
+            "--kernels",
+            "run",
+            "--t-end",
+            "0.05",
+            "--repeats",
+            "1",
+        ]);
+        let sw_opts = |order, stepping| SchemeOptions {
+            order,
+            stepping,
+            ..Default::default()
+        };
+        let schemes = [(Order::First, Stepping::RungeKutta)];
+        efficiency_pairs(&w.args, &[mesh], &schemes, &[1, 2], &sw_opts).unwrap();
+    }
+
     #[test]
     fn two_phase_rows_for_every_member_and_layer_set() {
         let mesh = dam_break_mesh(400);
