@@ -1374,8 +1374,8 @@ mod tests {
         assert!(r.bytes > 0.0);
     }
 
-    /// `measure_on` a pool of two threads takes the same steps to the same L1 error as
-    /// `measure` on one thread (the run is bitwise the same whatever the threads), and the
+    /// `measure_on` a pool of two threads takes the same steps to the same L1 error as on
+    /// a pool of one (the run is bitwise the same whatever the threads), and the
     /// paired efficiency of `--efficiency` runs through on a small mesh (its figures are
     /// timings: not checked here).
     #[test]
@@ -1383,34 +1383,26 @@ mod tests {
         use clap::Parser;
         let mesh = dam_break_mesh(400);
         let opts = SchemeOptions::default();
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(2)
-            .build()
-            .unwrap();
-        let (case, kernel) = (Case::DamBreak, Kernel::Run);
-        let one = measure(
-            Member::ShallowWater,
-            case,
-            kernel,
-            &mesh,
-            opts,
-            1,
-            3,
-            Some(0.2),
-            0,
-        );
-        let two = measure_on(
-            &pool,
-            Member::ShallowWater,
-            case,
-            kernel,
-            &mesh,
-            opts,
-            3,
-            Some(0.2),
-            0,
-        );
-        let (one, two) = (one.unwrap(), two.unwrap());
+        let run = |threads| {
+            let pool = rayon::ThreadPoolBuilder::new()
+                .num_threads(threads)
+                .build()
+                .unwrap();
+            let (case, kernel) = (Case::DamBreak, Kernel::Run);
+            measure_on(
+                &pool,
+                Member::ShallowWater,
+                case,
+                kernel,
+                &mesh,
+                opts,
+                3,
+                Some(0.2),
+                0,
+            )
+            .unwrap()
+        };
+        let (one, two) = (run(1), run(2));
         assert_eq!((one.threads, two.threads), (1, 2));
         assert_eq!(one.steps, two.steps);
         assert_eq!(one.l1.unwrap().to_bits(), two.l1.unwrap().to_bits());
