@@ -748,9 +748,10 @@ impl<'m> ShallowWaterSolver<'m> {
     ///
     /// The whole step runs as one parallel region ([`Team`], src/solver/par.rs) of
     /// `rayon::current_num_threads()` members (one with `opts.parallel = false`: the same
-    /// code inline), in fused phases over fixed units of cells and edges:
-    /// *start* (q0 ← q, primitive values) → [*reconstruct*] → *edges* (interior by the team,
-    /// boundary edges by the leader) → *gather* (residual and rate) → dt → *update* (state
+    /// code inline), in fused phases over fixed units of cells (and, for the edges, the
+    /// edges of those cells):
+    /// *start* (q0 ← q, primitive values) → [*reconstruct*] → *edges* (interior and boundary
+    /// edges of each unit's cells) → *gather* (residual and rate) → dt → *update* (state
     /// update, friction, positivity, and for the first Runge–Kutta stage the primitive
     /// values of q1); the last stage of SSP-RK2 and of MUSCL–Hancock fuse the gather into
     /// the update. Every value is computed per cell or per edge by the same expressions
