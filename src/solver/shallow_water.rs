@@ -472,6 +472,7 @@ pub struct ShallowWaterSolver<'m> {
     edge_units: Vec<usize>,
     /// the boundary edges of the same units: `boundary_units[k]..boundary_units[k + 1]`
     /// (edge indices ≥ `n_interior`), those of the cells of cell unit `k`
+    /// ([`edge_units_by_cell`])
     boundary_units: Vec<usize>,
     /// per edge unit and boundary tag: the unit's boundary flux (m³/s)
     unit_flux: Vec<f64>,
@@ -535,8 +536,10 @@ impl<'m> ShallowWaterSolver<'m> {
         }
         let (cell_geom, cell_links, edge_geom) = precompute_geometry(mesh);
         // work units of the phases: cells, and interior edges by the cells they belong to
-        let edge_units = edge_units_by_cell(&edge_geom[..mesh.n_interior], n);
-        let boundary_units = boundary_units_by_cell(&edge_geom, mesh.n_interior, n);
+        let ni = mesh.n_interior;
+        // interior edges in whole lanes of 8, boundary edges one by one
+        let edge_units = edge_units_by_cell(&edge_geom[..ni], 0, n, 8);
+        let boundary_units = edge_units_by_cell(&edge_geom[ni..], ni, n, 1);
         let units = n.div_ceil(CELL_CHUNK);
         assert!(units <= MAX_UNITS, "mesh too large for the work units");
         let edge_min_area = edge_geom[..mesh.n_interior]
@@ -1545,45 +1548,31 @@ const CELL_CHUNK: usize = 512;
 /// not change any value).
 const EDGE_CHUNK: usize = 1024;
 
-/// Work units of the interior-edge phases, one per cell unit ([`CELL_CHUNK`]): unit `k`
-/// holds the edges whose larger cell lies in cell unit `k`, its bounds rounded down to a
-/// multiple of 8 edges (whole lanes). The solver orders the interior edges by their larger
-/// cell ([`interior_edges_by_larger_cell`]), so these are contiguous ranges; and a member of the team takes
-/// the same part of every phase, so it computes the edge records of its own cells and its
-/// gather reads records written by the other member only across the interface between the
-/// two parts. With units of a fixed edge count (the edges per cell vary) the two parts of
-/// the edge phase and of the cell phases did not match: some 500 edges of 15 000 (10⁴
-/// cells) were computed on one core and gathered on the other, lines that cost some 200 ns
-/// each where the two vCPUs of a guest share no cache. Any split gives the same values.
-fn edge_units_by_cell(geom: &[EdgeGeom], cells: usize) -> Vec<usize> {
-    let ni = geom.len();
+/// Work units of the edge phases, one per cell unit ([`CELL_CHUNK`]), over the edges
+/// `edges` (numbered from `first`): unit `k` is `bounds[k]..bounds[k + 1]`, the edges whose
+/// larger cell lies in cell unit `k` (a boundary edge has its cell twice), each inner bound
+/// rounded down to a multiple of `lanes` edges. The solver orders the interior edges by
+/// their larger cell ([`interior_edges_by_larger_cell`]) and the mesh numbers the boundary
+/// edges along the cells, so these are contiguous ranges (were they not, the bounds stay a
+/// non-decreasing cover of the edges all the same, and any split gives the same values).
+///
+/// A member of the team takes the same part of every phase, so it computes the edge
+/// records of its own cells and its gather reads records written by the other member only
+/// across the interface between the two parts. With units of a fixed edge count (the edges
+/// per cell vary) the parts of the edge phase and of the cell phases did not match: some
+/// 500 edges of 15 000 (10⁴ cells) were computed on one core and gathered on the other,
+/// lines that cost some 200 ns each where the two vCPUs of a guest share no cache.
+fn edge_units_by_cell(edges: &[EdgeGeom], first: usize, cells: usize, lanes: usize) -> Vec<usize> {
     let units = cells.div_ceil(CELL_CHUNK).max(1);
     let larger = |e: &EdgeGeom| e.cells[0].max(e.cells[1]) as usize;
     let mut bounds = Vec::with_capacity(units + 1);
-    bounds.push(0);
+    bounds.push(first);
     for k in 1..units {
-        // first edge whose larger cell is in unit k or later (edges sorted by larger cell;
-        // were they not, the bounds stay a non-decreasing cover of 0..ni all the same)
-        let e = geom.partition_point(|g| larger(g) < k * CELL_CHUNK) / 8 * 8;
-        bounds.push(e.max(bounds[k - 1]).min(ni));
+        // the first edge whose larger cell is in unit k or later
+        let e = edges.partition_point(|g| larger(g) < k * CELL_CHUNK) / lanes * lanes;
+        bounds.push((first + e).max(bounds[k - 1]));
     }
-    bounds.push(ni);
-    bounds
-}
-
-/// The boundary edges (`n_interior..`) by cell unit, as [`edge_units_by_cell`]: unit `k`
-/// holds the boundary edges of the cells of cell unit `k` (the mesh numbers them along the
-/// cells; were they not in cell order, the bounds stay a cover all the same).
-fn boundary_units_by_cell(geom: &[EdgeGeom], n_interior: usize, cells: usize) -> Vec<usize> {
-    let outer = &geom[n_interior..];
-    let units = cells.div_ceil(CELL_CHUNK).max(1);
-    let mut bounds = Vec::with_capacity(units + 1);
-    bounds.push(n_interior);
-    for k in 1..units {
-        let e = n_interior + outer.partition_point(|g| (g.cells[0] as usize) < k * CELL_CHUNK);
-        bounds.push(e.max(bounds[k - 1]));
-    }
-    bounds.push(geom.len());
+    bounds.push(first + edges.len());
     bounds
 }
 
@@ -2406,7 +2395,7 @@ mod tests {
         assert!(n > 4 * CELL_CHUNK, "{n} cells: several units");
         let (_, _, geom) = precompute_geometry(&m);
         let ni = m.n_interior;
-        let units = edge_units_by_cell(&geom[..ni], n);
+        let units = edge_units_by_cell(&geom[..ni], 0, n, 8);
         assert_eq!(units.len(), n.div_ceil(CELL_CHUNK) + 1);
         assert_eq!((units[0], units[units.len() - 1]), (0, ni));
         let mut outside = 0;
@@ -2423,7 +2412,7 @@ mod tests {
             "{outside} edges outside their unit"
         );
         // the boundary edges of unit k are those of its cells
-        let bunits = boundary_units_by_cell(&geom, ni, n);
+        let bunits = edge_units_by_cell(&geom[ni..], ni, n, 1);
         assert_eq!(bunits.len(), units.len());
         assert_eq!((bunits[0], bunits[bunits.len() - 1]), (ni, m.n_edges()));
         for k in 0..bunits.len() - 1 {
