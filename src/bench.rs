@@ -208,8 +208,10 @@ pub struct BenchArgs {
     #[arg(long)]
     pub no_bandwidth: bool,
     /// shallow-water member: also measure the parallel efficiency of every thread count
-    /// T > 1 in pairs (a run on 1 thread, then one on T threads, `--repeats` pairs after a
-    /// discarded warm-up pair; the median and range of the pairs' efficiencies)
+    /// T > 1 in samples of three runs a fraction of a second apart (1 thread, T threads,
+    /// and T independent single-thread runs at once: the host's capacity), `--repeats`
+    /// samples after a discarded one; the median and range of the efficiency, of the
+    /// capacity and of their ratio
     #[arg(long)]
     pub efficiency: bool,
     /// also write the rows as CSV to this file
