@@ -77,8 +77,13 @@ impl Side<F8> {
     #[inline(always)]
     pub(super) fn of8(p: [&Prim; 8]) -> Side<F8> {
         let rows = p.map(Prim::rows);
-        let g = |k: usize| transpose8x4(rows.map(|r| &r[k]));
-        Side::from_fields([g(0), g(1), g(2)])
+        // the transposes called here, not in a closure (see `stream_records8`)
+        let field = |k: usize| rows.map(|r| &r[k]);
+        Side::from_fields([
+            transpose8x4(field(0)),
+            transpose8x4(field(1)),
+            transpose8x4(field(2)),
+        ])
     }
 }
 
@@ -433,8 +438,15 @@ pub(super) fn edge_flux8(
 #[inline(always)]
 fn stream_records8(f: &[F8; 16], out: &mut [EdgeRec; 8]) {
     use std::arch::x86_64::*;
-    let w: [[__m512d; 4]; 4] =
-        std::array::from_fn(|g| transposed8([f[4 * g], f[4 * g + 1], f[4 * g + 2], f[4 * g + 3]]));
+    // no closure here (as `std::array::from_fn` would take): a closure is a function of its
+    // own without the caller's AVX-512 target features, and one not inlined left every
+    // intrinsic of `transposed8` an out-of-line call (two-phase step 2× slower at 50k cells)
+    let w: [[__m512d; 4]; 4] = [
+        transposed8([f[0], f[1], f[2], f[3]]),
+        transposed8([f[4], f[5], f[6], f[7]]),
+        transposed8([f[8], f[9], f[10], f[11]]),
+        transposed8([f[12], f[13], f[14], f[15]]),
+    ];
     // SAFETY: AVX-512 code entered only where the CPU has AVX-512F (module doc); every store
     // writes one whole 64-byte-aligned line of a record of `out` (`EdgeRec` is 128 bytes with
     // 64-byte alignment)
