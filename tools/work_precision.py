@@ -14,8 +14,8 @@ Cases:
   h0 = 0.1 m, eta = 0.5 m, L = 4 m), one period, walls, on meshes/thacker_{0.1,0.05,0.025}.msh
   (lahar and ANUGA; GeoClaw is not run on this case); exact: Thacker (1981).
 
-CPU time: lahar's `bench` CPU seconds of the run (solver construction + time loop), ANUGA's
-process CPU time of `evolve`, GeoClaw's integration CPU time (timing.txt). lahar and ANUGA
+CPU time: lahar's `bench` CPU seconds of the run (the time loop: the solver is built before
+the clock starts, as ANUGA's Domain is before `evolve`), ANUGA's process CPU time of `evolve`, GeoClaw's integration CPU time (timing.txt). lahar and ANUGA
 runs are repeated in fresh processes, --repeats times or until --repeat-budget seconds of
 measured CPU time are spent on that run (at least once), and the median is charted: the
 same rule for both codes (runs of 10–50 ms vary by tens of per cent between processes on a
