@@ -406,10 +406,7 @@ pub fn measure(
     t_end: Option<f64>,
     repeats: usize,
 ) -> Result<BenchRow> {
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .context("thread pool")?;
+    let pool = thread_pool(threads)?;
     measure_on(
         &pool, member, case, kernel, mesh, opts, steps, t_end, repeats,
     )
@@ -594,14 +591,9 @@ fn efficiency_pairs(
                     let opts = sw_opts(order, stepping);
                     // the pools live through all samples (their threads' memory stays
                     // mapped and warm from sample to sample, as in a long run)
-                    let pool = |threads| {
-                        rayon::ThreadPoolBuilder::new()
-                            .num_threads(threads)
-                            .build()
-                            .context("thread pool")
-                    };
-                    let (one_pool, team_pool) = (pool(1)?, pool(t)?);
-                    let control_pools = (0..t).map(|_| pool(1)).collect::<Result<Vec<_>>>()?;
+                    let (one_pool, team_pool) = (thread_pool(1)?, thread_pool(t)?);
+                    let control_pools =
+                        (0..t).map(|_| thread_pool(1)).collect::<Result<Vec<_>>>()?;
                     let run = |pool: &rayon::ThreadPool| {
                         measure_on(
                             pool,
@@ -786,10 +778,7 @@ pub fn measure_two_phase(
         bail!("--kernels flux: the two-phase solver has no separate flux pass (use step, run)");
     }
     let n = mesh.n_cells();
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .context("thread pool")?;
+    let pool = thread_pool(threads)?;
     let t_end = t_end.unwrap_or(0.5);
     let mut secs: Vec<(f64, Option<f64>)> = Vec::new();
     let mut run_steps = steps;
@@ -883,15 +872,20 @@ pub fn process_cpu_seconds() -> Option<f64> {
     (rc == 0).then(|| ts.tv_sec as f64 + ts.tv_nsec as f64 * 1e-9)
 }
 
+/// A rayon pool of `threads` threads for the timed runs.
+fn thread_pool(threads: usize) -> Result<rayon::ThreadPool> {
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .context("thread pool")
+}
+
 /// Memory bandwidth (bytes/s) of a STREAM-like triad `a = b + s c` on `threads` threads,
 /// 3 × 2²⁵ doubles (768 MiB; larger than any cache), best of 5, counting 24 bytes per
 /// element (no write-allocate traffic).
 pub fn triad_bandwidth(threads: usize) -> f64 {
     let n = 1usize << 25;
-    let pool = rayon::ThreadPoolBuilder::new()
-        .num_threads(threads)
-        .build()
-        .expect("thread pool");
+    let pool = thread_pool(threads).expect("thread pool");
     pool.install(|| {
         let mut a = vec![0.0f64; n];
         let mut b = vec![0.0f64; n];
